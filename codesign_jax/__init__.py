@@ -1,0 +1,21 @@
+"""codesign_jax: batch co-design of humanoid robots with the humans they work beside.
+
+The core is re-exported here; tasks, optimizers, walking and the sweep engine
+live in their own subpackages.
+"""
+
+from .design import DesignGroup as DesignGroup
+from .design import DesignSpace as DesignSpace
+from .errors import CodesignError as CodesignError
+from .errors import DesignError as DesignError
+from .errors import ModelError as ModelError
+from .errors import URDFError as URDFError
+from .model import Model as Model
+from .model import Params as Params
+from .model import Topology as Topology
+from .model import reduce_model as reduce_model
+from .model import stack_models as stack_models
+from .urdf import read_urdf as read_urdf
+from .urdf import write_urdf as write_urdf
+
+__version__ = "0.1.0"

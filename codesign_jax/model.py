@@ -273,10 +273,14 @@ def make_params(
     num_links: int,
     num_dofs: int,
     *,
-    dtype=np.float64,
+    dtype=None,
     **arrays,
 ) -> Params:
-    """Params with defaults (identity rotations, zeros, infinite limits) and given arrays."""
+    """Params with defaults (identity rotations, zeros, infinite limits) and given arrays.
+
+    ``dtype`` defaults to JAX's default float: float64 when x64 is enabled, else float32.
+    """
+    dtype = dtype or jax.dtypes.canonicalize_dtype(np.float64)
     L, D = num_links, num_dofs
     eye = np.broadcast_to(np.eye(3), (L, 3, 3)).copy()
     defaults = dict(

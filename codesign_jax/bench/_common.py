@@ -1,0 +1,74 @@
+"""Shared timing and reporting helpers of the benchmarks."""
+
+from __future__ import annotations
+
+import json
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import jax
+
+
+def device_name() -> str:
+    """Human-readable name of the default JAX device (e.g. 'NVIDIA H100 80GB HBM3' or 'cpu (2 cores)')."""
+    d = jax.devices()[0]
+    if d.platform == "cpu":
+        import os
+
+        return f"cpu: {platform.processor() or platform.machine()} ({os.cpu_count()} cores)"
+    return getattr(d, "device_kind", d.platform)
+
+
+def device_tag() -> str:
+    d = jax.devices()[0]
+    if d.platform == "cpu":
+        return "cpu"
+    return getattr(d, "device_kind", d.platform).lower().replace(" ", "_").replace("/", "_")
+
+
+def block(x):
+    return jax.block_until_ready(x)
+
+
+def time_compile_and_run(fn: Callable, *args, repeats: int = 5, min_time: float = 0.2) -> dict:
+    """Compile ``fn`` (already jitted) on ``args``, then time calls; returns seconds.
+
+    Returns ``{"compile_s", "run_s" (median over repeats), "runs"}``; each repeat
+    loops until at least ``min_time`` so that tiny batches are timed reliably.
+    """
+    t0 = time.perf_counter()
+    compiled = fn.lower(*args).compile()
+    compile_s = time.perf_counter() - t0
+    block(compiled(*args))  # warm-up
+    samples = []
+    for _ in range(repeats):
+        n, t0 = 0, time.perf_counter()
+        while True:
+            block(compiled(*args))
+            n += 1
+            dt = time.perf_counter() - t0
+            if dt >= min_time:
+                break
+        samples.append(dt / n)
+    return {"compile_s": compile_s, "run_s": statistics.median(samples), "runs": len(samples)}
+
+
+def write_json(out_dir: str | Path, name: str, payload: dict) -> Path:
+    """Write ``payload`` with device and versions to ``out_dir/name_<device>.json``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    payload = {
+        "device": device_name(),
+        "platform": jax.devices()[0].platform,
+        "jax": jax.__version__,
+        "python": platform.python_version(),
+        "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        **payload,
+    }
+    path = out / f"{name}_{device_tag()}.json"
+    path.write_text(json.dumps(payload, indent=2))
+    print(f"wrote {path}")
+    return path

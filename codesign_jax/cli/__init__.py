@@ -1,0 +1,66 @@
+"""The ``codesign`` command line: one entry point, one module per subcommand.
+
+Every module in this package that defines ``register(subparsers)`` adds a
+subcommand; ``register`` must import nothing heavy (JAX is imported when the
+subcommand runs, so ``codesign --help`` stays fast).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+from ..errors import CodesignError
+
+DESCRIPTION = """\
+codesign_jax: co-design humanoid robots with the humans they lift loads with.
+
+Typical session:
+  codesign optimize sweeps/ergocub.toml     # the paper's hardware problem
+  codesign sweep sweeps/random_large.toml   # evaluate many candidate designs
+  codesign pareto results/<name>            # non-dominated candidates + plots
+  codesign view results/<name>              # look at candidates in the browser
+
+Run 'codesign <command> --help' for the options of each command.
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="codesign", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--x64", action="store_true", help="compute in float64 (default: float32 unless a command says otherwise)")
+    sub = parser.add_subparsers(dest="command", metavar="<command>")
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        if hasattr(module, "register"):
+            module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    if args.x64 or getattr(args, "force_x64", False):
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+    try:
+        return int(args.func(args) or 0)
+    except CodesignError as e:
+        print(f"codesign {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"codesign {args.command}: interrupted; finished work is kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,33 @@
+"""``codesign bench``: benchmarks that write JSON under results/bench/."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+
+
+def _targets() -> list[str]:
+    from .. import bench
+
+    return sorted(m.name for m in pkgutil.iter_modules(bench.__path__) if not m.name.startswith("_"))
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "bench",
+        help="run a benchmark and write its JSON under results/bench/",
+        description="Run a benchmark. Each target times compile and run separately (medians after warm-up), "
+        "measures the reference implementation in the same run, and writes results/bench/<target>_<device>.json.",
+    )
+    p.add_argument("target", choices=_targets(), help="what to benchmark")
+    p.add_argument("--quick", action="store_true", help="small batches only (a smoke run)")
+    p.add_argument("--out", default="results/bench", help="output folder (default: results/bench)")
+    p.add_argument("--max-batch", type=int, default=None, help="largest batch size to time")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    module = importlib.import_module(f"codesign_jax.bench.{args.target}")
+    module.main(args)
+    return 0
