@@ -251,7 +251,7 @@ def write_urdf(model: Model, path: str | os.PathLike | None = None) -> str:
         ET.SubElement(ie, "origin", xyz=_fmt(p["com"][i]), rpy="0.0 0.0 0.0")
         ET.SubElement(ie, "mass", value=repr(float(p["mass"][i])))
         I = p["inertia"][i]
-        ET.SubElement(ie, "inertia", ixx=repr(I[0, 0]), ixy=repr(I[0, 1]), ixz=repr(I[0, 2]), iyy=repr(I[1, 1]), iyz=repr(I[1, 2]), izz=repr(I[2, 2]))
+        ET.SubElement(ie, "inertia", ixx=repr(float(I[0, 0])), ixy=repr(float(I[0, 1])), ixz=repr(float(I[0, 2])), iyy=repr(float(I[1, 1])), iyz=repr(float(I[1, 2])), izz=repr(float(I[2, 2])))
         shape = topo.visual_shapes[i]
         if shape != "none":
             for tag in ("visual", "collision"):
