@@ -1,0 +1,156 @@
+"""The pure-JAX optimizers against closed forms and scipy's SLSQP."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from codesign_jax.errors import CodesignError
+from codesign_jax.optim import (
+    AdamSettings,
+    GeneticSettings,
+    SolverSettings,
+    adam_minimize,
+    best_of,
+    genetic_search,
+    lagrangian,
+    solve,
+)
+
+INF = np.inf
+
+
+def _sphere_residual(x, a):
+    return x - a
+
+
+def _sphere_constraint(x, a):
+    return jnp.array([x @ x - 1.0])
+
+
+_solve_sphere = jax.jit(lambda x0, a, lo, hi: solve(_sphere_residual, _sphere_constraint, x0, lo, hi, a))
+
+
+def test_projection_on_sphere_closed_form():
+    a = jnp.array([3.0, 4.0, 1.0])
+    r = _solve_sphere(jnp.full(3, 0.1), a, jnp.full(3, -INF), jnp.full(3, INF))
+    assert bool(r.converged)
+    np.testing.assert_allclose(r.x, a / jnp.linalg.norm(a), atol=1e-8)
+    # KKT multiplier of ||x - a||^2 + nu (x.x - 1): nu = |a| - 1
+    np.testing.assert_allclose(r.multipliers[0], jnp.linalg.norm(a) - 1.0, rtol=1e-6)
+
+
+def test_infeasible_box_reports_not_converged_without_nan():
+    a = jnp.array([3.0, 4.0, 1.0])
+    r = _solve_sphere(jnp.full(3, 0.1), a, jnp.full(3, -0.5), jnp.full(3, 0.5))
+    assert not bool(r.converged)
+    assert np.isfinite(float(r.violation)) and float(r.violation) > 0.2
+    assert np.all(np.isfinite(np.asarray(r.x)))
+
+
+# Planar 3-link chain: reach a target with the end effector, stay close to a preferred posture.
+LINKS = np.array([0.5, 0.4, 0.3])
+Q_REF = np.array([0.3, 0.6, -0.2])
+
+
+def _tip(q, xp=jnp):
+    angles = xp.cumsum(q)
+    return xp.stack([xp.sum(LINKS * xp.cos(angles)), xp.sum(LINKS * xp.sin(angles))])
+
+
+def _chain_residual(q, target):
+    return q - Q_REF
+
+
+def _chain_constraint(q, target):
+    return _tip(q) - target
+
+
+def test_planar_chain_matches_slsqp():
+    target = jnp.array([0.6, 0.7])
+    lo, hi = np.full(3, -2.5), np.full(3, 2.5)
+    r = jax.jit(lambda x0: solve(_chain_residual, _chain_constraint, x0, lo, hi, target))(jnp.zeros(3))
+    ref = minimize(
+        lambda q: np.sum((q - Q_REF) ** 2),
+        np.zeros(3),
+        method="SLSQP",
+        bounds=list(zip(lo, hi)),
+        constraints={"type": "eq", "fun": lambda q: _tip(q, np) - np.asarray(target)},
+        options={"ftol": 1e-14, "maxiter": 500},
+    )
+    assert ref.success and bool(r.converged)
+    np.testing.assert_allclose(r.x, ref.x, atol=1e-5)
+    np.testing.assert_allclose(r.cost, ref.fun, rtol=1e-6)
+
+
+def test_envelope_gradient_matches_finite_differences():
+    """d(optimal cost)/d(target) from the Lagrangian equals finite differences of re-solves."""
+    lo, hi = np.full(3, -2.5), np.full(3, 2.5)
+    solve_t = jax.jit(lambda t: solve(_chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, t))
+    target = jnp.array([0.6, 0.7])
+    r = solve_t(target)
+    grad = jax.grad(lambda t: lagrangian(_chain_residual, _chain_constraint, r.x, r.multipliers, t))(target)
+    eps = 1e-5
+    fd = [(solve_t(target.at[i].add(eps)).cost - solve_t(target.at[i].add(-eps)).cost) / (2 * eps) for i in range(2)]
+    np.testing.assert_allclose(grad, np.asarray(fd), rtol=1e-4, atol=1e-7)
+
+
+def test_best_of_restarts_prefers_converged_lowest_cost():
+    a = jnp.array([3.0, 4.0, 1.0])
+    starts = jnp.array([[0.1, 0.1, 0.1], [-1.0, -1.0, -1.0], [0.2, -0.3, 0.5]])
+    R = jax.vmap(lambda x0: _solve_sphere(x0, a, jnp.full(3, -INF), jnp.full(3, INF)))(starts)
+    b = best_of(R)
+    assert bool(b.converged)
+    assert float(b.cost) == pytest.approx(float(jnp.min(jnp.where(R.converged, R.cost, jnp.inf))))
+
+
+def test_solver_settings_validate():
+    with pytest.raises(CodesignError):
+        SolverSettings(outer_iterations=0)
+    with pytest.raises(CodesignError):
+        SolverSettings(tol=0.0)
+
+
+def _rastrigin(P):
+    return jnp.sum(P**2 - 2.0 * jnp.cos(2 * jnp.pi * P), axis=-1) + 2.0 * P.shape[-1]
+
+
+_rastrigin_jit = jax.jit(_rastrigin)
+
+
+def test_genetic_monotone_reproducible_and_improving():
+    s = GeneticSettings(population=32, generations=25, seed=3, elite=2)
+    lo, hi = -np.ones(4) * 3, np.ones(4) * 3
+    a = genetic_search(_rastrigin_jit, lo, hi, s)
+    b = genetic_search(_rastrigin_jit, lo, hi, s)
+    assert np.all(np.diff(a.history) <= 0)
+    np.testing.assert_array_equal(a.best, b.best)
+    np.testing.assert_array_equal(a.history, b.history)
+    assert a.history[-1] < a.history[0]
+    assert a.best_fitness == pytest.approx(float(_rastrigin(jnp.asarray(a.best))))
+    c = genetic_search(_rastrigin_jit, lo, hi, GeneticSettings(population=32, generations=25, seed=4))
+    assert not np.array_equal(a.best, c.best)
+
+
+def test_hybrid_refinement_never_worse():
+    lo, hi = -np.ones(3) * 3, np.ones(3) * 3
+    ga = genetic_search(_rastrigin_jit, lo, hi, GeneticSettings(population=16, generations=5, seed=0, crossover="blend"))
+    refined = adam_minimize(lambda x: _rastrigin(x), jnp.asarray(ga.best), lo, hi, AdamSettings(steps=100, learning_rate=0.01))
+    assert float(refined.value) <= ga.best_fitness + 1e-12
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [dict(population=1), dict(tournament=0), dict(crossover="uniformish"), dict(elite=64), dict(mutation_rate=1.5)],
+)
+def test_genetic_settings_errors(kwargs):
+    with pytest.raises(CodesignError):
+        GeneticSettings(**kwargs)
+
+
+def test_genetic_bad_bounds_named():
+    with pytest.raises(CodesignError, match="lower > upper"):
+        genetic_search(_rastrigin_jit, [0.0, 1.0], [1.0, 0.5], GeneticSettings(population=4, generations=1))
