@@ -24,6 +24,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="small batches only (a smoke run)")
     p.add_argument("--out", default="results/bench", help="output folder (default: results/bench)")
     p.add_argument("--max-batch", type=int, default=None, help="largest batch size to time")
+    p.add_argument(
+        "--reference-dir",
+        default=None,
+        help="folder of the reference models (default: $CODESIGN_REFERENCE_DIR, else ../shared/reference)",
+    )
     p.set_defaults(func=run)
 
 
