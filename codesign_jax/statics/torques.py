@@ -1,0 +1,186 @@
+"""Static joint torques of a coupled scene: the paper's N_Lambda projection and a fast equivalent.
+
+Both solve ``B tau + Q^T f = g`` for the minimum-norm ``tau`` (see
+``docs/statics.md`` for the derivation):
+
+* :func:`nlambda_torques` — the reference formula
+  ``tau = (N_Lambda B)^+ N_Lambda g`` with
+  ``N_Lambda = I - Q^T (Q M^-1 Q^T)^+ Q M^-1``. ``N_Lambda`` is a projector whose
+  null space is ``range(Q^T)``, so ``N_Lambda (B tau - g) = 0`` holds exactly
+  when some ``f`` balances ``B tau - g``: the solution set is the same affine set
+  of torques, and the pseudo-inverse picks its minimum-norm point.
+* :func:`fast_torques` — no mass matrix: with the unactuated (base / load) rows
+  ``u`` and the actuated rows ``a``, ``tau = g_a - Q_a^T f`` where ``f``
+  minimizes ``||g_a - Q_a^T f||^2`` subject to ``Q_u^T f = g_u``. Its KKT system,
+  with the harmless term ``Q_u (Q_u^T f - g_u) = 0`` added to the stationarity
+  row, reads ``[[Q Q^T, Q_u], [Q_u^T, 0]] [f; lam] = [Q g; g_u]``: one Cholesky
+  of the (m, m) matrix ``Q Q^T`` and one of an (n_u, n_u) Schur complement.
+
+The two agree (to rounding) whenever the statics are consistent, i.e. some
+``(tau, f)`` satisfies them exactly; they differ by construction only when
+``g_u`` is outside ``range(Q_u^T)`` (the contacts cannot hold some agent's base
+or the load, e.g. a load held at one point): then no static solution exists,
+``N_Lambda`` returns an oblique least-squares torque and the fast path the
+torque of the ``f`` that balances the base rows best in the regularized sense;
+both report a non-zero ``residual``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.scipy.linalg import cho_solve
+
+
+class TorqueSolution(NamedTuple):
+    """Solution of the coupled statics (shapes for one instance).
+
+    Attributes:
+        tau: (n_a,) joint torques of the actuated coordinates (N m).
+        f: (m,) contact wrenches in contact-row order (N, N m).
+        residual: () ``||B tau + Q^T f - g||`` (N, N m).
+        rank_ratio: () smallest squared Cholesky pivot of ``Q Q^T`` (fast path)
+            or smallest kept singular value ratio (N_Lambda path), relative;
+            near 0 when contact rows are (nearly) dependent.
+        rank_deficient: () True when the contact rows or the base rows are
+            (numerically) dependent: duplicated contacts, or contacts that do
+            not fix some free body. Answers are then minimum-norm, never NaN.
+    """
+
+    tau: jax.Array
+    f: jax.Array
+    residual: jax.Array
+    rank_ratio: jax.Array
+    rank_deficient: jax.Array
+
+
+def default_tolerances(dtype) -> tuple[float, float]:
+    """(regularization, rank tolerance), both relative, for float64 or float32."""
+    if jnp.finfo(dtype).bits >= 64:
+        return 1e-12, 1e-9
+    return 1e-6, 1e-4
+
+
+def default_rcond(dtype) -> float:
+    """Relative singular-value cut-off of the N_Lambda pseudo-inverses (DESIGN: ``N_Lambda B`` is rank-deficient)."""
+    return 1e-10 if jnp.finfo(dtype).bits >= 64 else 1e-5
+
+
+def _residual(g, Q, a, tau, f) -> jax.Array:
+    r = Q.T @ f - g
+    return jnp.linalg.norm(r.at[a].add(tau))
+
+
+def _safe_chol(A, rel):
+    """Cholesky of ``A + rel * mean(diag A) * I`` (SPD by construction; the shift keeps it so in rounding)."""
+    n = A.shape[-1]
+    scale = jnp.trace(A) / n
+    # An all-zero A (no contacts, zero gravity) must not give a zero pivot.
+    scale = jnp.where(scale > 0, scale, 1.0)
+    L = jnp.linalg.cholesky(A + (rel * scale) * jnp.eye(n, dtype=A.dtype))
+    return L, scale
+
+
+def fast_torques(
+    g, Q, unactuated, actuated, *, reg: float | None = None, rank_tol: float | None = None, refine: int = 2
+) -> TorqueSolution:
+    """Minimum-norm static torques without the mass matrix (see module docstring).
+
+    Args:
+        g: (n,) stacked gravity vector.
+        Q: (m, n) coupling matrix.
+        unactuated: (n_u,) static indices of the unactuated coordinates.
+        actuated: (n_a,) static indices of the actuated coordinates.
+        reg: relative Tikhonov shift of both Cholesky factorizations (default
+            by dtype); iterative refinement on the exact system removes its bias.
+        rank_tol: relative pivot below which the rows count as dependent.
+        refine: iterative-refinement steps.
+
+    Returns:
+        TorqueSolution; with dependent contact rows ``f`` is the minimum-norm
+        wrench (the regularized iterates stay in ``range(Q)``).
+    """
+    dreg, dtol = default_tolerances(g.dtype)
+    reg = dreg if reg is None else reg
+    rank_tol = dtol if rank_tol is None else rank_tol
+    u, a = np.asarray(unactuated), np.asarray(actuated)
+    m = Q.shape[0]
+    Qu = Q[:, u]
+    gu = g[u]
+    H = Q @ Q.T
+    L, h_scale = _safe_chol(H, reg)
+    b1 = Q @ g
+    if len(u) == 0:
+        # No unactuated rows: f only has to make the torques small.
+        f = cho_solve((L, True), b1)
+        for _ in range(refine):
+            f = f + cho_solve((L, True), b1 - H @ f)
+        rank_ratio = jnp.min(jnp.diagonal(L) ** 2) / h_scale if m else jnp.ones((), g.dtype)
+    else:
+        Y = cho_solve((L, True), Qu)  # H^-1 Q_u (m, n_u)
+        S = Qu.T @ Y
+        Ls, s_scale = _safe_chol(S, reg)
+
+        def solve_reg(r1, r2):
+            # [[H + eps, Q_u], [Q_u^T, -delta]] [f; lam] = [r1; r2] by the Schur complement.
+            z = cho_solve((L, True), r1)
+            lam = cho_solve((Ls, True), Qu.T @ z - r2)
+            return z - Y @ lam, lam
+
+        f, lam = solve_reg(b1, gu)
+        for _ in range(refine):
+            df, dlam = solve_reg(b1 - H @ f - Qu @ lam, gu - Qu.T @ f)
+            f, lam = f + df, lam + dlam
+        ratio_q = jnp.min(jnp.diagonal(L) ** 2) / h_scale if m else jnp.ones((), g.dtype)
+        ratio_s = jnp.min(jnp.diagonal(Ls) ** 2) / s_scale
+        rank_ratio = jnp.minimum(ratio_q, ratio_s)
+    tau = g[a] - Q[:, a].T @ f
+    rank_ratio = jax.lax.stop_gradient(rank_ratio)
+    return TorqueSolution(tau, f, _residual(g, Q, a, tau, f), rank_ratio, rank_ratio < rank_tol)
+
+
+def nullspace_projector(Q, M, rcond: float | None = None) -> jax.Array:
+    """``N_Lambda = I - Q^T (Q M^-1 Q^T)^+ Q M^-1`` (n, n); the pseudo-inverse tolerates dependent rows."""
+    rcond = default_rcond(Q.dtype) if rcond is None else rcond
+    n = M.shape[0]
+    Minv_QT = cho_solve(jax.scipy.linalg.cho_factor(M, lower=True), Q.T)  # (n, m)
+    Lam = jnp.linalg.pinv(Q @ Minv_QT, rtol=rcond, hermitian=True)
+    return jnp.eye(n, dtype=M.dtype) - Q.T @ Lam @ Minv_QT.T
+
+
+def nlambda_torques(
+    g, Q, M, unactuated, actuated, *, rcond: float | None = None, rank_tol: float | None = None
+) -> TorqueSolution:
+    """The paper's reference formula ``tau = (N_Lambda B)^+ N_Lambda g`` (see module docstring).
+
+    Args:
+        g, Q: as in :func:`fast_torques`.
+        M: (n, n) block-diagonal mass matrix (symmetric positive definite).
+        unactuated, actuated: static index arrays.
+        rcond: relative singular-value cut-off of both pseudo-inverses (default
+            1e-10 in float64, 1e-5 in float32: ``N_Lambda B`` is rank-deficient
+            by construction and numpy's 1e-15 keeps rounding noise).
+        rank_tol: relative singular value of ``Q`` below which rows count as dependent.
+
+    Returns:
+        TorqueSolution; ``f`` is the minimum-norm least-squares wrench
+        ``(Q^T)^+ (g - B tau)``.
+    """
+    rcond = default_rcond(g.dtype) if rcond is None else rcond
+    rank_tol = default_tolerances(g.dtype)[1] if rank_tol is None else rank_tol
+    a = np.asarray(actuated)
+    del unactuated  # B selects the actuated coordinates; the base rows are implied
+    N = nullspace_projector(Q, M, rcond)
+    tau = jnp.linalg.pinv(N[:, a], rtol=rcond) @ (N @ g)
+    r = g.at[a].add(-tau)
+    f = jnp.linalg.pinv(Q.T, rtol=rcond) @ r
+    if Q.shape[0]:
+        sv = jnp.linalg.svd(Q, compute_uv=False)
+        ratio = (sv[-1] / jnp.where(sv[0] > 0, sv[0], 1.0)) ** 2
+    else:
+        ratio = jnp.ones((), g.dtype)
+    ratio = jax.lax.stop_gradient(ratio)
+    return TorqueSolution(tau, f, _residual(g, Q, a, tau, f), ratio, ratio < rank_tol)
