@@ -1,0 +1,38 @@
+"""``codesign view RESULTS``: open a results folder's candidates in the browser (viser)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "view",
+        help="look at the candidates of a results folder in the browser",
+        description="Start a web viewer of a results folder (results/<name>) and print its URL. "
+        "It binds 127.0.0.1 unless --host names another interface.",
+    )
+    p.add_argument("results", help="results folder holding candidates.parquet and metadata.json")
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="interface to bind (default 127.0.0.1; 0.0.0.0 exposes the viewer to the network)",
+    )
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken)")
+    p.add_argument("--top", type=int, default=50, help="candidates listed in the picker after filtering (default 50)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import time
+
+    from ..viewer import ViewerApp
+
+    app = ViewerApp(args.results, host=args.host, port=args.port, top_n=args.top)
+    app.start()
+    print("press Ctrl+C to stop", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    finally:
+        app.stop()

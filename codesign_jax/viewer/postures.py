@@ -1,0 +1,199 @@
+"""Agents of the viewer's scene and posture providers: who stands where, at which joint angles.
+
+A *posture provider* is a callable ``(design_vector, height, human_index) -> dict``
+returning, per agent name (``"robot"``, ``"human"``, ``"box"``), its configuration
+``q``, plus optionally:
+
+* ``"torques"``: ``{agent: (num_dofs,) array or {joint name: N m}}``;
+* ``"foot_wrenches"``: ``{agent: {sole frame: (6,) [force (N); torque (N m)]}}``, the
+  wrench the ground applies, world axes, about the sole frame's origin;
+* ``"models"``: ``{agent: Model}`` when the provider's models differ from the viewer's;
+* ``"solved"`` (bool) and ``"label"`` (str), shown in the GUI.
+
+:class:`NeutralPostures` is the fallback when no solver is available: the
+neutral postures, robot and human facing each other on either side of the load,
+feet on the ground; its torques are each agent's feet-only statics (no load
+coupling). It says so in its label.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..design import DesignSpace
+from ..errors import ModelError
+from ..model import Model
+from ..robots.box import box_load
+
+Provider = Callable[[np.ndarray, float, int], dict[str, Any]]
+YAW_PI = np.array([0.0, 0.0, 0.0, 1.0])  # (w, x, y, z): half a turn about z
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentSpec:
+    """Names the viewer needs to draw an agent's markers.
+
+    Attributes:
+        name: agent name (key of the provider's dict).
+        soles: sole (foot contact) frames, left then right.
+        foot_links: links whose box visuals make up the feet (support polygon).
+        color: RGB marker colour (0-255).
+    """
+
+    name: str
+    soles: tuple[str, ...]
+    foot_links: tuple[str, ...]
+    color: tuple[int, int, int]
+
+
+ROBOT = AgentSpec(
+    "robot", ("l_sole", "r_sole"), ("l_foot_front", "l_foot_rear", "r_foot_front", "r_foot_rear"), (220, 60, 40)
+)
+HUMAN = AgentSpec("human", ("LeftSole", "RightSole"), ("LeftFoot", "RightFoot"), (40, 110, 220))
+
+
+@dataclasses.dataclass(frozen=True)
+class HumanChoice:
+    """One human of the selector: a label and a builder (called once, then cached)."""
+
+    label: str
+    build: Callable[[], Model]
+
+
+def humans_from_config(config: dict[str, Any]) -> list[HumanChoice]:
+    """The humans a sweep configuration names (``humans.subjects``), as generated anthropometric models.
+
+    Reference subjects are built from their height and mass with
+    :func:`~codesign_jax.robots.human.generate_human` (the reference URDFs are
+    not part of the package); generated populations, whose members depend on the
+    sweep's sampler, are left out. Default: the paper's subject 04.
+    """
+    from ..robots.human import REFERENCE_SUBJECTS, generate_human
+
+    humans = config.get("humans", {}) if isinstance(config, dict) else {}
+    subjects = humans.get("subjects", []) if isinstance(humans, dict) else []
+    valid = [int(s) for s in subjects if isinstance(s, (int, np.integer)) and int(s) in REFERENCE_SUBJECTS]
+    out = []
+    for s in valid or [4]:
+        sub = REFERENCE_SUBJECTS[s]
+        build = functools.partial(generate_human, sub.height_m, sub.mass_kg)
+        out.append(HumanChoice(f"subject {s:02d} ({sub.height_m:.2f} m, {sub.mass_kg:.1f} kg)", build))
+    return out
+
+
+# ---- feet-only statics (fallback torques) ------------------------------------------------
+def feet_statics(model: Model, q: np.ndarray, soles: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum-norm joint torques of an agent standing on its soles (no other contact).
+
+    Solves ``min ||tau||`` subject to ``B tau + J^T f = g`` with 6D sole wrenches
+    ``f``: base rows ``J_u^T f = g_u``, ``tau = g_a - J_a^T f`` (DESIGN.md, the
+    fast static formula), as a small least-squares KKT system.
+
+    Returns:
+        tau (num_dofs,) in N m, and the ground wrenches (len(soles), 6)
+        ``[force; torque about the sole origin]`` in world axes.
+    """
+    from .scene import agent_terms, sole_frames
+
+    if tuple(soles) != sole_frames(model.topology):
+        raise ModelError(
+            f"model '{model.topology.name}': feet statics needs the sole frames {sole_frames(model.topology) or 'l_sole/r_sole or LeftSole/RightSole'}, got {tuple(soles)}"
+        )
+    _, _, g, Jc = agent_terms(model, q)
+    nb = model.topology.base_nv
+    Ju, Ja = Jc[:, :nb], Jc[:, nb:]  # (6k, 6), (6k, D)
+    gu, ga = g[:nb], g[nb:]
+    A = Ja.T  # tau = ga - A f
+    m = A.shape[1]
+    K = np.block([[A.T @ A, Ju], [Ju.T, np.zeros((nb, nb))]])
+    rhs = np.concatenate([A.T @ ga, gu])
+    sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    f = sol[:m]
+    return ga - A @ f, f.reshape(len(soles), 6)
+
+
+# ---- the neutral provider --------------------------------------------------------------------
+def _place(model: Model, soles: Sequence[str], quat: np.ndarray, sole_x: float) -> np.ndarray:
+    """Neutral q with base orientation ``quat``, soles on z = 0 and their midpoint at x = sole_x, y = 0."""
+    from .scene import kinematics
+
+    q = np.zeros(model.topology.nq)
+    q[3:7] = quat
+    kin = kinematics(model, q)
+    idx = [model.topology.link_index(s) for s in soles]
+    mid = np.asarray(kin.p, float)[idx].mean(axis=0)
+    q[:3] += np.array([sole_x, 0.0, 0.0]) - mid
+    q[2] -= float(np.asarray(kin.p, float)[idx, 2].min() - mid[2])
+    return q
+
+
+class NeutralPostures:
+    """Fallback provider: neutral postures facing each other around the load (not solved).
+
+    The robot stands on the +x side of the load facing -x (its handles are at
+    +x in the box frame), the human on the -x side facing +x, both with their
+    soles on the ground ``gap`` metres beyond the handles; the box centre is at
+    the chosen height. Torques and foot wrenches are each agent's feet-only
+    statics (:func:`feet_statics`), not the coupled lift.
+    """
+
+    solved = False
+    label = "not solved: neutral postures around the load; torques are feet-only statics without the load"
+
+    def __init__(self, design_space: DesignSpace, humans: Sequence[HumanChoice], gap: float = 0.3) -> None:
+        self.design_space = design_space
+        self.humans = list(humans)
+        self.gap = float(gap)
+        self.box = box_load()
+        self._human_models: dict[int, Model] = {}
+        self._apply = jax.jit(design_space.apply_model)
+
+    def robot_model(self, design: np.ndarray) -> Model:
+        return self._apply(jnp.asarray(design, dtype=self.design_space.model.params.mass.dtype))
+
+    def human_model(self, index: int) -> Model:
+        if index not in self._human_models:
+            self._human_models[index] = self.humans[index].build()
+        return self._human_models[index]
+
+    def __call__(self, design: np.ndarray, height: float, human_index: int) -> dict[str, Any]:
+        robot, human = self.robot_model(design), self.human_model(human_index)
+        handle_x = float(np.asarray(self.box.params.joint_pos)[1, 0])
+        q_robot = _place(robot, ROBOT.soles, YAW_PI, handle_x + self.gap)
+        q_human = _place(human, HUMAN.soles, np.array([1.0, 0.0, 0.0, 0.0]), -handle_x - self.gap)
+        q_box = np.array([0.0, 0.0, float(height), 1.0, 0.0, 0.0, 0.0])
+        out: dict[str, Any] = {"robot": q_robot, "human": q_human, "box": q_box, "torques": {}, "foot_wrenches": {}}
+        out["models"] = {"robot": robot, "human": human, "box": self.box}
+        for spec, model, q in ((ROBOT, robot, q_robot), (HUMAN, human, q_human)):
+            tau, f = feet_statics(model, q, spec.soles)
+            out["torques"][spec.name] = tau
+            out["foot_wrenches"][spec.name] = dict(zip(spec.soles, f))
+        out["solved"], out["label"] = self.solved, self.label
+        return out
+
+
+def torque_vector(model: Model, value: Any) -> np.ndarray | None:
+    """A provider's torques of one agent as a (num_dofs,) array (None when absent or mismatched)."""
+    if value is None:
+        return None
+    topo = model.topology
+    if isinstance(value, dict):
+        out = np.full(topo.num_dofs, np.nan)
+        for name, v in value.items():
+            if name in topo.dof_names:
+                out[topo.dof_index(name)] = float(v)
+        return out
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    return arr if arr.shape == (topo.num_dofs,) else None
+
+
+def default_provider(design_space: DesignSpace, humans: Sequence[HumanChoice]) -> tuple[Provider, str]:
+    """The default posture provider and its name: neutral postures (labelled as not solved)."""
+    return NeutralPostures(design_space, humans), "neutral postures (not solved)"
