@@ -1,0 +1,65 @@
+"""``codesign export``: URDF or MJCF of one candidate of a sweep."""
+
+from __future__ import annotations
+
+import argparse
+
+EPILOG = """\
+examples:
+  codesign export results/screen_small --candidate 17 --format urdf --out robot_17.urdf
+  codesign export results/screen_small --candidate 17 --format mjcf --out robot_17.xml
+
+The candidate id is the 'candidate' column of results/<name>/candidates.parquet
+(and of the Pareto front tables). Masses, inertias and joint origins are those of
+the design, computed from the link shapes and densities.
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "export",
+        help="write the URDF or MJCF of one candidate design of a sweep",
+        description="Rebuild the robot of one candidate from a sweep's results and write it as URDF or MJCF.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("results", metavar="RESULTS", help="results folder of a sweep (results/<name>)")
+    p.add_argument("--candidate", type=int, required=True, metavar="ID", help="candidate id (the 'candidate' column)")
+    p.add_argument("--format", choices=("urdf", "mjcf"), default="urdf", help="output format (default urdf)")
+    p.add_argument("--out", required=True, metavar="PATH", help="file to write")
+    p.set_defaults(func=run, force_x64=True)
+
+
+def export_candidate(results, candidate: int, fmt: str, out) -> str:
+    """Write candidate ``candidate`` of a results folder as ``fmt`` ('urdf' or 'mjcf') to ``out``."""
+    from ..errors import CodesignError
+    from ..sweep.evaluators import design_space
+    from ..sweep.results import candidate_design, results_config
+
+    config = results_config(results)
+    names, pi = candidate_design(results, candidate)
+    space = design_space(config.design, "float64")
+    if tuple(space.names) != names:
+        raise CodesignError(f"{results}: design columns {names} do not match the design space {space.names}")
+    model = space.apply_model(space.validate(pi, check_bounds=False))
+    if fmt == "urdf":
+        from ..urdf import write_urdf
+
+        write_urdf(model, out)
+    elif fmt == "mjcf":
+        try:
+            from ..walking import mjcf
+        except ImportError as e:
+            raise CodesignError(
+                f"MJCF export needs codesign_jax.walking.mjcf (and mujoco), which is not available: {e}"
+            ) from None
+        mjcf.to_xml(model, path=out)
+    else:
+        raise CodesignError(f"format must be 'urdf' or 'mjcf', got {fmt!r}")
+    return str(out)
+
+
+def run(args: argparse.Namespace) -> int:
+    path = export_candidate(args.results, args.candidate, args.format, args.out)
+    print(f"wrote {path} (candidate {args.candidate} of {args.results}, {args.format})")
+    return 0

@@ -1,0 +1,127 @@
+"""``codesign sweep``: evaluate the candidates of a sweep configuration into results/<name>/."""
+
+from __future__ import annotations
+
+import argparse
+
+EPILOG = """\
+examples:
+  codesign sweep sweeps/screen_small.toml            # 512 candidates, fast robot-only screen
+  codesign sweep sweeps/random_large.toml --max-candidates 1000
+  codesign sweep sweeps/screen_small.toml --overwrite # replace results of an older config
+
+Stopping and resuming: every finished chunk is kept (results/<name>/chunks/).
+Run the same command again after a crash or Ctrl-C and it continues where it
+stopped; the final results/<name>/candidates.parquet is the same as that of an
+uninterrupted run. The configuration keys are documented in docs/sweeps.md.
+
+Several processes: give each '--process-index I --process-count P' (same
+shared results folder), or start them under jax.distributed with --distributed.
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="evaluate a design space (chunked, sharded over devices, resumable) into results/<name>/",
+        description="Evaluate every candidate design of a TOML sweep configuration and write one Parquet row per "
+        "candidate to <run.output>/<run.name>/candidates.parquet, with metadata.json beside it.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("config", metavar="CONFIG.toml", help="sweep configuration (see sweeps/ and docs/sweeps.md)")
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace a results folder that holds another configuration's results"
+    )
+    p.add_argument("--max-candidates", type=int, default=None, metavar="N", help="evaluate only the first N candidates")
+    p.add_argument(
+        "--chunk-size",
+        type=int,
+        default=None,
+        metavar="N",
+        help="candidates per chunk (default: run.chunk_size); lower it if the device runs out of memory",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--process-index",
+        type=int,
+        default=None,
+        metavar="I",
+        help="this process's index when several share the chunks",
+    )
+    p.add_argument(
+        "--process-count", type=int, default=None, metavar="P", help="number of processes sharing the chunks"
+    )
+    p.add_argument(
+        "--distributed",
+        action="store_true",
+        help="call jax.distributed.initialize() first (multi-host; see docs/sweeps.md)",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..config import load_config
+    from ..errors import ConfigError
+
+    config = load_config(args.config)
+    if (args.process_index is None) != (args.process_count is None):
+        raise ConfigError("give both --process-index and --process-count, or neither")
+    import jax
+
+    if config.run.precision == "float64":
+        jax.config.update("jax_enable_x64", True)
+    if args.distributed:
+        jax.distributed.initialize()
+    from ..sweep import run_sweep
+
+    summary = run_sweep(
+        config,
+        overwrite=args.overwrite,
+        max_candidates=args.max_candidates,
+        chunk_size=args.chunk_size,
+        process_index=args.process_index,
+        process_count=args.process_count,
+        progress=not args.no_progress,
+    )
+    _print_summary(summary)
+    return 0
+
+
+def _print_summary(s) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    t = Table(title=f"sweep {s.path.name}", show_header=False)
+    t.add_row("candidates", f"{s.n_candidates}")
+    t.add_row("chunks", f"{s.num_chunks} ({s.computed_chunks} computed now, {s.reused_chunks} kept from before)")
+    t.add_row("compile", f"{s.compile_s:.2f} s")
+    t.add_row(
+        "evaluate",
+        f"{s.evaluate_s:.2f} s" + (f"  ({s.candidates_per_s:,.0f} candidates/s)" if s.evaluate_s > 0 else ""),
+    )
+    t.add_row("total", f"{s.total_s:.2f} s")
+    t.add_row(
+        "results",
+        str(s.path / "candidates.parquet") if s.merged else f"{s.path} (chunks of other processes still missing)",
+    )
+    console.print(t)
+    if not s.merged:
+        return
+    import pandas as pd
+
+    df = pd.read_parquet(s.path / "candidates.parquet")
+    stats = Table(title="metrics over candidates")
+    for col in ("column", "min", "median", "max", "non-finite"):
+        stats.add_column(col, justify="right" if col != "column" else "left")
+    metric_cols = [c for c in df.columns if c != "candidate"]
+    for c in metric_cols[:24]:
+        x = df[c].to_numpy(dtype=float)
+        bad = int((~pd.notna(x)).sum())
+        stats.add_row(
+            c, f"{pd.Series(x).min():.4g}", f"{pd.Series(x).median():.4g}", f"{pd.Series(x).max():.4g}", str(bad)
+        )
+    if len(metric_cols) > 24:
+        stats.caption = f"... and {len(metric_cols) - 24} more columns"
+    console.print(stats)

@@ -1,0 +1,405 @@
+"""The sweep engine: chunked, sharded over local devices, resumable, written as Parquet.
+
+Candidates ``0 .. n-1`` are cut into chunks of ``chunk_size`` (chunk ``k`` holds
+candidates ``[k * chunk_size, (k + 1) * chunk_size)``). Each chunk's designs come
+from the sampler by index, are sharded along the candidate axis over the local
+devices (padded to the compiled batch, padding dropped), evaluated by one
+compiled function, and written atomically (temporary file, fsync, ``os.replace``)
+as ``chunks/chunk_000123.parquet`` plus a sidecar ``chunk_000123.json`` with its
+row range and SHA-256. A chunk counts as done only when the sidecar matches the
+file, so a chunk cut short by a kill, a full disk or a corruption is computed
+again, never read. At the end the chunks are merged into ``candidates.parquet``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import SweepConfig
+from .evaluators import Evaluator, make_evaluator
+from .results import CANDIDATES, CHUNKS, FORMAT, METADATA, ResultsError, read_metadata
+from .samplers import Sampler
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSummary:
+    """What one ``run_sweep`` call did (timings of this call only)."""
+
+    path: Path
+    n_candidates: int
+    num_chunks: int
+    computed_chunks: int
+    reused_chunks: int
+    merged: bool
+    compile_s: float
+    evaluate_s: float
+    total_s: float
+    candidates_per_s: float  # computed candidates per second of evaluation (compile excluded)
+    columns: tuple[str, ...]
+
+
+def process_chunk_range(num_chunks: int, process_index: int, process_count: int) -> range:
+    """Contiguous chunk indices of one process out of ``process_count`` (balanced to within one)."""
+    if not 0 <= process_index < process_count:
+        raise ResultsError(f"process index {process_index} not in [0, {process_count})")
+    return range(num_chunks * process_index // process_count, num_chunks * (process_index + 1) // process_count)
+
+
+# ---- atomic files --------------------------------------------------------------------
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` so that a reader sees either the old file or the whole new one."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    _fsync_dir(path.parent)
+
+
+def _parquet_bytes(table) -> bytes:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd")
+    return sink.getvalue().to_pybytes()
+
+
+def _chunk_paths(out: Path, k: int) -> tuple[Path, Path]:
+    base = out / CHUNKS / f"chunk_{k:06d}"
+    return base.with_suffix(".parquet"), base.with_suffix(".json")
+
+
+def chunk_is_valid(out: Path, k: int, start: int, count: int, config_hash: str) -> bool:
+    """Whether chunk ``k`` exists, covers ``[start, start + count)`` of this config and matches its checksum."""
+    data_path, side_path = _chunk_paths(out, k)
+    try:
+        side = json.loads(side_path.read_text())
+        if (side.get("start"), side.get("count"), side.get("config_hash")) != (start, count, config_hash):
+            return False
+        return hashlib.sha256(data_path.read_bytes()).hexdigest() == side.get("sha256")
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _write_chunk(out: Path, k: int, start: int, table, config_hash: str) -> None:
+    data_path, side_path = _chunk_paths(out, k)
+    data = _parquet_bytes(table)
+    atomic_write_bytes(data_path, data)
+    side = {
+        "chunk": k,
+        "start": start,
+        "count": table.num_rows,
+        "sha256": hashlib.sha256(data).hexdigest(),
+        "config_hash": config_hash,
+    }
+    # The sidecar goes last: a kill between the two writes leaves a chunk without one, which is recomputed.
+    atomic_write_bytes(side_path, json.dumps(side).encode())
+
+
+# ---- metadata ------------------------------------------------------------------------
+def _versions() -> dict[str, str]:
+    from importlib import metadata
+
+    out = {}
+    for pkg in ("codesign_jax", "jax", "jaxlib", "numpy", "scipy", "pyarrow", "pandas", "polars"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def _git_commit() -> str | None:
+    here = Path(__file__).resolve().parent
+    try:
+        res = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return res.stdout.strip() or None if res.returncode == 0 else None
+
+
+def _prepare_folder(out: Path, config: SweepConfig, overwrite: bool) -> None:
+    """Create ``out`` or check that it holds this config's sweep; ``overwrite`` clears it first."""
+    if out.exists() and not out.is_dir():
+        raise ResultsError(f"{out} exists and is not a folder")
+    if out.exists() and any(out.iterdir()):
+        try:
+            old = read_metadata(out)
+            same = old.get("config_hash") == config.hash()
+            why = f"it holds results of a different configuration (hash {old.get('config_hash')}, this one {config.hash()}, from {old.get('source')})"
+        except ResultsError as e:
+            same, why = False, f"it is not a results folder of a sweep ({e})"
+        if not same and not overwrite:
+            raise ResultsError(
+                f"refusing to write into {out}: {why}; pass --overwrite (overwrite=True) to replace it, or change run.name"
+            )
+        if overwrite:
+            for name in (CHUNKS, "pareto"):
+                shutil.rmtree(out / name, ignore_errors=True)
+            for name in (CANDIDATES, METADATA):
+                (out / name).unlink(missing_ok=True)
+    (out / CHUNKS).mkdir(parents=True, exist_ok=True)
+
+
+def _write_metadata(out: Path, payload: dict[str, Any]) -> None:
+    atomic_write_bytes(out / METADATA, (json.dumps(payload, indent=2, default=str) + "\n").encode())
+
+
+# ---- evaluation ----------------------------------------------------------------------
+class _Runner:
+    """One compiled, sharded evaluation of fixed batch size over the given devices."""
+
+    def __init__(self, evaluator: Evaluator, batch: int, devices: Sequence[Any]) -> None:
+        import jax
+        from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+        if evaluator.dtype == "float64" and not jax.config.jax_enable_x64:
+            raise ResultsError(
+                "run.precision = 'float64' needs 64-bit JAX: run 'codesign --x64 sweep ...' or jax.config.update('jax_enable_x64', True) first"
+            )
+        nd = len(devices)
+        self.batch = -(-batch // nd) * nd  # a multiple of the device count
+        self.dtype = np.dtype(evaluator.dtype)
+        self.sharding = NamedSharding(Mesh(np.asarray(devices), ("candidates",)), PartitionSpec("candidates"))
+        t0 = time.perf_counter()
+        spec = jax.ShapeDtypeStruct((self.batch, len(evaluator.design_names)), self.dtype, sharding=self.sharding)
+        self.compiled = jax.jit(evaluator.fn).lower(spec).compile()
+        self.compile_s = time.perf_counter() - t0
+
+    def submit(self, designs: np.ndarray):
+        """Start evaluating designs (m <= batch, n) asynchronously; padding repeats the last row."""
+        import jax
+
+        m = designs.shape[0]
+        padded = (
+            np.concatenate([designs, np.repeat(designs[-1:], self.batch - m, axis=0)]) if m < self.batch else designs
+        )
+        return m, self.compiled(jax.device_put(padded.astype(self.dtype), self.sharding))
+
+    @staticmethod
+    def fetch(pending) -> dict[str, np.ndarray]:
+        import jax
+
+        m, out = pending
+        return {k: np.asarray(v)[:m] for k, v in jax.device_get(dict(out)).items()}
+
+
+def _table(evaluator: Evaluator, ids: np.ndarray, designs: np.ndarray, metrics: dict[str, np.ndarray]):
+    import pyarrow as pa
+
+    cols: dict[str, Any] = {"candidate": pa.array(ids, pa.int64())}
+    for j, name in enumerate(evaluator.design_names):
+        cols[name] = pa.array(designs[:, j], pa.float64())
+    for name in evaluator.metric_names:
+        arr = metrics[name]
+        flat = arr.reshape(arr.shape[0], -1)
+        if arr.dtype.kind == "f":
+            flat = flat.astype(np.float64)
+        for j, col in enumerate(evaluator.columns(name, arr.shape[1:])):
+            cols[col] = pa.array(flat[:, j])
+    return pa.table(cols)
+
+
+def _merge(out: Path, num_chunks: int, chunk_size: int, n: int) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tables = [pq.read_table(_chunk_paths(out, k)[0]) for k in range(num_chunks)]
+    table = pa.concat_tables(tables)
+    ids = table.column("candidate").to_numpy()
+    if not np.array_equal(ids, np.arange(n)):
+        raise ResultsError(f"{out}: merged chunks do not hold candidates 0..{n - 1} in order")
+    atomic_write_bytes(out / CANDIDATES, _parquet_bytes(table))
+
+
+def run_sweep(
+    config: SweepConfig,
+    *,
+    overwrite: bool = False,
+    max_candidates: int | None = None,
+    chunk_size: int | None = None,
+    devices: Sequence[Any] | None = None,
+    evaluator: Evaluator | None = None,
+    process_index: int | None = None,
+    process_count: int | None = None,
+    progress: bool = True,
+) -> SweepSummary:
+    """Evaluate the configured candidates into ``<run.output>/<run.name>/``, resuming finished chunks.
+
+    Args:
+        config: the sweep configuration.
+        overwrite: start afresh: clear the results folder (even one of a different configuration).
+        max_candidates: evaluate only candidates ``0 .. max_candidates - 1``.
+        chunk_size: candidates per chunk (default ``run.chunk_size``).
+        devices: devices to shard over (default: ``jax.local_devices()``).
+        evaluator: use this evaluator instead of the registered one of ``task.kind``.
+        process_index, process_count: this process's share of the chunks
+            (default: ``jax.process_index()`` / ``jax.process_count()``).
+        progress: show a progress bar (stderr) with rate and ETA.
+
+    Returns:
+        A :class:`SweepSummary`; ``merged`` is True once ``candidates.parquet`` is written.
+
+    Raises:
+        ResultsError: the folder holds another configuration's results (and not ``overwrite``).
+        ConfigError: no evaluator for the task kind.
+    """
+    import jax
+
+    t_start = time.perf_counter()
+    n = config.sampler.n if max_candidates is None else max(1, min(config.sampler.n, int(max_candidates)))
+    cs = int(chunk_size or config.run.chunk_size)
+    if cs < 1:
+        raise ResultsError(f"chunk size must be >= 1, got {cs}")
+    config = config.replace_run(chunk_size=cs)
+    chash = config.hash()
+    out = config.output_dir
+    pi = jax.process_index() if process_index is None else process_index
+    pc = jax.process_count() if process_count is None else process_count
+    evaluator = evaluator or make_evaluator(config)
+    devices = list(devices or jax.local_devices())
+    num_chunks = -(-n // cs)
+    mine = process_chunk_range(num_chunks, pi, pc)
+
+    _prepare_folder(out, config, overwrite)
+    base_meta = {
+        "format": FORMAT,
+        "name": config.run.name,
+        "source": config.source,
+        "config_hash": chash,
+        "config": config.to_dict(),
+        "design_names": list(evaluator.design_names),
+        "metric_names": list(evaluator.metric_names),
+        "evaluator": {"kind": config.task.kind, "description": evaluator.description},
+        "n_candidates": n,
+        "chunk_size": cs,
+        "num_chunks": num_chunks,
+    }
+    if pi == 0 or not (out / METADATA).exists():
+        _write_metadata(out, {**base_meta, "status": "running"})
+
+    def bounds(k: int) -> tuple[int, int]:
+        return k * cs, min(cs, n - k * cs)
+
+    todo = [k for k in mine if not chunk_is_valid(out, k, *bounds(k), chash)]
+    sampler = Sampler(config.design, config.sampler)
+    compile_s = evaluate_s = 0.0
+    columns: tuple[str, ...] = ()
+    if todo:
+        runner = _Runner(evaluator, min(cs, n), devices)
+        compile_s = runner.compile_s
+        from tqdm.auto import tqdm
+
+        done = sum(bounds(k)[1] for k in mine) - sum(bounds(k)[1] for k in todo)
+        bar = tqdm(
+            total=sum(bounds(k)[1] for k in mine),
+            initial=done,
+            unit="cand",
+            unit_scale=True,
+            desc=f"sweep {config.run.name}",
+            disable=not progress,
+            smoothing=0.1,
+        )
+        throttle = float(os.environ.get("CODESIGN_SWEEP_THROTTLE_S", "0") or 0)
+        sampler.designs(np.arange(1))  # warm-up: the first call imports scipy.stats, keep it out of the timing
+        t_eval = time.perf_counter()
+        pending = None
+
+        def finish(item) -> None:
+            nonlocal columns
+            k, ids, designs, handle = item
+            table = _table(evaluator, ids, designs, runner.fetch(handle))
+            columns = tuple(table.column_names)
+            _write_chunk(out, k, int(ids[0]), table, chash)
+            bar.update(len(ids))
+            if throttle:
+                time.sleep(throttle)
+
+        try:
+            for k in todo:
+                start, count = bounds(k)
+                ids = np.arange(start, start + count)
+                designs = sampler.designs(ids)
+                # Dispatch chunk k before writing chunk k-1: host work overlaps device work.
+                item = (k, ids, designs, runner.submit(designs))
+                if pending is not None:
+                    finish(pending)
+                pending = item
+            if pending is not None:
+                finish(pending)
+        finally:
+            bar.close()
+        evaluate_s = time.perf_counter() - t_eval
+
+    if pc > 1 and process_count is None:
+        from jax.experimental import multihost_utils
+
+        multihost_utils.sync_global_devices(f"codesign sweep {config.run.name}")
+    complete = all(chunk_is_valid(out, k, *bounds(k), chash) for k in range(num_chunks))
+    merged = False
+    if complete and (pi == 0 or process_count is not None):
+        _merge(out, num_chunks, cs, n)
+        merged = True
+    computed = sum(bounds(k)[1] for k in todo)
+    rate = computed / evaluate_s if evaluate_s > 0 else 0.0
+    total_s = time.perf_counter() - t_start
+    if merged:
+        import pyarrow.parquet as pq
+
+        columns = tuple(pq.read_schema(out / CANDIDATES).names)
+        _write_metadata(
+            out,
+            {
+                **base_meta,
+                "status": "complete",
+                "columns": list(columns),
+                "versions": _versions(),
+                "git_commit": _git_commit(),
+                "devices": [str(d) for d in devices],
+                "device_kind": getattr(devices[0], "device_kind", devices[0].platform),
+                "process_count": pc,
+                "timings": {
+                    "compile_s": compile_s,
+                    "evaluate_s": evaluate_s,
+                    "total_s": total_s,
+                    "computed_candidates": computed,
+                    "computed_chunks": len(todo),
+                    "reused_chunks": len(mine) - len(todo),
+                    "candidates_per_s": rate,
+                },
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            },
+        )
+    return SweepSummary(
+        out, n, num_chunks, len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, total_s, rate, columns
+    )
