@@ -129,6 +129,8 @@ class ViewerApp:
             host=self.host, port=self.port, label=f"codesign: {self.results.name}", verbose=False
         )
         self.server.scene.set_up_direction("+z")
+        self.server.initial_camera.position = (2.4, -2.6, 1.9)
+        self.server.initial_camera.look_at = (0.0, 0.0, 0.75)
         self.server.scene.add_grid("/ground", width=4.0, height=4.0, cell_size=0.25, section_size=1.0)
         self.gui = build_panels(self)
         self.refresh()

@@ -191,10 +191,13 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     if len(pts) < 3:
         return pts
 
+    def cross(o, a, b) -> float:
+        return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+
     def half(seq):
         out: list[np.ndarray] = []
         for p in seq:
-            while len(out) >= 2 and np.cross(out[-1] - out[-2], p - out[-2]) <= 0:
+            while len(out) >= 2 and cross(out[-2], out[-1], p) <= 0:
                 out.pop()
             out.append(p)
         return out[:-1]
@@ -248,7 +251,8 @@ class AgentMarkers:
         self.scene, self.prefix, self.color = scene, prefix, color
         self.root = scene.add_frame(prefix, show_axes=False)
         self.com = scene.add_icosphere(f"{prefix}/com", radius=0.03, color=color, subdivisions=2)
-        self.com_ground = scene.add_icosphere(f"{prefix}/com_ground", radius=0.015, color=color, subdivisions=1)
+        self.com_ground = scene.add_icosphere(f"{prefix}/com_ground", radius=0.02, color=color, subdivisions=1)
+        self.com_line: Any = None
         self.polygon: Any = None
         self.arrows: Any = None
 
@@ -264,6 +268,10 @@ class AgentMarkers:
         kin, c, _, _ = agent_terms(model, q)
         self.com.position = c
         self.com_ground.position = np.array([c[0], c[1], GROUND_EPS])
+        drop = np.array([[c, [c[0], c[1], GROUND_EPS]]])
+        self.com_line = self.scene.add_line_segments(
+            f"{self.prefix}/com_line", points=drop, colors=self.color, thickness=0.006
+        )
         loop = support_polygon(model, kin, foot_links)
         if len(loop) >= 2:
             seg = np.stack([loop[:-1], loop[1:]], axis=1)
