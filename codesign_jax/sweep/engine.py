@@ -194,6 +194,8 @@ class _Runner:
         t0 = time.perf_counter()
         spec = jax.ShapeDtypeStruct((self.batch, len(evaluator.design_names)), self.dtype, sharding=self.sharding)
         self.compiled = jax.jit(evaluator.fn).lower(spec).compile()
+        # One warm-up call: the first execution pays one-off set-up that is not evaluation.
+        jax.block_until_ready(self.submit(np.ones((1, len(evaluator.design_names))))[1])
         self.compile_s = time.perf_counter() - t0
 
     def submit(self, designs: np.ndarray):
@@ -212,6 +214,29 @@ class _Runner:
 
         m, out = pending
         return {k: np.asarray(v)[:m] for k, v in jax.device_get(dict(out)).items()}
+
+
+_RUNNERS: dict[tuple, tuple[Evaluator, _Runner]] = {}
+_EVALUATORS: dict[str, Evaluator] = {}
+
+
+def _runner(evaluator: Evaluator, batch: int, devices: Sequence[Any]) -> _Runner:
+    """A compiled runner, reused across sweeps in one process (tests, notebooks, resumed runs)."""
+    key = (id(evaluator.fn), evaluator.dtype, batch, tuple(devices))
+    hit = _RUNNERS.get(key)
+    if hit is not None and hit[0] is evaluator:
+        return hit[1]
+    runner = _Runner(evaluator, batch, devices)
+    _RUNNERS[key] = (evaluator, runner)  # the evaluator is kept so that id(fn) stays unique
+    return runner
+
+
+def _evaluator(config: SweepConfig) -> Evaluator:
+    # Factories are pure functions of the result-relevant config, so the hash is a sound key.
+    key = f"{config.task.kind}:{config.hash()}"
+    if key not in _EVALUATORS:
+        _EVALUATORS[key] = make_evaluator(config)
+    return _EVALUATORS[key]
 
 
 def _table(evaluator: Evaluator, ids: np.ndarray, designs: np.ndarray, metrics: dict[str, np.ndarray]):
@@ -286,7 +311,7 @@ def run_sweep(
     out = config.output_dir
     pi = jax.process_index() if process_index is None else process_index
     pc = jax.process_count() if process_count is None else process_count
-    evaluator = evaluator or make_evaluator(config)
+    evaluator = evaluator or _evaluator(config)
     devices = list(devices or jax.local_devices())
     num_chunks = -(-n // cs)
     mine = process_chunk_range(num_chunks, pi, pc)
@@ -316,8 +341,9 @@ def run_sweep(
     compile_s = evaluate_s = 0.0
     columns: tuple[str, ...] = ()
     if todo:
-        runner = _Runner(evaluator, min(cs, n), devices)
-        compile_s = runner.compile_s
+        t0 = time.perf_counter()
+        runner = _runner(evaluator, min(cs, n), devices)
+        compile_s = time.perf_counter() - t0
         from tqdm.auto import tqdm
 
         done = sum(bounds(k)[1] for k in mine) - sum(bounds(k)[1] for k in todo)

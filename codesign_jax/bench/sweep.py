@@ -1,0 +1,138 @@
+"""``codesign bench sweep``: candidates per second of the sweep engine and its scaling.
+
+Times whole sweeps (sampling, sharded evaluation, Parquet chunk writes, merge)
+of the ``screen`` evaluator at growing candidate counts, with compile time
+reported apart, next to the bare compiled evaluation of one chunk (the
+engine's overhead is the difference). When a ``lifting`` evaluator is
+registered, it also times sweeps over humans x heights; otherwise that part
+is skipped with a note.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+
+import numpy as np
+
+from ._common import write_json
+
+SCREEN = """\
+[run]
+name = "bench_screen"
+chunk_size = {chunk}
+precision = "{precision}"
+output = "{out}"
+[sampler]
+kind = "uniform"
+n = {n}
+[task]
+kind = "screen"
+"""
+
+LIFTING = """\
+[run]
+name = "bench_lifting"
+chunk_size = {chunk}
+precision = "float32"
+output = "{out}"
+[sampler]
+kind = "uniform"
+n = {n}
+[humans]
+subjects = {subjects}
+[task]
+kind = "lifting"
+heights = {heights}
+"""
+
+
+def _sweep_rate(text: str, n: int, chunk: int) -> dict:
+    from ..config import loads_config
+    from ..sweep import run_sweep
+
+    cfg = loads_config(text)
+    t0 = time.perf_counter()
+    s = run_sweep(cfg, overwrite=True, max_candidates=n, chunk_size=chunk, progress=False)
+    wall = time.perf_counter() - t0
+    return {
+        "candidates": n,
+        "chunk_size": chunk,
+        "compile_s": s.compile_s,
+        "evaluate_s": s.evaluate_s,
+        "wall_s": wall,
+        "candidates_per_s": s.candidates_per_s,
+    }
+
+
+def main(args) -> None:
+    import jax
+
+    from ..config import loads_config
+    from ..sweep import make_evaluator, registered_kinds
+    from ..sweep.engine import _evaluator, _runner
+
+    precision = "float64" if jax.config.jax_enable_x64 else "float32"
+    quick = bool(getattr(args, "quick", False))
+    max_batch = getattr(args, "max_batch", None)
+    counts = [256, 1024] if quick else [1024, 4096, 16384, 65536]
+    if max_batch:
+        counts = [c for c in counts if c <= max_batch] or [max_batch]
+    chunk = min(counts[-1], 256 if quick else 4096)
+    tmp = tempfile.mkdtemp(prefix="codesign_bench_sweep_")
+    payload: dict = {"devices": [str(d) for d in jax.devices()], "precision": precision}
+    try:
+        screen = []
+        for n in counts:
+            text = SCREEN.format(chunk=chunk, precision=precision, out=tmp, n=max(counts))
+            row = _sweep_rate(text, n, chunk)
+            screen.append(row)
+            print(
+                f"screen sweep: {n:>7} candidates  {row['candidates_per_s']:>10,.0f} cand/s  (compile {row['compile_s']:.2f} s, evaluate {row['evaluate_s']:.3f} s)"
+            )
+        # The bare compiled evaluator on one chunk (already on the devices): the engine's overhead is the rest.
+        cfg = loads_config(SCREEN.format(chunk=chunk, precision=precision, out=tmp, n=max(counts)))
+        runner = _runner(_evaluator(cfg), chunk, list(jax.local_devices()))
+        x = jax.device_put(np.ones((runner.batch, len(cfg.design.names)), runner.dtype), runner.sharding)
+        times = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            jax.block_until_ready(runner.compiled(x))
+            times.append(time.perf_counter() - t0)
+        bare = {
+            "batch": runner.batch,
+            "run_s": float(np.median(times)),
+            "candidates_per_s": runner.batch / float(np.median(times)),
+        }
+        print(f"bare screen evaluator, batch {runner.batch}: {bare['candidates_per_s']:,.0f} cand/s")
+        payload["screen"] = {
+            "sweeps": screen,
+            "bare_evaluator": bare,
+            "engine_efficiency": screen[-1]["candidates_per_s"] / bare["candidates_per_s"],
+        }
+
+        if "lifting" in registered_kinds():
+            rows = []
+            grid = [(1, 1), (4, 1), (4, 8)] if quick else [(1, 1), (4, 1), (1, 8), (4, 8)]
+            n = 64 if quick else 1024
+            for n_heights, n_humans in grid:
+                heights = [0.8, 1.0, 1.2, 1.5][:n_heights]
+                text = LIFTING.format(
+                    chunk=min(n, 256), out=tmp, n=n, subjects=list(range(1, n_humans + 1)), heights=heights
+                )
+                make_evaluator(loads_config(text))  # fail early with the registry's message if it breaks
+                row = _sweep_rate(text, n, min(n, 256))
+                row.update(heights=n_heights, humans=n_humans)
+                rows.append(row)
+                print(
+                    f"lifting sweep: {n} candidates x {n_heights} heights x {n_humans} humans: {row['candidates_per_s']:,.1f} cand/s"
+                )
+            payload["lifting"] = rows
+        else:
+            payload["lifting"] = None
+            payload["note"] = "no 'lifting' evaluator registered: scaling with humans and heights skipped"
+            print(payload["note"])
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    write_json(getattr(args, "out", "results/bench"), "sweep", payload)
