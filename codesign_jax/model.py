@@ -360,6 +360,7 @@ def reduce_model(model: Model, joints: Sequence[str], locked: dict[str, float] |
         raise ModelError(f"model '{topo.name}': joints both kept and locked: {sorted(both)}")
     keep = set(joints)
     types = list(topo.joint_types)
+    axes = list(topo.joint_axes)
     joint_pos = np.array(p.joint_pos, dtype=float)
     joint_rot = np.array(p.joint_rot, dtype=float)
     keep_dofs = []
@@ -375,7 +376,10 @@ def reduce_model(model: Model, joints: Sequence[str], locked: dict[str, float] |
         else:
             joint_rot[link] = joint_rot[link] @ np.asarray(axis_angle_to_matrix(jnp.asarray(axis), jnp.asarray(value)))
         types[link] = "fixed"
-    new_topo = dataclasses.replace(topo, joint_types=tuple(types))
+        # Fixed joints carry the axis read_urdf gives them, so that a reduced model
+        # written to URDF and read back has the same (stackable) topology.
+        axes[link] = (1.0, 0.0, 0.0)
+    new_topo = dataclasses.replace(topo, joint_types=tuple(types), joint_axes=tuple(axes))
     keep_dofs = np.asarray(keep_dofs, dtype=np.int32)
     dtype = p.mass.dtype
     new_params = p.replace(

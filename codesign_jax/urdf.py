@@ -179,7 +179,12 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
         norm = np.linalg.norm(axis)
         if not np.isfinite(norm) or norm < 1e-12:
             raise URDFError(f"joint '{jname}' has a zero or non-finite axis {axis}")
-        axes.append(tuple(float(a) for a in axis / norm))
+        # Dividing an axis that is already unit length (e.g. one write_urdf wrote)
+        # changes its last bits, and a read-back model would not equal (or stack
+        # with) the one written.
+        if abs(norm - 1.0) > 1e-12:
+            axis = axis / norm
+        axes.append(tuple(float(a) for a in axis))
         lim = je.find("limit")
         lo, hi, ef, ve_ = -np.inf, np.inf, np.inf, np.inf
         if lim is not None:

@@ -28,7 +28,16 @@ _fk = jax.jit(forward_kinematics)
 _gravity = jax.jit(gravity_vector)
 _vgravity = jax.jit(jax.vmap(gravity_vector))
 
-SEGMENTS = ("RightUpperLeg", "RightLowerLeg", "RightUpperArm", "RightForeArm", "LeftUpperLeg", "LeftLowerLeg", "RightHand", "RightFoot")
+SEGMENTS = (
+    "RightUpperLeg",
+    "RightLowerLeg",
+    "RightUpperArm",
+    "RightForeArm",
+    "LeftUpperLeg",
+    "LeftLowerLeg",
+    "RightHand",
+    "RightFoot",
+)
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +78,16 @@ def test_reference_humans_load(references, human_dir):
         assert topo.link_names[0] == "Pelvis" and topo.floating_base
         # The files round masses to 5 digits; total = stated subject mass.
         assert float(model.total_mass()) == pytest.approx(REFERENCE_SUBJECTS[s].mass_kg, abs=1e-3)
-        for frame in ("LeftSole", "RightSole", "LeftHandCOM", "RightHandCOM", "LeftToe", "RightToe", "LeftHand", "RightHand"):
+        for frame in (
+            "LeftSole",
+            "RightSole",
+            "LeftHandCOM",
+            "RightHandCOM",
+            "LeftToe",
+            "RightToe",
+            "LeftHand",
+            "RightHand",
+        ):
             topo.link_index(frame)
     full = reference_human(4, joints=None, reference_dir=human_dir)
     assert full.topology.num_dofs == 48
@@ -89,7 +107,10 @@ def test_sole_frames_on_foot_bottom(source, references):
         foot, sole = topo.link_index(f"{side}Foot"), topo.link_index(f"{side}Sole")
         # Box corners in the foot frame; the bottom face is the four lowest along the foot z.
         signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)]) * 0.5
-        corners = np.asarray(p.visual_pos[foot]) + (signs * np.asarray(p.visual_size[foot])) @ np.asarray(p.visual_rot[foot]).T
+        corners = (
+            np.asarray(p.visual_pos[foot])
+            + (signs * np.asarray(p.visual_size[foot])) @ np.asarray(p.visual_rot[foot]).T
+        )
         bottom = corners[np.argsort(corners[:, 2])[:4]]
         assert np.ptp(bottom[:, 2]) < 1e-12  # a face normal to the foot z
         sole_in_foot = np.asarray(kin.R[foot]).T @ np.asarray(kin.p[sole] - kin.p[foot])
@@ -128,7 +149,9 @@ def test_generated_human_mass_height_segments(subject, references):
         r, g = np.asarray(ref.params.visual_size[i]), np.asarray(gen.params.visual_size[i])
         np.testing.assert_allclose(g[r > 0], r[r > 0], rtol=0.12, err_msg=seg)
         # Segment masses from the same fractions as the files.
-        assert float(gen.params.mass[i]) == pytest.approx(float(ref.params.mass[i]) * mass / float(ref.total_mass()), rel=1e-4)
+        assert float(gen.params.mass[i]) == pytest.approx(
+            float(ref.params.mass[i]) * mass / float(ref.total_mass()), rel=1e-4
+        )
 
 
 def test_generator_ratios_are_the_least_squares_fit(references):
@@ -149,10 +172,18 @@ def test_generated_inertia_is_the_solid_shape():
     topo, p = gen.topology, gen.params
     i = topo.link_index("RightUpperLeg")  # cylinder along the link z
     m, (r, length, _) = float(p.mass[i]), np.asarray(p.visual_size[i])
-    np.testing.assert_allclose(np.diag(p.inertia[i]), [m * (3 * r**2 + length**2) / 12, m * (3 * r**2 + length**2) / 12, m * r**2 / 2], rtol=1e-12)
+    np.testing.assert_allclose(
+        np.diag(p.inertia[i]),
+        [m * (3 * r**2 + length**2) / 12, m * (3 * r**2 + length**2) / 12, m * r**2 / 2],
+        rtol=1e-12,
+    )
     i = topo.link_index("RightUpperArm")  # cylinder along the link y
     m, (r, length, _) = float(p.mass[i]), np.asarray(p.visual_size[i])
-    np.testing.assert_allclose(np.asarray(p.inertia[i]), np.diag([m * (3 * r**2 + length**2) / 12, m * r**2 / 2, m * (3 * r**2 + length**2) / 12]), atol=1e-15)
+    np.testing.assert_allclose(
+        np.asarray(p.inertia[i]),
+        np.diag([m * (3 * r**2 + length**2) / 12, m * r**2 / 2, m * (3 * r**2 + length**2) / 12]),
+        atol=1e-15,
+    )
     np.testing.assert_allclose(p.com, p.visual_pos)
 
 
@@ -164,7 +195,9 @@ def test_generated_topology_equals_reference(references, human_dir):
     assert gen48.topology == ref48.topology
     np.testing.assert_array_equal(gen48.params.lower, ref48.params.lower)
     np.testing.assert_array_equal(gen48.params.upper, ref48.params.upper)
-    np.testing.assert_allclose(ref48.params.visual_rot, gen48.params.visual_rot, atol=1e-5)  # files write pi/2 as 1.5708
+    np.testing.assert_allclose(
+        ref48.params.visual_rot, gen48.params.visual_rot, atol=1e-5
+    )  # files write pi/2 as 1.5708
     mixed = stack_models([references[1], gen, references[4]])
     assert mixed.batch_shape == (3,)
 
@@ -247,14 +280,21 @@ def test_box_closed_form_and_reference():
     box = box_load()
     p = box.params
     a, b, c, m = 0.5, 0.5, 0.025, 5.0
-    np.testing.assert_allclose(p.inertia[0], np.diag([m * (b**2 + c**2) / 12, m * (a**2 + c**2) / 12, m * (a**2 + b**2) / 12]), rtol=1e-14)
+    np.testing.assert_allclose(
+        p.inertia[0], np.diag([m * (b**2 + c**2) / 12, m * (a**2 + c**2) / 12, m * (a**2 + b**2) / 12]), rtol=1e-14
+    )
     assert float(box.total_mass()) == m and box.topology.nq == 7 and box.topology.nv == 6
     ref = read_urdf(reference_path("robot", "box_idyn.urdf"))
     rt = ref.topology
     assert float(ref.params.mass[0]) == m
     np.testing.assert_allclose(ref.params.visual_size[rt.link_index("base_link")], p.visual_size[0])
     # The file's side 2 (x > 0) is the robot's, side 1 the human's; "left" is +y.
-    pairs = {"handle_robot_left": "side2_left_dummy_link", "handle_robot_right": "side2_right_dummy_link", "handle_human_left": "side1_left_dummy_link", "handle_human_right": "side1_right_dummy_link"}
+    pairs = {
+        "handle_robot_left": "side2_left_dummy_link",
+        "handle_robot_right": "side2_right_dummy_link",
+        "handle_human_left": "side1_left_dummy_link",
+        "handle_human_right": "side1_right_dummy_link",
+    }
     kin, kin_ref = _fk(box, box.neutral()), _fk(ref, ref.neutral())
     for ours, theirs in pairs.items():
         np.testing.assert_allclose(kin.p[box.topology.link_index(ours)], kin_ref.p[rt.link_index(theirs)], atol=1e-15)

@@ -359,6 +359,10 @@ def generated_params(height_m, mass_kg, dtype=None):
     )
 
 
+# One compiled program per dtype instead of dozens of eagerly dispatched ops per call.
+_generated_params_jit = jax.jit(generated_params, static_argnames=("dtype",))
+
+
 def generate_human(
     height_m: float, mass_kg: float, joints: Sequence[str] | None = PAPER_HUMAN_JOINTS, dtype=None
 ) -> Model:
@@ -377,7 +381,8 @@ def generate_human(
     m = _check_range("mass_kg", mass_kg, *MASS_RANGE, "kg")
     joints = _check_joints(joints)
     topo, _ = _template()
-    return _finish(Model(topo, generated_params(h, m, dtype)), joints)
+    dtype = _dtype(dtype)
+    return _finish(Model(topo, _generated_params_jit(h, m, dtype.name)), joints)
 
 
 def human_population(
