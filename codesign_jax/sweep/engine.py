@@ -357,7 +357,9 @@ def run_sweep(
             smoothing=0.1,
         )
         throttle = float(os.environ.get("CODESIGN_SWEEP_THROTTLE_S", "0") or 0)
-        sampler.designs(np.arange(1))  # warm-up: the first call imports scipy.stats, keep it out of the timing
+        # Warm-up: first calls import scipy.stats and pyarrow.parquet; keep that out of the timing.
+        sampler.designs(np.arange(1))
+        import pyarrow.parquet  # noqa: F401
         t_eval = time.perf_counter()
         pending = None
 
