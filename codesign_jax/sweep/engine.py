@@ -360,6 +360,7 @@ def run_sweep(
         # Warm-up: first calls import scipy.stats and pyarrow.parquet; keep that out of the timing.
         sampler.designs(np.arange(1))
         import pyarrow.parquet  # noqa: F401
+
         t_eval = time.perf_counter()
         pending = None
 
