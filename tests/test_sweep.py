@@ -320,3 +320,26 @@ def test_cli_pareto_and_export(screen_run, tmp_path, capsys):
     )
     mj = mujoco.MjModel.from_xml_path(str(tmp_path / "c.xml"))
     assert mj.nbody > 10
+
+
+def test_batch_halves_until_it_fits_memory(tmp_path, monkeypatch):
+    from codesign_jax.sweep import engine
+
+    cfg = _config(tmp_path, name="oom")
+    ev = _toy_evaluator(cfg.design.names)
+    ref = load_results(
+        run_sweep(cfg.replace_run(name="oom_ref"), evaluator=ev, chunk_size=32, max_candidates=40, progress=False).path
+    )
+    real = engine._Runner._compile
+
+    def small_device(self, size):
+        if size > 8:  # what XLA raises when a program does not fit the device
+            raise RuntimeError(f"RESOURCE_EXHAUSTED: Out of memory while trying to allocate the batch of {size}")
+        return real(self, size)
+
+    monkeypatch.setattr(engine._Runner, "_compile", small_device)
+    for key in [k for k, (e, _) in engine._RUNNERS.items() if e is ev]:
+        del engine._RUNNERS[key]  # forget the runner compiled above, so this run compiles again
+    res = run_sweep(cfg, evaluator=ev, chunk_size=32, max_candidates=40, progress=False)
+    assert json.loads((res.path / "metadata.json").read_text())["batch"] == 8
+    pd.testing.assert_frame_equal(load_results(res.path), ref, check_exact=True)

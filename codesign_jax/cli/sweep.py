@@ -31,7 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("config", metavar="CONFIG.toml", help="sweep configuration (see sweeps/ and docs/sweeps.md)")
     p.add_argument(
-        "--overwrite", action="store_true", help="replace a results folder that holds another configuration's results"
+        "--overwrite",
+        action="store_true",
+        help="start afresh: clear the results folder first (needed when it holds another configuration's results)",
     )
     p.add_argument("--max-candidates", type=int, default=None, metavar="N", help="evaluate only the first N candidates")
     p.add_argument(
@@ -39,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="candidates per chunk (default: run.chunk_size); lower it if the device runs out of memory",
+        help="candidates per chunk, the unit of resuming (default: run.chunk_size); the compiled batch is halved automatically if it does not fit device memory",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(

@@ -177,7 +177,10 @@ def _write_metadata(out: Path, payload: dict[str, Any]) -> None:
 
 # ---- evaluation ----------------------------------------------------------------------
 class _Runner:
-    """One compiled, sharded evaluation of fixed batch size over the given devices."""
+    """One compiled, sharded evaluation over the given devices, of a batch that fits device memory.
+
+    A chunk larger than the batch is evaluated in several calls; rows do not change.
+    """
 
     def __init__(self, evaluator: Evaluator, batch: int, devices: Sequence[Any]) -> None:
         import jax
@@ -188,32 +191,55 @@ class _Runner:
                 "run.precision = 'float64' needs 64-bit JAX: run 'codesign --x64 sweep ...' or jax.config.update('jax_enable_x64', True) first"
             )
         nd = len(devices)
-        self.batch = -(-batch // nd) * nd  # a multiple of the device count
+        self.evaluator = evaluator
         self.dtype = np.dtype(evaluator.dtype)
         self.sharding = NamedSharding(Mesh(np.asarray(devices), ("candidates",)), PartitionSpec("candidates"))
         t0 = time.perf_counter()
-        spec = jax.ShapeDtypeStruct((self.batch, len(evaluator.design_names)), self.dtype, sharding=self.sharding)
-        self.compiled = jax.jit(evaluator.fn).lower(spec).compile()
-        # One warm-up call: the first execution pays one-off set-up that is not evaluation.
-        jax.block_until_ready(self.submit(np.ones((1, len(evaluator.design_names))))[1])
+        size = -(-batch // nd) * nd  # a multiple of the device count
+        while True:
+            # Size the batch to device memory: halve it until it compiles and runs.
+            try:
+                self.batch, self.compiled = size, self._compile(size)
+                # One warm-up call at the full batch: the first execution pays one-off set-up,
+                # and an out-of-memory shows here rather than mid-sweep.
+                jax.block_until_ready(self.submit(np.ones((size, len(evaluator.design_names))))[0][1])
+                break
+            except Exception as e:  # XLA raises its own runtime error types
+                if size <= nd or not _out_of_memory(e):
+                    raise
+                size = max(nd, -(-(size // 2) // nd) * nd)
         self.compile_s = time.perf_counter() - t0
 
-    def submit(self, designs: np.ndarray):
-        """Start evaluating designs (m <= batch, n) asynchronously; padding repeats the last row."""
+    def _compile(self, size: int):
         import jax
 
-        m = designs.shape[0]
-        padded = (
-            np.concatenate([designs, np.repeat(designs[-1:], self.batch - m, axis=0)]) if m < self.batch else designs
-        )
-        return m, self.compiled(jax.device_put(padded.astype(self.dtype), self.sharding))
+        spec = jax.ShapeDtypeStruct((size, len(self.evaluator.design_names)), self.dtype, sharding=self.sharding)
+        return jax.jit(self.evaluator.fn).lower(spec).compile()
+
+    def submit(self, designs: np.ndarray) -> list:
+        """Start evaluating designs (m, n) asynchronously, in batches; padding repeats the last row."""
+        import jax
+
+        handles = []
+        for a in range(0, designs.shape[0], self.batch):
+            part = designs[a : a + self.batch]
+            m = part.shape[0]
+            if m < self.batch:
+                part = np.concatenate([part, np.repeat(part[-1:], self.batch - m, axis=0)])
+            handles.append((m, self.compiled(jax.device_put(part.astype(self.dtype), self.sharding))))
+        return handles
 
     @staticmethod
-    def fetch(pending) -> dict[str, np.ndarray]:
+    def fetch(handles: list) -> dict[str, np.ndarray]:
         import jax
 
-        m, out = pending
-        return {k: np.asarray(v)[:m] for k, v in jax.device_get(dict(out)).items()}
+        parts = [{k: np.asarray(v)[:m] for k, v in jax.device_get(dict(out)).items()} for m, out in handles]
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _out_of_memory(e: Exception) -> bool:
+    text = str(e)
+    return "RESOURCE_EXHAUSTED" in text or "out of memory" in text.lower()
 
 
 _RUNNERS: dict[tuple, tuple[Evaluator, _Runner]] = {}
@@ -330,6 +356,7 @@ def run_sweep(
         "chunk_size": cs,
         "num_chunks": num_chunks,
     }
+    batch_used = None
     if pi == 0 or not (out / METADATA).exists():
         _write_metadata(out, {**base_meta, "status": "running"})
 
@@ -344,6 +371,7 @@ def run_sweep(
         t0 = time.perf_counter()
         runner = _runner(evaluator, min(cs, n), devices)
         compile_s = time.perf_counter() - t0
+        batch_used = runner.batch
         from tqdm.auto import tqdm
 
         done = sum(bounds(k)[1] for k in mine) - sum(bounds(k)[1] for k in todo)
@@ -415,6 +443,7 @@ def run_sweep(
                 "versions": _versions(),
                 "git_commit": _git_commit(),
                 "devices": [str(d) for d in devices],
+                "batch": batch_used,
                 "device_kind": getattr(devices[0], "device_kind", devices[0].platform),
                 "process_count": pc,
                 "timings": {
