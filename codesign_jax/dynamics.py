@@ -90,7 +90,7 @@ def _body_plan(topo: Topology) -> dict:
         members = sorted(np.nonzero(depth == d)[0], key=lambda i: (not has_child[i], at[parent_body[i]], i))
         at.update({int(i): k for k, i in enumerate(members)})
         order += [int(i) for i in members]
-        level_parents.append(np.array([at[parent_body[i]] for i in members]))
+        level_parents.append(np.array([at[parent_body[i]] for i in members], np.int32))
     order = np.asarray(order)
     A = np.zeros((nb, nb), bool)  # A[i, j]: body i is body j or an ancestor, in level order
     rank = np.argsort(order)
@@ -105,7 +105,7 @@ def _body_plan(topo: Topology) -> dict:
     hops = np.zeros(L, np.int32)  # fixed joints between each link and its body
     for k in range(1, L):
         hops[k] = 0 if k in pos else hops[parents[k]] + 1
-    fixed_groups = [np.nonzero(hops == h)[0] for h in range(int(hops.max()) + 1)]
+    fixed_groups = [np.nonzero(hops == h)[0].astype(np.int32) for h in range(int(hops.max()) + 1)]
     at_group = np.zeros(L, np.int32)
     for g in fixed_groups:
         at_group[g] = np.arange(len(g))
@@ -118,7 +118,7 @@ def _body_plan(topo: Topology) -> dict:
         "onehot": onehot,
         "joint_links": joint_links,  # link of each joint body, level order
         "dofs": topo.link_dof[joint_links],  # dof index of each joint body
-        "unorder": np.argsort(topo.link_dof[joint_links]),  # level order -> dof order
+        "unorder": np.argsort(topo.link_dof[joint_links]).astype(np.int32),  # level order -> dof order
         "rotating": np.isin(types, ("revolute", "continuous")),
         "sliding": types == "prismatic",
     }
@@ -143,7 +143,7 @@ def _lumped_bodies(model: Model, plan: dict):
     """
     topo, prm = model.topology, model.params
     dtype = prm.mass.dtype
-    parents = np.asarray(topo.parents)
+    parents = np.asarray(topo.parents, np.int32)
     # Pose of every link in its body's frame, grouped by the number of fixed
     # joints between the link and its body (a few groups, not one per tree level).
     Rs, ps = [jnp.broadcast_to(jnp.eye(3, dtype=dtype), (len(plan["fixed_groups"][0]), 3, 3))], []
@@ -152,7 +152,7 @@ def _lumped_bodies(model: Model, plan: dict):
         R_par, p_par = Rs[-1][par], ps[-1][par]
         Rs.append(_mm(R_par, prm.joint_rot[links]))
         ps.append(p_par + _mv(R_par, prm.joint_pos[links]))
-    inverse = np.argsort(np.concatenate(plan["fixed_groups"]))
+    inverse = np.argsort(np.concatenate(plan["fixed_groups"])).astype(np.int32)
     R_in, p_in = jnp.concatenate(Rs)[inverse], jnp.concatenate(ps)[inverse]
     onehot = jnp.asarray(plan["onehot"], dtype)
     mass = onehot @ prm.mass

@@ -206,9 +206,9 @@ def time_pinocchio(pm, frames, qps: Sequence[np.ndarray], repeats: int, min_time
     Q = np.stack([qps[i % len(qps)] for i in range(n)], axis=1)
     zeros = np.zeros((pm.nv, n))
     pool = pin.ModelPool(pm, max(1, os.cpu_count() or 1))
+    tau = np.zeros((pm.nv, n))
     for threads in sorted({1, os.cpu_count() or 1}):
-        tau = np.zeros((pm.nv, n))
-        s = _time_loop(lambda _: pin.rneaInParallel(threads, pool, Q, zeros, zeros, tau), [0], repeats, min_time)
+        s = _time_loop(lambda t: pin.rneaInParallel(t, pool, Q, zeros, zeros, tau), [threads], repeats, min_time)
         batched[f"rneaInParallel_gravity_threads{threads}"] = n / s
     return {"loop": loop, "batched": batched, "batched_size": n}
 
@@ -229,7 +229,7 @@ def pinocchio_reference(case: str, frames, qs: np.ndarray, ref: Path, repeats: i
         model = load_case(case, f64, ref)[0]
         pm = pinocchio_model(model, case, ref)
         out = time_pinocchio(pm, frames, [to_pinocchio(model, pm, q)[0] for q in qs], repeats, min_time)
-        g0 = np.asarray(dynamics.gravity_vector(model, jnp.asarray(qs[0], f64)))
+        g0 = np.asarray(jax.jit(dynamics.gravity_vector)(model, jnp.asarray(qs[0], f64)))
         out["gravity_max_abs_error"] = check_gravity(model, pm, qs[0], g0)
     return out
 
@@ -310,9 +310,15 @@ def targets(records: list[dict], reference: dict) -> dict:
     g64 = best("gravity", "float64")
     if g64 and "robot" in reference:
         pin_rate = reference["robot"]["loop"]["gravity"]
-        out["gravity_f64_vs_pinocchio_loop"] = {"ratio": g64["evals_per_s"] / pin_rate, "pass": g64["evals_per_s"] >= pin_rate}
+        out["gravity_f64_vs_pinocchio_loop"] = {
+            "ratio": g64["evals_per_s"] / pin_rate,
+            "pass": g64["evals_per_s"] >= pin_rate,
+        }
     big = max((r["batch"] for r in done), default=None)
-    comp = {q: [r["compile_s"] for r in done if r["quantity"] == q and r["batch"] == big] for q in ("gravity", "fk_jacobians")}
+    comp = {
+        q: [r["compile_s"] for r in done if r["quantity"] == q and r["batch"] == big]
+        for q in ("gravity", "fk_jacobians")
+    }
     if comp["gravity"] and comp["fk_jacobians"]:
         total = max(comp["gravity"]) + max(comp["fk_jacobians"])
         out["compile_gravity_plus_jacobians_s"] = {"value": total, "batch": big, "pass": total < 5.0}
@@ -345,21 +351,32 @@ def markdown(payloads: Sequence[dict]) -> str:
         recs = [r for r in pl["records"] if "evals_per_s" in r]
         batches = sorted({r["batch"] for r in pl["records"]})
         lines += ["", f"### {pl['device']} (jax {pl['jax']}, {pl['time']})", ""]
-        lines.append("| case | quantity | dtype | " + " | ".join(f"B={b}" for b in batches) + " | x pin | compile s (largest B) |")
+        lines.append(
+            "| case | quantity | dtype | "
+            + " | ".join(f"B={b}" for b in batches)
+            + " | x pin | compile s (largest B) |"
+        )
         lines.append("|---" * (len(batches) + 5) + "|")
-        keys = sorted({(r["case"], r["quantity"], r["dtype"]) for r in recs}, key=lambda k: (CASES.index(k[0]), QUANTITIES.index(k[1]), k[2]))
+        keys = sorted(
+            {(r["case"], r["quantity"], r["dtype"]) for r in recs},
+            key=lambda k: (CASES.index(k[0]), QUANTITIES.index(k[1]), k[2]),
+        )
         for key in keys:
             rows = {r["batch"]: r for r in recs if (r["case"], r["quantity"], r["dtype"]) == key}
             top = max(rows.values(), key=lambda r: r["evals_per_s"])
             last = rows[max(rows)]
             cells = [_rate(rows[b]["evals_per_s"]) if b in rows else "-" for b in batches]
-            lines.append(f"| {' | '.join(key)} | {' | '.join(cells)} | {top['ratio_to_pinocchio']:.2f} | {last['compile_s']:.2f} |")
+            lines.append(
+                f"| {' | '.join(key)} | {' | '.join(cells)} | {top['ratio_to_pinocchio']:.2f} | {last['compile_s']:.2f} |"
+            )
         for name, ref in pl["pinocchio"].items():
             loop = ", ".join(f"{k} {_rate(v)}" for k, v in ref["loop"].items())
             par = ", ".join(f"{k} {_rate(v)}" for k, v in ref["batched"].items())
             lines.append(f"\npinocchio {name}: loop (evals/s) {loop}; batched (B={ref['batched_size']}) {par}.")
         for name, t in pl.get("targets", {}).items():
-            lines.append(f"- target {name}: {'PASS' if t['pass'] else 'FAIL'} ({', '.join(f'{k}={v:.3g}' for k, v in t.items() if k != 'pass')})")
+            lines.append(
+                f"- target {name}: {'PASS' if t['pass'] else 'FAIL'} ({', '.join(f'{k}={v:.3g}' for k, v in t.items() if k != 'pass')})"
+            )
         for case, why in pl.get("skipped_cases", {}).items():
             lines.append(f"- {case} skipped: {why}")
     lines.append(MARK_END)
