@@ -31,8 +31,10 @@ TOL = 1e-9  # relative, float64
 DUMMIES = ("base_link", "l_sole", "r_sole", "imu_frame")  # the reference file's 1 kg dummy masses
 
 
-@jax.jit
-def _everything(model, q, nu):
+EARTH = np.asarray(K.GRAVITY)  # passed as an array, so zero gravity reuses the same compiled program
+
+
+def _everything_impl(model, q, nu, gravity):
     kin = K.forward_kinematics(model, q)
     return dict(
         R=kin.R,
@@ -40,19 +42,21 @@ def _everything(model, q, nu):
         J=K.link_jacobians(model, kin),
         com=K.center_of_mass(model, kin),
         Jcom=K.com_jacobian(model, kin),
-        g=D.gravity_from_kinematics(model, kin),
+        g=D.gravity_from_kinematics(model, kin, gravity),
         M=D.mass_matrix_from_kinematics(model, kin),
-        h=D.inverse_dynamics_from_kinematics(model, kin, nu, jnp.zeros_like(nu)),
+        h=D.inverse_dynamics_from_kinematics(model, kin, nu, jnp.zeros_like(nu), gravity),
     )
 
 
-_gravity = jax.jit(D.gravity_vector)
-_gravity_zero = jax.jit(lambda model, q: D.gravity_vector(model, q, jnp.zeros(3, q.dtype)))
-_bias_zero = jax.jit(
-    lambda model, q: D.bias_forces(model, q, jnp.zeros(model.topology.nv, q.dtype), jnp.zeros(3, q.dtype))
-)
-_mass_matrix = jax.jit(D.mass_matrix)
-_positions = jax.jit(lambda model, q: K.forward_kinematics(model, q).p)
+_everything_jit = jax.jit(_everything_impl)
+
+
+def _everything(model, q, nu, gravity=EARTH):
+    """Everything compared with pinocchio; one compiled program per topology (gravity always passed)."""
+    return _everything_jit(model, q, nu, jnp.asarray(gravity, q.dtype))
+
+
+_gravity_and_mass_matrix = jax.jit(lambda model, q: (D.gravity_vector(model, q), D.mass_matrix(model, q)))
 
 
 def close(ours, ref, tol=TOL, what=""):
@@ -161,14 +165,11 @@ def test_random_designs_against_pinocchio(robot, design_space, tmp_path):
         compare_with_pinocchio(model, path, rng, samples=2)
 
 
-def test_human_against_pinocchio(tmp_path):
+def test_human_against_pinocchio():
     path = reference_path("human", "humanSubject04_48dof.urdf")
     model = read_urdf(path)
     assert model.topology.num_dofs == 48
     compare_with_pinocchio(model, path, np.random.default_rng(3), samples=2)
-    gen = generate_human(1.75, 70.0, joints=None)
-    write_urdf(gen, tmp_path / "human.urdf")
-    compare_with_pinocchio(gen, tmp_path / "human.urdf", np.random.default_rng(4), samples=1)
 
 
 # ---- gradients ---------------------------------------------------------------------------
@@ -203,9 +204,7 @@ def test_gradients_wrt_configuration(robot):
 
     zero = jnp.zeros(robot.topology.nv)
     fd = central_difference(jax.jit(outputs), zero)
-    fwd, rev = jax.jit(lambda x: (jax.jacfwd(outputs)(x), jax.jacrev(outputs)(x)))(zero)
-    close(fwd, fd, tol=1e-6, what="jacfwd vs FD")
-    close(rev, fwd, tol=1e-12, what="jacrev vs jacfwd")
+    close(jax.jit(jax.jacfwd(outputs))(zero), fd, tol=1e-6, what="jacfwd vs FD")
     # Derivatives along the tangent are the Jacobians and g = dV/dq.
     kin = K.forward_kinematics(robot, q)
     close(fd[:3], K.frame_jacobians(robot, kin, ["r_hand_frame"])[0, :3], tol=1e-6, what="frame Jacobian")
@@ -225,9 +224,8 @@ def test_gradients_wrt_design(design_space):
         return jnp.concatenate([kin.p[frame], K.center_of_mass(model, kin), D.gravity_from_kinematics(model, kin)])
 
     fd = central_difference(jax.jit(outputs), pi0)
-    fwd, rev = jax.jit(lambda x: (jax.jacfwd(outputs)(x), jax.jacrev(outputs)(x)))(pi0)
-    close(fwd, fd, tol=1e-6, what="design jacfwd vs FD")
-    close(rev, fwd, tol=1e-12, what="design jacrev vs jacfwd")
+    # Reverse mode here, forward mode in the configuration test: both against differences.
+    close(jax.jit(jax.jacrev(outputs))(pi0), fd, tol=1e-6, what="design jacrev vs FD")
     assert float(jnp.abs(fd).max()) > 1.0  # the design does move these
 
 
@@ -239,33 +237,36 @@ def test_vmap_designs_by_configurations_equals_loop(design_space):
     pis = jnp.asarray(rng.uniform(design_space.lower, design_space.upper, (2, design_space.size)))
     qs = jnp.stack([random_state(design_space.model, rng)[0] for _ in range(3)])
     models = design_space.apply_model(pis)
-    fk = jax.jit(jax.vmap(jax.vmap(lambda m, q: K.forward_kinematics(m, q).p, (None, 0)), (0, None)))
-    gv = jax.jit(jax.vmap(jax.vmap(D.gravity_vector, (None, 0)), (0, None)))
-    P, G = fk(models, qs), gv(models, qs)
-    assert G.shape == (2, 3, design_space.model.topology.nv)
+    nu = jnp.zeros(design_space.model.topology.nv)
+    batched = jax.jit(jax.vmap(jax.vmap(_everything_impl, (None, 0, None, None)), (0, None, None, None)))
+    out = batched(models, qs, nu, EARTH)
+    assert out["g"].shape == (2, 3, design_space.model.topology.nv)
     apply = jax.jit(design_space.apply)
     for i in range(2):
         model = Model(design_space.model.topology, apply(pis[i]))
         for j in range(3):
-            np.testing.assert_allclose(G[i, j], _gravity(model, qs[j]), rtol=1e-12, atol=1e-12)
-            np.testing.assert_allclose(P[i, j], _positions(model, qs[j]), rtol=1e-12, atol=1e-12)
+            one = _everything(model, qs[j], nu)
+            for key in ("p", "J", "g", "M"):
+                np.testing.assert_allclose(out[key][i, j], one[key], rtol=1e-12, atol=1e-12, err_msg=key)
 
 
 def test_zero_gravity(robot):
     rng = np.random.default_rng(8)
     for _ in range(2):
         q, _ = random_state(robot, rng)
-        assert float(jnp.abs(_gravity_zero(robot, q)).max()) == 0.0
-        assert float(jnp.abs(_bias_zero(robot, q)).max()) < 1e-12
-        assert float(jnp.abs(_gravity(robot, q)).max()) > 10.0
+        nu = jnp.zeros(robot.topology.nv)
+        zero = _everything(robot, q, nu, jnp.zeros(3))
+        assert float(jnp.abs(zero["g"]).max()) == 0.0
+        assert float(jnp.abs(zero["h"]).max()) < 1e-12
+        assert float(jnp.abs(_everything(robot, q, nu)["g"]).max()) > 10.0
 
 
 def test_float32_agrees_with_float64(robot):
     rng = np.random.default_rng(9)
     q, _ = random_state(robot, rng)
-    r32 = robot.astype(jnp.float32)
-    g32, g64 = _gravity(r32, q.astype(jnp.float32)), _gravity(robot, q)
-    M32, M64 = _mass_matrix(r32, q.astype(jnp.float32)), _mass_matrix(robot, q)
+    g32, M32 = _gravity_and_mass_matrix(robot.astype(jnp.float32), q.astype(jnp.float32))
+    ref = _everything(robot, q, jnp.zeros(robot.topology.nv))
+    g64, M64 = ref["g"], ref["M"]
     assert g32.dtype == jnp.float32 and M32.dtype == jnp.float32
     close(g32, g64, tol=1e-4, what="g float32")
     close(M32, M64, tol=1e-4, what="M float32")

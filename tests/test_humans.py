@@ -227,9 +227,9 @@ def test_population_vmap_gravity_equals_loop(references, human_dir):
 
 def test_generated_params_vmap_over_heights():
     heights, masses = jnp.array([1.6, 1.75, 1.9]), jnp.array([55.0, 70.0, 95.0])
-    batched = jax.vmap(human_module.generated_params)(heights, masses)
+    batched = jax.jit(jax.vmap(human_module.generated_params))(heights, masses)
     for k in range(3):
-        one = human_module.generated_params(float(heights[k]), float(masses[k]))
+        one = human_module._generated_params_jit(float(heights[k]), float(masses[k]), "float64")
         for a, b in zip(jax.tree_util.tree_leaves(batched), jax.tree_util.tree_leaves(one)):
             np.testing.assert_allclose(a[k], b, rtol=1e-14, atol=1e-15)
 
@@ -295,9 +295,12 @@ def test_box_closed_form_and_reference():
         "handle_human_left": "side1_left_dummy_link",
         "handle_human_right": "side1_right_dummy_link",
     }
-    kin, kin_ref = _fk(box, box.neutral()), _fk(ref, ref.neutral())
-    for ours, theirs in pairs.items():
-        np.testing.assert_allclose(kin.p[box.topology.link_index(ours)], kin_ref.p[rt.link_index(theirs)], atol=1e-15)
+    for ours, theirs in pairs.items():  # all handles are children of the body: joint origins are their poses
+        assert box.topology.parents[box.topology.link_index(ours)] == 0 and rt.parents[rt.link_index(theirs)] == 0
+        np.testing.assert_allclose(
+            p.joint_pos[box.topology.link_index(ours)], ref.params.joint_pos[rt.link_index(theirs)]
+        )
+        np.testing.assert_allclose(p.joint_rot[box.topology.link_index(ours)], np.eye(3))
         assert float(p.mass[box.topology.link_index(ours)]) == 0.0
     # Gravity on the free box: the weight, no moment about its centre.
     np.testing.assert_allclose(_gravity(box, box.neutral()), [0, 0, m * 9.81, 0, 0, 0], atol=1e-12)
