@@ -55,9 +55,10 @@ class ControllerConfig:
     """
 
     crouch: float = 0.06
-    kp_ratio: float = 6.0
+    kp_ratio: float = 15.0
     zeta: float = 1.0
     k_dcm: float = 2.0
+    k_com: float = 0.5
     control_substeps: int = 2
     ik_damping: float = 1e-6
     w_com: float = 1.0
@@ -258,6 +259,9 @@ def control(model: Model, cfg: ControllerConfig, ref: DesignReference, plan: gai
     xd_cmd = state.xd_cmd + dt * xdd
     x_cmd = state.x_cmd + dt * xd_cmd
     x_plan = state.x_plan + dt * w * (xi_ref - state.x_plan)
+    if cfg.k_com > 0:  # CoM position feedback around the plan instead of the commanded LIPM
+        x_cmd = x_plan + cfg.k_com * (x_plan - com[:2]) - cfg.k_com * (com_vel[:2] - w * (xi_ref - x_plan)) / w
+        xd_cmd = jnp.zeros_like(xd_cmd)
     feet, _, swing = gait_lib.foot_references(plan, t)
     com_des = jnp.concatenate([x_cmd, ref.com_height[None]])
     q_new, kin = ik_step(model, cfg, state.q_ik, com_des, feet, ref.posture)
@@ -268,5 +272,5 @@ def control(model: Model, cfg: ControllerConfig, ref: DesignReference, plan: gai
     tau_ff = stance_torques(model, cfg, kin, w_left)
     sd_des = (q_new[7:] - state.q_ik[7:]) / dt
     new = ControllerState(q_ik=q_new, x_cmd=x_cmd, xd_cmd=xd_cmd, x_plan=x_plan, com_prev=com)
-    info = {"x_plan": x_plan, "feet": feet, "swing": swing}
+    info = {"x_plan": x_plan, "feet": feet, "swing": swing, "com_ik": center_of_mass(model, kin), "feet_ik": kin.p[jnp.asarray([topo_idx for topo_idx in (model.topology.link_index(f) for f in cfg.sole_frames)])]}
     return new, q_new[7:], sd_des, tau_ff, info

@@ -40,7 +40,7 @@ class GaitConfig:
     """
 
     n_steps: int = 6
-    ds_fraction: float = 0.2
+    ds_fraction: float = 0.3
     t_stand: float = 0.5
     t_shift: float = 0.6
     t_final: float = 0.8
