@@ -350,7 +350,9 @@ def markdown(payloads: Sequence[dict]) -> str:
     for pl in payloads:
         recs = [r for r in pl["records"] if "evals_per_s" in r]
         batches = sorted({r["batch"] for r in pl["records"]})
-        lines += ["", f"### {pl['device']} (jax {pl['jax']}, {pl['time']})", ""]
+        load = pl.get("load_average_1min") or {}
+        busy = f", load average {load['before']:.1f} -> {load['after']:.1f}" if load.get("before") is not None else ""
+        lines += ["", f"### {pl['device']} (jax {pl['jax']}, {pl['time']}{busy})", ""]
         lines.append(
             "| case | quantity | dtype | "
             + " | ".join(f"B={b}" for b in batches)
@@ -402,7 +404,13 @@ def main(args) -> None:
     if args.max_batch:
         batches = tuple(b for b in batches if b <= args.max_batch) or (args.max_batch,)
     kw = {"repeats": 3, "min_time": 0.05} if args.quick else {}
+    load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     payload = run(batches=batches, ref=reference_dir(args), **kw)
+    # Other processes on the machine slow both sides; record how busy it was.
+    payload["load_average_1min"] = {
+        "before": load_before,
+        "after": os.getloadavg()[0] if load_before is not None else None,
+    }
     path = _common.write_json(args.out, "dynamics", payload)
     payloads = [json.loads(p.read_text()) for p in sorted(Path(args.out).glob("dynamics_*.json")) if p != path]
     payloads.append(json.loads(path.read_text()))
