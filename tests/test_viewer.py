@@ -10,6 +10,7 @@ import time
 import urllib.request
 from pathlib import Path
 
+import jax
 import numpy as np
 import pandas as pd
 import pytest
@@ -18,9 +19,23 @@ from codesign_jax.dynamics import gravity_vector
 from codesign_jax.kinematics import forward_kinematics, frame_jacobians
 from codesign_jax.robots import stickbot_design_space
 from codesign_jax.viewer import Results, ResultsError, ViewerApp, feet_statics, is_loopback, safe_path
-from codesign_jax.viewer.postures import HUMAN, ROBOT, torque_vector
+from codesign_jax.viewer.postures import (
+    HUMAN,
+    ROBOT,
+    NeutralPostures,
+    default_provider,
+    humans_from_config,
+    torque_vector,
+)
 from codesign_jax.viewer.results import front_ranks
 from codesign_jax.viewer.scene import colormap, convex_hull, link_torques
+
+# Jitted core functions (the viewer computes the same quantities through its own combined jitted function).
+fk = jax.jit(forward_kinematics)
+gravity = jax.jit(gravity_vector)
+sole_jacobians = jax.jit(
+    lambda model, q, soles: frame_jacobians(model, forward_kinematics(model, q), soles), static_argnums=2
+)
 
 OBJECTIVES = ["l5s1_worst", "robot_tau_norm", "com_height"]
 
@@ -71,8 +86,10 @@ def results_dir(tmp_path_factory, space):
 
 
 @pytest.fixture(scope="module")
-def app(results_dir):
-    app = ViewerApp(results_dir, port=0)
+def app(results_dir, space):
+    # Neutral postures keep the tests fast (the lifting solver compiles for minutes on a CPU).
+    config = json.loads((results_dir / "metadata.json").read_text())["config"]
+    app = ViewerApp(results_dir, port=0, provider=NeutralPostures(space, humans_from_config(config)))
     app.start(verbose=False)
     yield app
     app.stop()
@@ -93,7 +110,7 @@ def test_serves_page_on_loopback(app):
 def test_scene_holds_candidate_robot_human_box(app, space):
     app.select(1)
     names = set(app.server.scene._handle_from_node_name)
-    robot = space.apply_model(app.results.designs[1])
+    robot = jax.jit(space.apply_model)(app.results.designs[1])
     topo = robot.topology
     for i, link in enumerate(topo.link_names):
         assert f"/robot/links/{link}" in names and f"/ghost/links/{link}" in names
@@ -107,7 +124,7 @@ def test_scene_holds_candidate_robot_human_box(app, space):
     ):
         assert extra in names
     # Link poses are the candidate's forward kinematics at the provider's q.
-    kin = forward_kinematics(robot, app.postures["robot"])
+    kin = fk(robot, app.postures["robot"])
     for link in ("r_hand", "l_sole", "chest", "r_lower_leg"):
         i = topo.link_index(link)
         np.testing.assert_allclose(node(app, f"/robot/links/{link}").position, np.asarray(kin.p[i]), atol=1e-9)
@@ -164,9 +181,9 @@ def test_torque_colours_and_feet_statics(app):
     for spec in (ROBOT, HUMAN):
         model, q = models[spec.name], post[spec.name]
         tau, f = feet_statics(model, q, spec.soles)
-        # Independent check of the statics: B tau + J^T f = g with the unjitted core functions.
-        g = np.asarray(gravity_vector(model, q))
-        J = np.asarray(frame_jacobians(model, forward_kinematics(model, q), spec.soles)).reshape(-1, model.topology.nv)
+        # Check of the statics: B tau + J^T f = g with g and J from the core functions directly.
+        g = np.asarray(gravity(model, q))
+        J = np.asarray(sole_jacobians(model, q, spec.soles)).reshape(-1, model.topology.nv)
         residual = np.concatenate([np.zeros(6), tau]) + J.T @ f.reshape(-1) - g
         assert np.abs(residual).max() < 1e-8 * np.abs(g).max()
         assert f[:, 2].sum() == pytest.approx(float(model.total_mass()) * 9.81, rel=1e-9)
@@ -233,8 +250,8 @@ def test_walking_playback(app, space):
     app.gui.walking.value = "candidate_2.npz"
     app.gui.show_walk.value = True
     app.gui.frame.value = 10
-    robot = space.apply_model(app.results.designs[2])
-    kin = forward_kinematics(robot, app.rollout.q[10])
+    robot = jax.jit(space.apply_model)(app.results.designs[2])
+    kin = fk(robot, app.rollout.q[10])
     i = robot.topology.link_index("head")
     np.testing.assert_allclose(node(app, "/walking/links/head").position, np.asarray(kin.p[i]), atol=1e-9)
     assert not app.nodes["robot"].visible
@@ -311,6 +328,38 @@ def test_helpers():
     assert tau[robot.topology.dof_index("r_knee")] == -3.0 and np.isnan(tau[0])
     assert link_torques(robot.topology, tau)[robot.topology.link_index("r_lower_leg")] == 3.0
     assert torque_vector(robot, np.zeros(3)) is None
+
+
+def test_background_provider_answers_at_once_and_redraws_when_solved(space):
+    import threading
+
+    from codesign_jax.viewer.solved import Background, SolvedPostures
+
+    gate, redraws = threading.Event(), []
+
+    def slow(design, height, human):
+        gate.wait(30)
+        if height > 1.0:
+            raise RuntimeError("no posture")
+        return {"robot": np.zeros(3), "label": "solved here", "solved": True}
+
+    def fast(design, height, human):
+        return {"robot": np.ones(3), "label": "neutral", "solved": False}
+
+    bg = Background(slow, fast)
+    bg.on_ready = lambda: redraws.append(1)
+    first = bg(space.default, 0.8, 0)
+    assert first["label"] == "solving in the background; meanwhile neutral" and not first["solved"]
+    gate.set()
+    bg.wait(30)
+    assert redraws == [1] and bg(space.default, 0.8, 0)["label"] == "solved here"
+    bg(space.default, 1.5, 0)
+    bg.wait(30)
+    assert "posture solver failed (RuntimeError: no posture)" in bg(space.default, 1.5, 0)["label"]
+    bg.close()
+    provider, name = default_provider(space, humans_from_config({}))
+    assert isinstance(provider, Background) and isinstance(provider.provider, SolvedPostures)
+    provider.close()
 
 
 # ---- a real browser ------------------------------------------------------------------------------

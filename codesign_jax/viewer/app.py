@@ -90,6 +90,8 @@ class ViewerApp:
             if provider
             else default_provider(self.design_space, self.humans)
         )
+        if hasattr(self.provider, "on_ready"):  # a background provider: redraw when a solve ends
+            self.provider.on_ready = self.refresh
         self.heights = self.results.heights
         self.height, self.human_index = self.heights[0], 0
         self.rows, self.ranks = self.results.ranked(np.arange(len(self.results)), self.top_n)
@@ -141,6 +143,8 @@ class ViewerApp:
     def stop(self) -> None:
         """Stop the playback thread and the server."""
         self._stop_play.set()
+        if hasattr(self.provider, "close"):
+            self.provider.close()
         if self.server is not None:
             self.server.stop()
             self.server = None

@@ -111,7 +111,12 @@ class Panels:
         self.legend.content = legend_html(app.vmax) if self.torque.value and app.vmax > 0 else ""
         row = res.table.iloc[app.row]
         rank = app.ranks[list(app.rows).index(app.row)] if app.row in app.rows else float("nan")
-        lines = [f"**Candidate {app.row}** (Pareto rank {_fmt(rank)})", "", "| parameter | value |", "|---|---|"]
+        lines = [
+            f"**Candidate {row['candidate'] if 'candidate' in res.table.columns else app.row}** (row {app.row}, Pareto rank {_fmt(rank)})",
+            "",
+            "| parameter | value |",
+            "|---|---|",
+        ]
         lines += [f"| {n} | {_fmt(v)} |" for n, v in zip(app.design_space.names, res.designs[app.row])]
         lines += ["", "| metric | value |", "|---|---|"]
         lines += [f"| {c} | {_fmt(row[c])} |" for c in res.table.columns if c not in app.design_space.names]
@@ -122,7 +127,8 @@ class Panels:
         res = self.app.results
         first = res.objectives[0] if res.objectives else None
         extra = f" | {first} {_fmt(res.table[first].iloc[row])}" if first else ""
-        return f"#{row} | rank {_fmt(rank)}{extra}"
+        ident = res.table["candidate"].iloc[row] if "candidate" in res.table.columns else row
+        return f"#{ident} | rank {_fmt(rank)}{extra}"
 
     def _options(self) -> list[str]:
         self.labels = {self._label(int(r), float(k)): int(r) for r, k in zip(self.app.rows, self.app.ranks)}

@@ -206,40 +206,32 @@ class Results:
         score = np.sum(np.where(np.isfinite(F), (F - lo) / span, 1e6), axis=1) if F.size else np.zeros(len(rows))
         if "pareto_rank" in self.table.columns:
             rank = self.table["pareto_rank"].to_numpy(float)[rows]
-            rank = np.where(np.isfinite(rank), rank, np.inf)
+            rank = np.where(np.isfinite(rank) & (rank >= 0), rank, np.inf)  # the sweep writes -1 for infeasible rows
         else:
             rank = front_ranks(F, min(top, len(rows)))
         order = np.lexsort((rows, score, rank))[:top]
         return rows[order], rank[order]
 
 
-def _non_dominated(F: np.ndarray) -> np.ndarray:
-    """Boolean mask of the rows of ``F`` (n, k) no other row dominates (all minimized)."""
-    n = len(F)
-    efficient = np.ones(n, dtype=bool)
-    order = np.lexsort(F.T[::-1])  # lexicographic: a dominator always comes before what it dominates
-    for i in order:
-        if not efficient[i]:
-            continue
-        dominated = np.all(F[i] <= F, axis=1) & np.any(F[i] < F, axis=1)
-        efficient &= ~dominated
-    return efficient
-
-
 def front_ranks(F: np.ndarray, needed: int) -> np.ndarray:
-    """Pareto rank (0 = non-dominated) of each row of ``F`` (n, k), peeling fronts until ``needed`` rows are ranked.
+    """Pareto rank (0 = non-dominated) of each row of ``F`` (n, k, minimized), peeling fronts until ``needed`` rows are ranked.
 
-    Rows left unranked get the number of fronts peeled (they are at least that deep).
+    Fronts come from :func:`codesign_jax.pareto.pareto_mask`. Finite rows left
+    unranked get the number of fronts peeled (they are at least that deep);
+    rows with a non-finite objective are infeasible and get ``inf``.
     """
+    from ..pareto import pareto_mask
+
     n = len(F)
-    rank = np.full(n, np.inf)
     if F.shape[1] == 0:
         return np.zeros(n)
-    remaining = np.arange(n)
-    r = 0
-    while len(remaining) and n - len(remaining) < needed:
-        mask = _non_dominated(F[remaining])
+    rank = np.full(n, np.inf)
+    remaining = np.flatnonzero(np.all(np.isfinite(F), axis=1))
+    r, ranked = 0, 0
+    while remaining.size and ranked < needed:
+        mask = pareto_mask(F[remaining])
         rank[remaining[mask]] = r
+        ranked += int(mask.sum())
         remaining = remaining[~mask]
         r += 1
     rank[remaining] = r
