@@ -30,17 +30,19 @@ def skew(v: jnp.ndarray) -> jnp.ndarray:
 
 
 def matmul3(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
-    """Batched product of 3x3 (or 3xk) matrices (batch axes broadcast).
+    """Batched product of 3x3 (or 3xk) matrices (batch axes broadcast), as elementwise products.
 
-    An einsum measured 1.5-2.5x faster than the broadcasted sum on CPU for the
-    vmapped kinematics (FK + Jacobians, CRBA, gravity) at a slightly longer compile.
+    Written without ``dot_general`` on purpose: with jaxlib 0.10.2, an einsum or
+    matmul here fails XLA's HLO verifier under nested ``vmap`` (designs x
+    configurations) with gathers of tree levels; the unrolled sum fuses into
+    elementwise code and compiles everywhere.
     """
-    return jnp.einsum("...ij,...jk->...ik", a, b)
+    return a[..., :, 0:1] * b[..., 0:1, :] + a[..., :, 1:2] * b[..., 1:2, :] + a[..., :, 2:3] * b[..., 2:3, :]
 
 
 def matvec3(a: jnp.ndarray, v: jnp.ndarray) -> jnp.ndarray:
-    """Batched matrix-vector product ``a @ v`` of shape (..., 3)."""
-    return jnp.einsum("...ij,...j->...i", a, v)
+    """Batched matrix-vector product ``a @ v`` of shape (..., 3), as elementwise products."""
+    return a[..., :, 0] * v[..., 0:1] + a[..., :, 1] * v[..., 1:2] + a[..., :, 2] * v[..., 2:3]
 
 
 def safe_norm(v: jnp.ndarray, axis: int = -1, eps: float = 1e-12) -> jnp.ndarray:
