@@ -67,9 +67,13 @@ def stack(models: Sequence[mjx.Model]) -> mjx.Model:
         diff = [k for k, v in _static_fields(m).items() if not _equal(v, ref[k])]
         bad = [k for k in diff if k.split(".")[-1] not in UNUSED_STATIC]
         if bad:
-            raise ModelError(f"MJX model {i} differs from model 0 in static fields {bad}: variants must share one structure")
+            raise ModelError(
+                f"MJX model {i} differs from model 0 in static fields {bad}: variants must share one structure"
+            )
         if diff:  # align the unused static fields so the pytree structures match
-            m = m.replace(_impl=m._impl.replace(**{k.split(".")[-1]: getattr(models[0]._impl, k.split(".")[-1]) for k in diff}))
+            m = m.replace(
+                _impl=m._impl.replace(**{k.split(".")[-1]: getattr(models[0]._impl, k.split(".")[-1]) for k in diff})
+            )
         fixed.append(m)
     return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *fixed)
 

@@ -121,9 +121,11 @@ def ik_step(model: Model, cfg: ControllerConfig, q, com_des, feet_des, posture, 
     soles = [topo.link_index(f) for f in cfg.sole_frames]
     J_feet = frame_jacobians(model, kin, cfg.sole_frames).reshape(12, -1)
     J_com = com_jacobian(model, kin)
-    nv, D = topo.nv, topo.num_dofs
+    nv = topo.nv
     eye = jnp.eye(3, dtype=q.dtype)
-    e_feet = jnp.concatenate([jnp.concatenate([feet_des[i] - kin.p[k], _rotation_error(eye, kin.R[k])]) for i, k in enumerate(soles)])
+    e_feet = jnp.concatenate(
+        [jnp.concatenate([feet_des[i] - kin.p[k], _rotation_error(eye, kin.R[k])]) for i, k in enumerate(soles)]
+    )
     e_com = com_des - center_of_mass(model, kin)
     e_base = _rotation_error(eye, kin.R[0])
     # the posture regularises the upper body only: the legs are set by the feet and CoM tasks
@@ -175,12 +177,18 @@ def design_reference(model: Model, cfg: ControllerConfig, armature: float, ik_it
     com_height = com0[2] - sole_z - cfg.crouch * leg_length
     foot_y = kin0.p[jnp.asarray(soles), 1] - jnp.mean(kin0.p[jnp.asarray(soles), 1])
     margin = 0.05 * (p.upper - p.lower)
-    posture = jnp.clip(jnp.zeros_like(p.lower), p.lower + jnp.where(jnp.isfinite(margin), margin, 0.0), p.upper - jnp.where(jnp.isfinite(margin), margin, 0.0))
+    posture = jnp.clip(
+        jnp.zeros_like(p.lower),
+        p.lower + jnp.where(jnp.isfinite(margin), margin, 0.0),
+        p.upper - jnp.where(jnp.isfinite(margin), margin, 0.0),
+    )
     # knees bent a little so the IK starts away from the straight-leg singularity
     knee = np.array(["knee" in n for n in topo.dof_names])
     posture_start = jnp.where(jnp.asarray(knee), jnp.clip(-0.3 * jnp.ones_like(p.lower), p.lower, p.upper), posture)
     q = q_zero.at[2].set(-sole_z - cfg.crouch * leg_length).at[7:].set(posture_start)
-    feet_des = jnp.stack([jnp.array([0.0, 0.0, 0.0], q.dtype).at[1].set(foot_y[0]), jnp.zeros(3, q.dtype).at[1].set(foot_y[1])])
+    feet_des = jnp.stack(
+        [jnp.array([0.0, 0.0, 0.0], q.dtype).at[1].set(foot_y[0]), jnp.zeros(3, q.dtype).at[1].set(foot_y[1])]
+    )
     com_des = jnp.stack([jnp.zeros((), q.dtype), jnp.zeros((), q.dtype), com_height])
 
     def body(_, q):
@@ -188,7 +196,16 @@ def design_reference(model: Model, cfg: ControllerConfig, armature: float, ik_it
 
     q0 = jax.lax.fori_loop(0, ik_iterations, body, q)
     kp, kd = joint_gains(model, cfg, armature, kin0, com_height)
-    return DesignReference(q0=q0, posture=posture, kp=kp, kd=kd, com_height=com_height, leg_length=leg_length, foot_y=foot_y, base_height=q0[2])
+    return DesignReference(
+        q0=q0,
+        posture=posture,
+        kp=kp,
+        kd=kd,
+        com_height=com_height,
+        leg_length=leg_length,
+        foot_y=foot_y,
+        base_height=q0[2],
+    )
 
 
 def joint_gains(model: Model, cfg: ControllerConfig, armature: float, kin, com_height):
@@ -203,7 +220,9 @@ def joint_gains(model: Model, cfg: ControllerConfig, armature: float, kin, com_h
     I_world = kin.R @ p.inertia @ jnp.swapaxes(kin.R, -1, -2)  # (L, 3, 3)
     I_axis = jnp.sum(A * (jnp.einsum("di,lij,dj->dl", a, I_world, a) + p.mass[None] * jnp.sum(r_perp**2, -1)), 1)
     m_sub = A @ p.mass
-    lever = jnp.sqrt(jnp.sum((A[..., None] * p.mass[None, :, None] * r_perp).sum(1) ** 2, -1)) / jnp.maximum(m_sub, 1e-9)
+    lever = jnp.sqrt(jnp.sum((A[..., None] * p.mass[None, :, None] * r_perp).sum(1) ** 2, -1)) / jnp.maximum(
+        m_sub, 1e-9
+    )
     leg = jnp.asarray(np.array([any(k in n for k in cfg.leg_keywords) for n in topo.dof_names]))
     total = jnp.sum(p.mass)
     # upper-body joints: their own subtree's gravity stiffness, at least that of a 1 kg, 0.1 m arm
@@ -241,7 +260,9 @@ def init_state(model: Model, ref: DesignReference) -> ControllerState:
     return ControllerState(q_ik=ref.q0, x_cmd=c[:2], xd_cmd=jnp.zeros(2, c.dtype), x_plan=c[:2], com_prev=c)
 
 
-def control(model: Model, cfg: ControllerConfig, ref: DesignReference, plan: gait_lib.Plan, state: ControllerState, com, t, dt):
+def control(
+    model: Model, cfg: ControllerConfig, ref: DesignReference, plan: gait_lib.Plan, state: ControllerState, com, t, dt
+):
     """One control tick.
 
     Args:
@@ -272,5 +293,13 @@ def control(model: Model, cfg: ControllerConfig, ref: DesignReference, plan: gai
     tau_ff = stance_torques(model, cfg, kin, w_left)
     sd_des = (q_new[7:] - state.q_ik[7:]) / dt
     new = ControllerState(q_ik=q_new, x_cmd=x_cmd, xd_cmd=xd_cmd, x_plan=x_plan, com_prev=com)
-    info = {"x_plan": x_plan, "feet": feet, "swing": swing, "com_ik": center_of_mass(model, kin), "feet_ik": kin.p[jnp.asarray([topo_idx for topo_idx in (model.topology.link_index(f) for f in cfg.sole_frames)])]}
+    info = {
+        "x_plan": x_plan,
+        "feet": feet,
+        "swing": swing,
+        "com_ik": center_of_mass(model, kin),
+        "feet_ik": kin.p[
+            jnp.asarray([topo_idx for topo_idx in (model.topology.link_index(f) for f in cfg.sole_frames)])
+        ],
+    }
     return new, q_new[7:], sd_des, tau_ff, info

@@ -87,7 +87,9 @@ class Plan:
     distance: jax.Array
 
 
-def make_plan(cfg: GaitConfig, step_length, step_duration, foot_y, com_height, leg_length, gravity: float = 9.81) -> Plan:
+def make_plan(
+    cfg: GaitConfig, step_length, step_duration, foot_y, com_height, leg_length, gravity: float = 9.81
+) -> Plan:
     """Closed-form reference of a straight walk (traceable in every array argument).
 
     Args:

@@ -81,7 +81,9 @@ def build_spec(model: Model, options: MjcfOptions | None = None, damping=None) -
     p = {k: np.asarray(v, dtype=float) for k, v in dataclasses.asdict(model.params).items()}
     damping = np.full(topo.num_dofs, options.damping) if damping is None else np.asarray(damping, dtype=float)
     if damping.shape != (topo.num_dofs,) or not np.all(np.isfinite(damping)) or np.any(damping < 0):
-        raise ModelError(f"model '{topo.name}': damping must be {topo.num_dofs} finite non-negative values, got shape {damping.shape}")
+        raise ModelError(
+            f"model '{topo.name}': damping must be {topo.num_dofs} finite non-negative values, got shape {damping.shape}"
+        )
 
     spec = mujoco.MjSpec()
     spec.modelname = topo.name
@@ -120,7 +122,9 @@ def build_spec(model: Model, options: MjcfOptions | None = None, damping=None) -
             joint.armature = options.armature
             joint.damping = [damping[d], 0.0, 0.0]  # linear viscous term only
         elif jtype == "prismatic":
-            raise ModelError(f"model '{topo.name}': prismatic joint '{topo.joint_names[i]}' is not supported by the walking model")
+            raise ModelError(
+                f"model '{topo.name}': prismatic joint '{topo.joint_names[i]}' is not supported by the walking model"
+            )
         _add_visual(body, topo.visual_shapes[i], p["visual_size"][i], p["visual_pos"][i], p["visual_rot"][i])
         bodies.append(body)
 
@@ -220,7 +224,9 @@ def layout(
     body_geoms = [
         g
         for g in range(mj.ngeom)
-        if mj.geom_bodyid[g] > 0 and g not in foot_geoms and mujoco.mj_id2name(mj, mujoco.mjtObj.mjOBJ_BODY, mj.geom_bodyid[g]) not in feet
+        if mj.geom_bodyid[g] > 0
+        and g not in foot_geoms
+        and mujoco.mj_id2name(mj, mujoco.mjtObj.mjOBJ_BODY, mj.geom_bodyid[g]) not in feet
     ]
     ints = lambda xs: tuple(int(x) for x in xs)  # noqa: E731
     return Layout(

@@ -85,10 +85,25 @@ def _lowest_points(mx: mjx.Model, d: mjx.Data, geoms: np.ndarray) -> jax.Array:
     az = jnp.clip(jnp.abs(R[:, 2, 2]), 0.0, 1.0)
     cyl = z - az * size[:, 1] - size[:, 0] * jnp.sqrt(jnp.clip(1.0 - az**2, 0.0, 1.0))
     sph = z - size[:, 0]
-    return jnp.where(jnp.asarray(types == int(mjx.GeomType.BOX)), box, jnp.where(jnp.asarray(types == int(mjx.GeomType.CYLINDER)), cyl, sph))
+    return jnp.where(
+        jnp.asarray(types == int(mjx.GeomType.BOX)),
+        box,
+        jnp.where(jnp.asarray(types == int(mjx.GeomType.CYLINDER)), cyl, sph),
+    )
 
 
-def _rollout(model: Model, ref: DesignReference, mx: mjx.Model, L, T, *, cfg: WalkConfig, lay: mjcf.Layout, n_ticks: int, record: bool):
+def _rollout(
+    model: Model,
+    ref: DesignReference,
+    mx: mjx.Model,
+    L,
+    T,
+    *,
+    cfg: WalkConfig,
+    lay: mjcf.Layout,
+    n_ticks: int,
+    record: bool,
+):
     cc = cfg.controller
     dt_phys = cfg.sim.timestep
     dt = dt_phys * cc.control_substeps
@@ -108,7 +123,7 @@ def _rollout(model: Model, ref: DesignReference, mx: mjx.Model, L, T, *, cfg: Wa
 
     def physics(carry, _, s_des, sd_des, tau_ff):
         d, energy, tau_peak = carry
-        s, sd = d.qpos[qj], d.qvel[vj]
+        s = d.qpos[qj]
         tau = tau_ff + ref.kp * (s_des - s) + ref.kd * sd_des
         d = mjx.step(mx, d.replace(ctrl=jnp.zeros(mx.nu, dtype).at[aj].set(tau)))
         tau_joint = tau - ref.kd * d.qvel[vj]  # motor torque including the D term MuJoCo applies as damping
@@ -180,7 +195,15 @@ def n_ticks_for(cfg: WalkConfig, duration: float) -> int:
     return int(np.ceil(duration / (cfg.sim.timestep * cfg.controller.control_substeps)))
 
 
-def simulate(batch: Batch, design_index, step_length, step_duration, cfg: WalkConfig = WalkConfig(), duration: float | None = None, record: bool = False) -> dict:
+def simulate(
+    batch: Batch,
+    design_index,
+    step_length,
+    step_duration,
+    cfg: WalkConfig = WalkConfig(),
+    duration: float | None = None,
+    record: bool = False,
+) -> dict:
     """Roll out every (design_index[i], step_length[i], step_duration[i]) triple.
 
     Args:
@@ -196,4 +219,11 @@ def simulate(batch: Batch, design_index, step_length, step_duration, cfg: WalkCo
     duration = float(cfg.gait.duration(T.max())) if duration is None else duration
     fn = _simulator(cfg, batch.layout, n_ticks_for(cfg, duration), record)
     dtype = batch.ref.com_height.dtype
-    return fn(batch.model, batch.ref, batch.mx, jnp.asarray(design_index, jnp.int32), jnp.asarray(step_length, dtype), jnp.asarray(T, dtype))
+    return fn(
+        batch.model,
+        batch.ref,
+        batch.mx,
+        jnp.asarray(design_index, jnp.int32),
+        jnp.asarray(step_length, dtype),
+        jnp.asarray(T, dtype),
+    )

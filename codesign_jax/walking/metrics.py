@@ -1,0 +1,151 @@
+"""Walking metrics per (design, gait), input checks, and the batched gait searches.
+
+Per rollout (all (B,) arrays, see :func:`~codesign_jax.walking.rollout.simulate`):
+``fell`` (base below ``fall_fraction`` of its standing height, a non-foot shape
+below the floor, or a non-finite state), ``nonfinite``, ``t_fall`` (s),
+``distance`` / ``planned_distance`` (m, CoM travel), ``com_rms`` (m, CoM vs
+planned CoM while up), ``foot_error`` (m, largest horizontal distance of a
+stance foot from its planned foothold), ``torque_mean`` / ``torque_peak``
+(N m, joint-torque 2-norm), ``energy_per_m`` (J/m, absolute joint power
+integrated over time, per metre walked). ``walks`` = not fallen and at least
+``WALKED_FRACTION`` of the planned distance covered.
+
+Derived by a batched search over a grid of gaits (designs x gaits in one call):
+the largest step length that walks at a step duration, and the shortest step
+duration that walks at a step length. "Walks at x" is read monotonically: the
+answer is the largest (smallest) grid value such that every easier gait of the
+grid walks too, so a lucky isolated success does not count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..design import DesignSpace
+from ..errors import ConfigError
+from . import rollout
+
+WALKED_FRACTION = 0.75
+
+
+def step_reach(leg_length, crouch: float) -> np.ndarray:
+    """Longest step (m) the legs can span at the walking hip height: ``2 sqrt(l^2 - h^2)``, ``h = (1 - crouch) l``."""
+    leg_length = np.asarray(leg_length, dtype=float)
+    return 2.0 * leg_length * np.sqrt(1.0 - (1.0 - crouch) ** 2)
+
+
+def check_inputs(design_space: DesignSpace, designs, step_length, step_duration, cfg: rollout.WalkConfig) -> np.ndarray:
+    """Validate designs (bounds) and gaits before any simulation; returns designs as (N, n).
+
+    Raises:
+        DesignError: a design outside the design space's bounds (named).
+        ConfigError: a step duration <= 0, a negative step length, or a step longer than the
+            shortest leg reach of the designs, or too few steps.
+    """
+    designs = np.atleast_2d(np.asarray(designs, dtype=float))
+    for i, pi in enumerate(designs):
+        try:
+            design_space.validate(pi)
+        except Exception as e:  # re-raise naming the row
+            raise type(e)(f"design {i}: {e}") from None
+    T = np.atleast_1d(np.asarray(step_duration, dtype=float))
+    L = np.atleast_1d(np.asarray(step_length, dtype=float))
+    if cfg.gait.n_steps < 2:
+        raise ConfigError(f"gait needs at least 2 steps, got n_steps={cfg.gait.n_steps}")
+    if not np.all(np.isfinite(T)) or np.any(T <= 0):
+        raise ConfigError(f"step duration must be > 0 s, got {T[~(np.isfinite(T) & (T > 0))][:3].tolist()}")
+    if not np.all(np.isfinite(L)) or np.any(L < 0):
+        raise ConfigError(f"step length must be >= 0 m, got {L[~(np.isfinite(L) & (L >= 0))][:3].tolist()}")
+    legs = np.asarray(leg_lengths(design_space, designs))
+    reach = step_reach(legs, cfg.controller.crouch)
+    if L.max() > reach.min():
+        i = int(np.argmin(reach))
+        raise ConfigError(
+            f"step length {L.max():.3f} m is beyond the leg reach {reach[i]:.3f} m of design {i} (2 sqrt(l^2 - h^2) at the walking hip height)"
+        )
+    return designs
+
+
+def leg_lengths(design_space: DesignSpace, designs) -> np.ndarray:
+    """Hip-pitch-to-sole height (m) of each design at the zero posture."""
+    from ..kinematics import forward_kinematics
+
+    model = design_space.apply_model(np.atleast_2d(designs))
+    topo = model.topology
+    hip = int(topo.dof_links[topo.dof_index("l_hip_pitch")])
+    sole = topo.link_index("l_sole")
+    import jax
+
+    p = jax.vmap(lambda m: forward_kinematics(m, m.neutral()).p)(model)
+    return np.asarray(p[:, hip, 2] - p[:, sole, 2])
+
+
+def summarize(out: dict) -> dict:
+    """Host copies of a rollout result with ``walks`` added."""
+    res = {k: np.asarray(v) for k, v in out.items() if not k.endswith("_traj")}
+    res["walks"] = ~res["fell"] & (res["distance"] >= WALKED_FRACTION * res["planned_distance"])
+    return res
+
+
+def walk_candidates(design_space: DesignSpace, designs, gait: dict, cfg: rollout.WalkConfig | None = None) -> dict:
+    """Walk every design with one gait; returns a dict of (N,) arrays (see the module docstring).
+
+    Args:
+        design_space: the design space the design vectors belong to.
+        designs: (N, n) design vectors.
+        gait: ``{"step_length": m, "step_duration": s}`` (optional ``"n_steps"``).
+        cfg: walking settings (default :class:`~codesign_jax.walking.rollout.WalkConfig`).
+    """
+    import dataclasses
+
+    cfg = cfg or rollout.WalkConfig()
+    if "n_steps" in gait:
+        cfg = dataclasses.replace(cfg, gait=dataclasses.replace(cfg.gait, n_steps=int(gait["n_steps"])))
+    L, T = float(gait["step_length"]), float(gait["step_duration"])
+    designs = check_inputs(design_space, designs, L, T, cfg)
+    batch = rollout.prepare(design_space.apply_model(designs), cfg)
+    n = len(designs)
+    out = summarize(rollout.simulate(batch, np.arange(n), np.full(n, L), np.full(n, T), cfg))
+    out["designs"] = designs
+    return out
+
+
+def _monotone_best(ok: np.ndarray, values: np.ndarray, largest: bool) -> np.ndarray:
+    """Per design (rows of ok (N, G) over grid ``values`` sorted easy -> hard), the last value before the first failure."""
+    best = np.full(ok.shape[0], np.nan)
+    for i, row in enumerate(ok):
+        fails = np.nonzero(~row)[0]
+        k = fails[0] if fails.size else len(row)
+        if k > 0:
+            best[i] = values[k - 1]
+    return best
+
+
+def gait_search(design_space: DesignSpace, designs, lengths, durations, cfg: rollout.WalkConfig | None = None) -> dict:
+    """Walk every design on a grid of gaits in one batch; derive max step length and min step duration.
+
+    Args:
+        lengths: (G_L,) step lengths (m) tried at ``durations[0]``... see below.
+        durations: (G_T,) step durations (s).
+
+    Every (length, duration) pair of the grid is simulated. Returns a dict with
+    ``walks`` (N, G_L, G_T), the raw metrics of the same shape, and for each
+    design ``max_step_length`` (N, G_T): per duration the largest length walked
+    with all shorter lengths walking, and ``min_step_duration`` (N, G_L): per
+    length the shortest duration walked with all longer durations walking
+    (NaN where even the easiest gait fails).
+    """
+    cfg = cfg or rollout.WalkConfig()
+    lengths = np.sort(np.asarray(lengths, dtype=float))
+    durations = np.sort(np.asarray(durations, dtype=float))[::-1]  # easy (slow) first
+    designs = check_inputs(design_space, designs, lengths, durations, cfg)
+    batch = rollout.prepare(design_space.apply_model(designs), cfg)
+    N, GL, GT = len(designs), len(lengths), len(durations)
+    di, li, ti = np.meshgrid(np.arange(N), np.arange(GL), np.arange(GT), indexing="ij")
+    out = summarize(rollout.simulate(batch, di.ravel(), lengths[li.ravel()], durations[ti.ravel()], cfg))
+    res = {k: v.reshape(N, GL, GT) for k, v in out.items()}
+    walks = res["walks"]
+    res["max_step_length"] = np.stack([_monotone_best(walks[:, :, t], lengths, True) for t in range(GT)], -1)
+    res["min_step_duration"] = np.stack([_monotone_best(walks[:, l, :], durations, False) for l in range(GL)], -1)
+    res.update(designs=designs, lengths=lengths, durations=durations)
+    return res
