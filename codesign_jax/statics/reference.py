@@ -25,6 +25,7 @@ class _PinAgent:
     model: object
     data: object
     q_index: np.ndarray  # pin q index of each of our joints
+    q_size: np.ndarray  # pin nq of each of our joints (2 for continuous: cos, sin)
     v_index: np.ndarray  # pin v index of each of our joints
     floating: bool
 
@@ -45,15 +46,21 @@ class PinocchioScene:
                 pm = pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
             else:
                 pm = pin.buildModelFromXML(xml)
-            qi, vi = [], []
+            qi, vi, qn = [], [], []
             for name in a.topology.dof_names:
                 jid = pm.getJointId(name)
                 qi.append(pm.joints[jid].idx_q)
+                qn.append(pm.joints[jid].nq)
                 vi.append(pm.joints[jid].idx_v)
             if pm.nv != a.topology.nv:
                 raise RuntimeError(f"pinocchio model of '{a.name}' has nv={pm.nv}, ours {a.topology.nv}")
             self.agents[a.name] = _PinAgent(
-                pm, pm.createData(), np.asarray(qi, dtype=int), np.asarray(vi, dtype=int), a.topology.floating_base
+                pm,
+                pm.createData(),
+                np.asarray(qi, dtype=int),
+                np.asarray(qn, dtype=int),
+                np.asarray(vi, dtype=int),
+                a.topology.floating_base,
             )
         self._frame_ids = {}
         for c in scene.contacts:
@@ -71,7 +78,10 @@ class PinocchioScene:
             out[:3] = q[:3]
             out[3:7] = [q[4], q[5], q[6], q[3]]
             off = 7
-        out[pa.q_index] = q[off:]
+        s = q[off:]
+        out[pa.q_index] = np.where(pa.q_size == 2, np.cos(s), s)
+        two = pa.q_size == 2
+        out[pa.q_index[two] + 1] = np.sin(s[two])
         return out
 
     def terms(self, qs: Mapping[str, np.ndarray]):

@@ -13,7 +13,9 @@ ROBOT_FEET = ("l_sole", "r_sole")
 ROBOT_HANDS = ("l_hand_frame", "r_hand_frame")
 HUMAN_FEET = ("LeftSole", "RightSole")
 HUMAN_HANDS = ("LeftHandCOM", "RightHandCOM")
-ROBOT_HANDLES = ("handle_robot_left", "handle_robot_right")
+# The robot faces the human across the box (towards -x), so its left hand holds the handle at box -y,
+# which the box names "right" (its names follow the box frame: left = +y).
+ROBOT_HANDLES = ("handle_robot_right", "handle_robot_left")
 HUMAN_HANDLES = ("handle_human_left", "handle_human_right")
 
 

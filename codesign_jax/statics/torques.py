@@ -59,9 +59,11 @@ class TorqueSolution(NamedTuple):
 
 def default_tolerances(dtype) -> tuple[float, float]:
     """(regularization, rank tolerance), both relative, for float64 or float32."""
+    # The shift bounds how much rounding noise the solve can add along dependent
+    # rows (noise / shift); refinement removes its bias on the independent ones.
     if jnp.finfo(dtype).bits >= 64:
-        return 1e-12, 1e-9
-    return 1e-6, 1e-4
+        return 1e-9, 1e-7
+    return 1e-5, 1e-4
 
 
 def default_rcond(dtype) -> float:
@@ -85,7 +87,7 @@ def _safe_chol(A, rel):
 
 
 def fast_torques(
-    g, Q, unactuated, actuated, *, reg: float | None = None, rank_tol: float | None = None, refine: int = 2
+    g, Q, unactuated, actuated, *, reg: float | None = None, rank_tol: float | None = None, refine: int = 3
 ) -> TorqueSolution:
     """Minimum-norm static torques without the mass matrix (see module docstring).
 
