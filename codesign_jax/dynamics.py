@@ -19,7 +19,7 @@ import numpy as np
 
 from .kinematics import GRAVITY, Kinematics, forward_kinematics, mass_moment_jacobian, split_configuration
 from .model import Model, Topology
-from .spatial import matmul3, skew, spatial_cross_force, spatial_cross_motion
+from .spatial import matmul3, matvec3, skew, spatial_cross_force, spatial_cross_motion
 
 
 def _gravity_array(gravity, dtype) -> jax.Array:
@@ -55,16 +55,7 @@ def gravity_vector(model: Model, q: jax.Array, gravity=None) -> jax.Array:
 # ("body") from the parameters alone, so the per-configuration work runs over
 # bodies (26 for the default robot instead of 48 links). Bodies are composed
 # level by level in an order where most levels' parents are a prefix of the
-# previous level (a slice, not a gather). 3x3 products use einsum: on CPU it
-# measured about twice as fast as the broadcasted sum here.
-
-
-def _mm(a: jax.Array, b: jax.Array) -> jax.Array:
-    return jnp.einsum("...ij,...jk->...ik", a, b)
-
-
-def _mv(a: jax.Array, v: jax.Array) -> jax.Array:
-    return jnp.einsum("...ij,...j->...i", a, v)
+# previous level (a slice, not a gather).
 
 
 @functools.cache
@@ -150,21 +141,21 @@ def _lumped_bodies(model: Model, plan: dict):
     ps.append(jnp.zeros((len(plan["fixed_groups"][0]), 3), dtype))
     for links, par in zip(plan["fixed_groups"][1:], plan["fixed_parents"]):
         R_par, p_par = Rs[-1][par], ps[-1][par]
-        Rs.append(_mm(R_par, prm.joint_rot[links]))
-        ps.append(p_par + _mv(R_par, prm.joint_pos[links]))
+        Rs.append(matmul3(R_par, prm.joint_rot[links]))
+        ps.append(p_par + matvec3(R_par, prm.joint_pos[links]))
     inverse = np.argsort(np.concatenate(plan["fixed_groups"])).astype(np.int32)
     R_in, p_in = jnp.concatenate(Rs)[inverse], jnp.concatenate(ps)[inverse]
     onehot = jnp.asarray(plan["onehot"], dtype)
     mass = onehot @ prm.mass
-    moment = onehot @ (prm.mass[:, None] * (p_in + _mv(R_in, prm.com)))
+    moment = onehot @ (prm.mass[:, None] * (p_in + matvec3(R_in, prm.com)))
     jl = plan["joint_links"]
     R_up, p_up = R_in[parents[jl]], p_in[parents[jl]]
-    R0 = _mm(R_up, prm.joint_rot[jl])
-    t = p_up + _mv(R_up, prm.joint_pos[jl])
+    R0 = matmul3(R_up, prm.joint_rot[jl])
+    t = p_up + matvec3(R_up, prm.joint_pos[jl])
     axis = jnp.asarray(topo.axes_array[jl], dtype)
     K = skew(axis)
-    R1 = _mm(R0, K)
-    return mass, moment, R0, R1, _mm(R1, K), t, axis
+    R1 = matmul3(R0, K)
+    return mass, moment, R0, R1, matmul3(R1, K), t, axis
 
 
 def _gravity_lumped(model: Model, q: jax.Array, gravity=None) -> jax.Array:
@@ -177,18 +168,18 @@ def _gravity_lumped(model: Model, q: jax.Array, gravity=None) -> jax.Array:
     angle = jnp.where(plan["rotating"], s, 0.0)
     sn, cs = jnp.sin(angle)[:, None, None], jnp.cos(angle)[:, None, None]
     R_local = R0 + sn * R1 + (1.0 - cs) * R2
-    p_local = t + _mv(R0, axis) * jnp.where(plan["sliding"], s, 0.0)[:, None]
+    p_local = t + matvec3(R0, axis) * jnp.where(plan["sliding"], s, 0.0)[:, None]
     R_prev, p_prev = R_base[None], p_base[None]
-    mc, ps, axes, start = [mass[:1, None] * p_prev + _mv(R_prev, moment[:1])], [], [], 0
+    mc, ps, axes, start = [mass[:1, None] * p_prev + matvec3(R_prev, moment[:1])], [], [], 0
     for par in plan["level_parents"]:
         sl = slice(start, start + len(par))
         start += len(par)
         R_par = _take_parent(R_prev, par)
-        p_prev = _take_parent(p_prev, par) + _mv(R_par, p_local[sl])
-        R_prev = _mm(R_par, R_local[sl])
-        mc.append(mass[1 + sl.start : 1 + sl.stop, None] * p_prev + _mv(R_prev, moment[1 + sl.start : 1 + sl.stop]))
+        p_prev = _take_parent(p_prev, par) + matvec3(R_par, p_local[sl])
+        R_prev = matmul3(R_par, R_local[sl])
+        mc.append(mass[1 + sl.start : 1 + sl.stop, None] * p_prev + matvec3(R_prev, moment[1 + sl.start : 1 + sl.stop]))
         ps.append(p_prev)
-        axes.append(_mv(R_prev, axis[sl]))
+        axes.append(matvec3(R_prev, axis[sl]))
     A = jnp.asarray(plan["A"], dtype)
     m_sub, mc_sub = A @ mass, A @ jnp.concatenate(mc)
     p, a = jnp.concatenate(ps), jnp.concatenate(axes)
