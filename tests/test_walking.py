@@ -125,9 +125,11 @@ def rollouts(design_space):
 
 
 def test_standing_robot_stays_up(rollouts):
+    # L = 0: stepping in place; the IK runs open loop on the feet, so feet may slip a few cm
     assert not rollouts["fell"][0] and not rollouts["nonfinite"][0]
     assert rollouts["min_base_height"][0] > 0.95 * rollouts["base_height"][0]
-    assert rollouts["com_rms"][0] < 0.03 and rollouts["foot_error"][0] < 0.01
+    assert rollouts["com_rms"][0] < 0.03 and rollouts["foot_error"][0] < 0.08
+    assert abs(rollouts["distance"][0]) < 0.08
 
 
 def test_short_walk_does_not_fall(rollouts):

@@ -6,7 +6,8 @@ computes at compile time, such as subtree masses, inverse weights,
 ``mjx.put_model`` and the array fields are stacked along a leading axis. Static
 (NumPy) fields must agree between variants: they are the structure (ids, types,
 addresses); any that differ are named in the error, except fields that our
-models never read (listed in ``UNUSED_STATIC``).
+models never read (listed in ``UNUSED_STATIC``) and the ``*_sameframe``
+shortcut flags, which are set to the general value 0 where variants differ.
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ def stack(models: Sequence[mjx.Model]) -> mjx.Model:
     """
     if not models:
         raise ModelError("stack needs at least one MJX model")
+    models = _merge_sameframe(list(models))
     ref = _static_fields(models[0])
     fixed = []
     for i, m in enumerate(models):
@@ -76,6 +78,26 @@ def stack(models: Sequence[mjx.Model]) -> mjx.Model:
             )
         fixed.append(m)
     return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *fixed)
+
+
+SAMEFRAME = ("body_sameframe", "geom_sameframe", "site_sameframe")
+
+
+def _merge_sameframe(models: list[mjx.Model]) -> list[mjx.Model]:
+    """Where variants disagree on a ``*_sameframe`` shortcut flag, use 0 (the general transform) for all.
+
+    The flag only lets MuJoCo skip a frame transform when e.g. a CoM sits at the body origin;
+    0 is correct for every variant, so this keeps results exact.
+    """
+    changes = {}
+    for name in SAMEFRAME:
+        values = [getattr(m, name, None) for m in models]
+        if values[0] is None or isinstance(values[0], jax.Array):
+            continue
+        arr = np.stack([np.asarray(v) for v in values])
+        if not (arr == arr[0]).all():
+            changes[name] = np.where((arr == arr[0]).all(0), arr[0], 0).astype(arr.dtype)
+    return [m.replace(**changes) for m in models] if changes else models
 
 
 def take(batched: mjx.Model, i) -> mjx.Model:
