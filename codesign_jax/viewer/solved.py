@@ -19,7 +19,7 @@ CACHE_SIZE = 64  # solved scenes kept, so toggling display options never re-solv
 class SolvedPostures(NeutralPostures):
     """Solved lifting postures of robot and human holding the load at the chosen height.
 
-    The first solve of a topology compiles the solver (tens of seconds on a CPU);
+    The first solve of a topology compiles the solver (minutes on a 2-core CPU);
     later candidates, heights and humans reuse it. Torques and foot wrenches are
     the coupled statics of the solved scene (robot, human and load together).
 
@@ -45,7 +45,10 @@ class SolvedPostures(NeutralPostures):
 
         key = (robot.topology, human.topology)
         if key not in self._tasks:  # tasks hash by identity: one per topology pair keeps one compiled solver
-            self._tasks[key] = lifting_task(robot, human, self.box)
+            task = lifting_task(robot, human, self.box)
+            # Configurations and coupled statics of a solution, jitted once per task (eager is far slower).
+            post = jax.jit(lambda z, data: (task.configurations(z, data.height), task.statics(z, data)))
+            self._tasks[key] = (task, post)
         return self._tasks[key]
 
     def __call__(self, design: np.ndarray, height: float, human_index: int) -> dict[str, Any]:
@@ -56,12 +59,11 @@ class SolvedPostures(NeutralPostures):
             self._cache.move_to_end(key)
             return self._cache[key]
         robot, human = self.robot_model(design), self.human_model(human_index)
-        task = self._task(robot, human)
+        task, post = self._task(robot, human)
         dtype = robot.params.mass.dtype
         data = PostureData(robot, human, self.box, jnp.asarray(height, dtype))
         sol = solve_postures_jit(task, data, jax.random.PRNGKey(self.seed), restarts=self.restarts)
-        qs = task.configurations(sol.z, data.height)
-        res = task.statics(sol.z, data)
+        qs, res = post(sol.z, data)
         out: dict[str, Any] = {
             "robot": np.asarray(qs["robot"]),
             "human": np.asarray(qs["human"]),
