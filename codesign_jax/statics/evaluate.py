@@ -34,6 +34,7 @@ def evaluate(
     *,
     method: str = "fast",
     gravity=None,
+    kinematics=None,
     **options,
 ) -> StaticsResult:
     """Static torques and wrenches of a scene at one set of configurations.
@@ -50,6 +51,7 @@ def evaluate(
         method: "fast" (KKT without mass matrix, default) or "nlambda" (the
             paper's projection, for reference).
         gravity: (3,) gravity acceleration, default (0, 0, -9.81) m/s^2.
+        kinematics: optional {agent: Kinematics at qs} to reuse (see :func:`assemble`).
         **options: solver options (``reg``, ``rank_tol``, ``refine`` for
             "fast"; ``rcond``, ``rank_tol`` for "nlambda").
 
@@ -59,7 +61,7 @@ def evaluate(
     """
     if method not in METHODS:
         raise SceneError(f"unknown statics method '{method}' (known: {METHODS})")
-    asm = assemble(scene, models, qs, gravity=gravity, mass_matrix=method == "nlambda")
+    asm = assemble(scene, models, qs, gravity=gravity, mass_matrix=method == "nlambda", kinematics=kinematics)
     sol = solve_assembly(scene, asm.g, asm.Q, asm.M, method=method, **options)
     rows = scene.layout.ground_rows
     if len(rows):

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..dynamics import gravity_from_kinematics, mass_matrix_from_kinematics
 from ..errors import ModelError
-from ..kinematics import forward_kinematics, frame_jacobians
+from ..kinematics import Kinematics, forward_kinematics, frame_jacobians
 from ..model import Model, Topology
 
 
@@ -272,6 +272,7 @@ def assemble(
     *,
     gravity=None,
     mass_matrix: bool = False,
+    kinematics: Mapping[str, Kinematics] | None = None,
 ) -> Assembly:
     """Gravity vector, coupling matrix (and mass matrix) of the scene at configurations ``qs``.
 
@@ -281,6 +282,9 @@ def assemble(
         qs: {agent name: configuration (nq,)}.
         gravity: (3,) gravity acceleration (m/s^2), default (0, 0, -9.81).
         mass_matrix: also build the block-diagonal mass matrix (reference path).
+        kinematics: {agent name: Kinematics at ``qs``} already computed by the caller
+            (e.g. an optimizer that also evaluates constraints), reused instead of
+            running forward kinematics again.
     """
     check_inputs(scene, models, qs)
     lay = scene.layout
@@ -293,7 +297,10 @@ def assemble(
     gs, Ms, jac, rot = [], [], {}, {}
     for a in scene.agents:
         model = models[a.name]
-        kin = forward_kinematics(model, jnp.asarray(qs[a.name], dtype))
+        if kinematics is not None and a.name in kinematics:
+            kin = kinematics[a.name]
+        else:
+            kin = forward_kinematics(model, jnp.asarray(qs[a.name], dtype))
         gs.append(gravity_from_kinematics(model, kin, gravity))
         if mass_matrix:
             Ms.append(mass_matrix_from_kinematics(model, kin))
