@@ -102,7 +102,7 @@ def _quantity(name: str, frames: Sequence[str]) -> Callable:
 def work_bytes(model, quantity: str, batch: int, itemsize: int) -> int:
     """Rough working-set estimate (bytes) of one batched call, to skip points that cannot fit."""
     L, nv = model.topology.num_links, model.topology.nv
-    per_eval = 4 * L * 36 + 2 * nv * nv if quantity == "mass_matrix" else 40 * L + 2 * 4 * 6 * nv
+    per_eval = {"mass_matrix": 4 * L * 36 + 2 * nv * nv, "gravity": 40 * L + nv}.get(quantity, 40 * L + 2 * 4 * 6 * nv)
     return batch * per_eval * itemsize
 
 
