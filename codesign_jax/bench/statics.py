@@ -26,14 +26,20 @@ from . import _common
 BATCHES = (1, 16, 256, 4096, 65536)
 QUICK_BATCHES = (1, 16, 256)
 NLAMBDA_MAX = 4096  # the SVD-based reference path is ~10x slower; larger batches add no information on CPU
-DTYPES = ("float64", "float32")
+# float32 first: some model builders cache arrays, and arrays made with x64 on break x64-off traces.
+DTYPES = ("float32", "float64")
 REFERENCE_COUNT, QUICK_REFERENCE_COUNT = 200, 40
 
 
 @contextlib.contextmanager
 def precision(dtype: str):
+    """x64 stays on for both precisions: float32 runs on float32 models and inputs.
+
+    (Toggling ``jax_enable_x64`` between traces in one process failed inside JAX
+    with an int32/int64 index mismatch; the result dtype is checked instead.)
+    """
     old = bool(jax.config.jax_enable_x64)
-    jax.config.update("jax_enable_x64", dtype == "float64")
+    jax.config.update("jax_enable_x64", True)
     try:
         yield
     finally:
@@ -102,8 +108,15 @@ def main(args) -> dict:
         batches = tuple(b for b in batches if b <= max_batch) or (max_batch,)
     rows = []
     accuracy = {}
+    n_acc = 64
+    tau_fast = {}
     for dtype in DTYPES:
         with precision(dtype):
+            scene, models, space, designs, qs = paper_inputs(np.dtype(dtype), n_acc, seed=1)
+            out = batched_function(scene, space, "fast")(designs, models["human"], models["load"], qs)[0]
+            tau_fast[dtype] = np.asarray(out, dtype=np.float64)
+            if out.dtype != np.dtype(dtype):
+                raise RuntimeError(f"the {dtype} evaluation returned {out.dtype}: a constant promotes the computation")
             for method in ("fast", "nlambda"):
                 fn = None
                 for b in batches:
@@ -128,19 +141,11 @@ def main(args) -> dict:
                         f"{method:8s} {dtype} batch {b:6d}: compile {t['compile_s']:6.2f} s, {row['per_eval_s'] * 1e6:9.2f} us/eval, {row['evals_per_s']:12.0f} evals/s",
                         flush=True,
                     )
-            # Accuracy of this dtype's fast path against the float64 N_Lambda path.
-            n = 64
-            scene, models, space, designs, qs = paper_inputs(np.dtype(dtype), n, seed=1)
-            tau_fast = np.asarray(
-                batched_function(scene, space, "fast")(designs, models["human"], models["load"], qs)[0],
-                dtype=np.float64,
-            )
-        with precision("float64"):
-            scene, models, space, designs, qs = paper_inputs(np.float64, n, seed=1)
-            tau_ref = np.asarray(
-                batched_function(scene, space, "nlambda")(designs, models["human"], models["load"], qs)[0]
-            )
-        rel = np.linalg.norm(tau_fast - tau_ref, axis=1) / np.linalg.norm(tau_ref, axis=1)
+    with precision("float64"):
+        scene, models, space, designs, qs = paper_inputs(np.float64, n_acc, seed=1)
+        tau_ref = np.asarray(batched_function(scene, space, "nlambda")(designs, models["human"], models["load"], qs)[0])
+    for dtype, tau in tau_fast.items():
+        rel = np.linalg.norm(tau - tau_ref, axis=1) / np.linalg.norm(tau_ref, axis=1)
         accuracy[dtype] = {
             "fast_vs_nlambda64_rel_median": float(np.median(rel)),
             "fast_vs_nlambda64_rel_max": float(np.max(rel)),
