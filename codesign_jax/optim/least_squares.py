@@ -87,7 +87,7 @@ def _sq(v: Array) -> Array:
 
 def solve(
     residual: Callable[[Array, Any], Array],
-    constraint: Callable[[Array, Any], Array],
+    constraint: Callable[[Array, Any], Array] | None,
     x0: Array,
     lower: Array,
     upper: Array,
@@ -96,22 +96,50 @@ def solve(
 ) -> SolveResult:
     """Solve one problem from ``x0``; ``residual(x, args)`` (m,), ``constraint(x, args)`` (p,).
 
+    With ``constraint=None``, ``residual(x, args)`` returns the pair ``(r, c)``, so that
+    work shared by cost and constraints (kinematics) is done once per evaluation.
+
     Pure and traceable: ``jax.vmap(solve, in_axes=(None, None, 0, ...))`` runs restarts.
     Non-finite trial points are rejected, so the iterate stays finite.
     """
+    if constraint is None:
+        both = residual
+
+        def residual(x, a):
+            return both(x, a)[0]
+
+        def constraint(x, a):
+            return both(x, a)[1]
+    else:
+
+        def both(x, a):
+            return residual(x, a), constraint(x, a)
+
     dtype = x0.dtype
     lower = jnp.asarray(lower, dtype)
     upper = jnp.asarray(upper, dtype)
     x0 = jnp.clip(x0, lower, upper)
-    p = constraint(x0, args).shape[0]
 
-    def merit_residual(x, lam, rho):
-        return jnp.concatenate([residual(x, args), jnp.sqrt(rho) * (constraint(x, args) + lam / rho)])
+    def evaluate(x):
+        """Residuals and their Jacobians from one forward-mode pass: (r, c, J_r, J_c)."""
 
-    def lm_step(carry, _unused, lam, rho):
-        x, mu = carry
-        F = merit_residual(x, lam, rho)
-        J = jax.jacfwd(merit_residual)(x, lam, rho)
+        def f(x):
+            rc = both(x, args)
+            return rc, rc
+
+        (Jr, Jc), (r, c) = jax.jacfwd(f, has_aux=True)(x)
+        return r, c, Jr, Jc
+
+    def merit(r, c, lam, rho):
+        return _sq(r) + rho * _sq(c + lam / rho)
+
+    # The state carries the residuals and Jacobians at the current iterate, so each
+    # step costs one evaluation (at the trial point) and one traced copy of the model.
+    def lm_step(state, _unused, lam, rho):
+        x, r, c, Jr, Jc, mu, f_cur = state
+        sr = jnp.sqrt(rho)
+        F = jnp.concatenate([r, sr * (c + lam / rho)])
+        J = jnp.concatenate([Jr, sr * Jc], 0)
         g = J.T @ F
         at_low = (x <= lower) & (g > 0)
         at_high = (x >= upper) & (g < 0)
@@ -125,36 +153,48 @@ def solve(
         step = -jnp.linalg.solve(A, Jf.T @ F)
         step = jnp.where(free & jnp.isfinite(step), step, 0.0)
         x_new = jnp.clip(x + step, lower, upper)
-        f_old = _sq(F)
-        f_new = _sq(merit_residual(x_new, lam, rho))
-        ok = jnp.isfinite(f_new) & (f_new < f_old)
-        x = jnp.where(ok, x_new, x)
+        r_new, c_new, Jr_new, Jc_new = evaluate(x_new)
+        f_new = merit(r_new, c_new, lam, rho)
+        finite = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(Jr_new)) & jnp.all(jnp.isfinite(Jc_new))
+        ok = finite & (f_new < f_cur)
+        keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
         mu = jnp.clip(jnp.where(ok, mu * 0.3, mu * 5.0), 1e-12, 1e12)
-        return (x, mu), None
+        new_state = (keep(x_new, x), keep(r_new, r), keep(c_new, c), keep(Jr_new, Jr), keep(Jc_new, Jc), mu, keep(f_new, f_cur))
+        return new_state, None
 
     def outer(carry, _unused):
-        x, lam, rho, mu, viol_prev = carry
-        (x, mu), _ = lax.scan(lambda c, u: lm_step(c, u, lam, rho), (x, mu), None, length=settings.inner_iterations)
-        c = constraint(x, args)
-        viol = jnp.max(jnp.abs(c)) if p else jnp.zeros((), dtype)
+        state, lam, rho, viol_prev = carry
+        state, _ = lax.scan(lambda st, u: lm_step(st, u, lam, rho), state, None, length=settings.inner_iterations)
+        c = state[2]
+        viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
         lam = lam + rho * c
         grow = viol > 0.25 * viol_prev
         rho = jnp.where(grow, jnp.minimum(rho * settings.rho_growth, settings.rho_max), rho)
-        # A fresh damping after each multiplier update: the subproblem changed.
-        mu = jnp.asarray(settings.damping0, dtype)
-        return (x, lam, rho, mu, viol), None
+        # A fresh damping after each multiplier update (the subproblem changed), and
+        # the merit of the kept iterate under the new multipliers.
+        f_cur = merit(state[1], state[2], lam, rho)
+        state = state[:5] + (jnp.asarray(settings.damping0, dtype), f_cur)
+        return (state, lam, rho, viol), None
 
-    init = (
+    # The first step starts from zero residuals with an infinite merit: its step is
+    # zero, so it only evaluates x0 (keeping a single traced copy of the model).
+    r_shape, c_shape = jax.eval_shape(lambda x: both(x, args), x0)
+    n = x0.shape[0]
+    zeros = lambda sh: jnp.zeros(sh.shape, dtype)  # noqa: E731
+    state0 = (
         x0,
-        jnp.zeros(p, dtype),
-        jnp.asarray(settings.rho0, dtype),
+        zeros(r_shape),
+        zeros(c_shape),
+        jnp.zeros(r_shape.shape + (n,), dtype),
+        jnp.zeros(c_shape.shape + (n,), dtype),
         jnp.asarray(settings.damping0, dtype),
         jnp.asarray(jnp.inf, dtype),
     )
-    (x, lam, _rho, _mu, _v), _ = lax.scan(outer, init, None, length=settings.outer_iterations)
-    cost = _sq(residual(x, args))
-    c = constraint(x, args)
-    viol = jnp.max(jnp.abs(c)) if p else jnp.zeros((), dtype)
+    init = (state0, jnp.zeros(c_shape.shape[0], dtype), jnp.asarray(settings.rho0, dtype), jnp.asarray(jnp.inf, dtype))
+    (state, lam, _rho, _v), _ = lax.scan(outer, init, None, length=settings.outer_iterations)
+    x, r, c = state[0], state[1], state[2]
+    cost = _sq(r)
+    viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
     converged = (viol <= settings.tol) & jnp.isfinite(cost) & jnp.all(jnp.isfinite(x))
     # The merit's multiplier estimate lam is half the multiplier of ||r||^2 + nu . c.
     return SolveResult(x=x, cost=cost, violation=viol, converged=converged, multipliers=2.0 * lam)
@@ -180,7 +220,10 @@ def best_of(results: SolveResult, axis: int = 0) -> SolveResult:
     return jax.tree_util.tree_map(take, results)
 
 
-def lagrangian(residual: Callable, constraint: Callable, x: Array, multipliers: Array, args: Any) -> Array:
+def lagrangian(residual: Callable, constraint: Callable | None, x: Array, multipliers: Array, args: Any) -> Array:
     """``||r(x)||^2 + lam . c(x)``: its derivative w.r.t. problem data at a solution is the
-    derivative of the optimal cost (envelope theorem), valid when the active bounds do not change."""
-    return _sq(residual(x, args)) + jnp.dot(multipliers, constraint(x, args))
+    derivative of the optimal cost (envelope theorem), valid when the active bounds do not change.
+
+    ``constraint=None`` means ``residual`` returns ``(r, c)``, as in :func:`solve`."""
+    r, c = residual(x, args) if constraint is None else (residual(x, args), constraint(x, args))
+    return _sq(r) + jnp.dot(multipliers, c)

@@ -108,40 +108,104 @@ def fast_torques(
     dreg, dtol = default_tolerances(g.dtype)
     reg = dreg if reg is None else reg
     rank_tol = dtol if rank_tol is None else rank_tol
-    u, a = np.asarray(unactuated), np.asarray(actuated)
-    m = Q.shape[0]
-    Qu = Q[:, u]
-    gu = g[u]
+    u, a = tuple(int(i) for i in unactuated), tuple(int(i) for i in actuated)
+    f, rank_ratio = _kkt_wrench(g, Q, u, float(reg), int(refine))
+    ai = np.asarray(a, dtype=np.int32)
+    tau = g[ai] - Q[:, ai].T @ f
+    rank_ratio = jax.lax.stop_gradient(rank_ratio)
+    return TorqueSolution(tau, f, _residual(g, Q, ai, tau, f), rank_ratio, rank_ratio < rank_tol)
+
+
+def _kkt_factor(g, Q, u, reg):
+    """Factorizations of the fast path's KKT system: (H, L, h_scale, Y, Ls, s_scale)."""
+    ui = np.asarray(u, dtype=np.int32)
     H = Q @ Q.T
     L, h_scale = _safe_chol(H, reg)
+    if not len(u):
+        return H, L, h_scale, None, None, None
+    Qu = Q[:, ui]
+    Y = cho_solve((L, True), Qu)  # H^-1 Q_u (m, n_u)
+    Ls, s_scale = _safe_chol(Qu.T @ Y, reg)
+    return H, L, h_scale, Y, Ls, s_scale
+
+
+def _kkt_apply(fact, Qu, r1, r2):
+    """Solve the regularized ``[[H + eps, Q_u], [Q_u^T, -delta]] [f; lam] = [r1; r2]`` (Schur complement)."""
+    _H, L, _hs, Y, Ls, _ss = fact
+    z = cho_solve((L, True), r1)
+    if Y is None:
+        return z, None
+    lam = cho_solve((Ls, True), Qu.T @ z - r2)
+    return z - Y @ lam, lam
+
+
+def _kkt_primal(g, Q, u, reg, refine):
+    ui = np.asarray(u, dtype=np.int32)
+    fact = _kkt_factor(g, Q, u, reg)
+    H, L, h_scale, Y, Ls, s_scale = fact
+    Qu = Q[:, ui] if len(u) else None
     b1 = Q @ g
-    if len(u) == 0:
-        # No unactuated rows: f only has to make the torques small.
-        f = cho_solve((L, True), b1)
-        for _ in range(refine):
-            f = f + cho_solve((L, True), b1 - H @ f)
-        rank_ratio = jnp.min(jnp.diagonal(L) ** 2) / h_scale if m else jnp.ones((), g.dtype)
-    else:
-        Y = cho_solve((L, True), Qu)  # H^-1 Q_u (m, n_u)
-        S = Qu.T @ Y
-        Ls, s_scale = _safe_chol(S, reg)
-
-        def solve_reg(r1, r2):
-            # [[H + eps, Q_u], [Q_u^T, -delta]] [f; lam] = [r1; r2] by the Schur complement.
-            z = cho_solve((L, True), r1)
-            lam = cho_solve((Ls, True), Qu.T @ z - r2)
-            return z - Y @ lam, lam
-
-        f, lam = solve_reg(b1, gu)
-        for _ in range(refine):
-            df, dlam = solve_reg(b1 - H @ f - Qu @ lam, gu - Qu.T @ f)
+    gu = g[ui] if len(u) else None
+    f, lam = _kkt_apply(fact, Qu, b1, gu)
+    for _ in range(refine):
+        if Y is None:
+            df, _ = _kkt_apply(fact, Qu, b1 - H @ f, None)
+            f = f + df
+        else:
+            df, dlam = _kkt_apply(fact, Qu, b1 - H @ f - Qu @ lam, gu - Qu.T @ f)
             f, lam = f + df, lam + dlam
-        ratio_q = jnp.min(jnp.diagonal(L) ** 2) / h_scale if m else jnp.ones((), g.dtype)
-        ratio_s = jnp.min(jnp.diagonal(Ls) ** 2) / s_scale
-        rank_ratio = jnp.minimum(ratio_q, ratio_s)
-    tau = g[a] - Q[:, a].T @ f
-    rank_ratio = jax.lax.stop_gradient(rank_ratio)
-    return TorqueSolution(tau, f, _residual(g, Q, a, tau, f), rank_ratio, rank_ratio < rank_tol)
+    m = Q.shape[0]
+    ratio = jnp.min(jnp.diagonal(L) ** 2) / h_scale if m else jnp.ones((), g.dtype)
+    if Y is not None:
+        ratio = jnp.minimum(ratio, jnp.min(jnp.diagonal(Ls) ** 2) / s_scale)
+    return f, lam, ratio, fact
+
+
+def _kkt_wrench(g, Q, u, reg, refine):
+    """Wrench ``f`` (m,) of the fast path and the rank ratio, with an implicit-function JVP."""
+    return _kkt_wrench_jvp(u, reg, refine)(g, Q)
+
+
+_JVP_CACHE: dict = {}
+
+
+def _kkt_wrench_jvp(u, reg, refine):
+    """A custom-JVP solve for static (u, reg, refine).
+
+    Differentiating the factorizations directly makes forward mode (``jacfwd``)
+    push every tangent through batched Cholesky and triangular-solve JVPs,
+    which is orders of magnitude slower on CPU. Instead, tangents come from the
+    KKT system itself: ``K dy = db - dK y``, solved with the primal's factors as
+    one multi-right-hand-side solve.
+    """
+    key = (u, reg, refine)
+    if key in _JVP_CACHE:
+        return _JVP_CACHE[key]
+    ui = np.asarray(u, dtype=np.int32)
+
+    @jax.custom_jvp
+    def core(g, Q):
+        f, _lam, ratio, _fact = _kkt_primal(g, Q, u, reg, refine)
+        return f, ratio
+
+    @core.defjvp
+    def core_jvp(primals, tangents):
+        g, Q = primals
+        dg, dQ = tangents
+        f, lam, ratio, fact = _kkt_primal(g, Q, u, reg, refine)
+        dH_f = dQ @ (Q.T @ f) + Q @ (dQ.T @ f)
+        r1 = dQ @ g + Q @ dg - dH_f
+        if len(u):
+            Qu, dQu = Q[:, ui], dQ[:, ui]
+            r1 = r1 - dQu @ lam
+            r2 = dg[ui] - dQu.T @ f
+            df, _ = _kkt_apply(fact, Qu, r1, r2)
+        else:
+            df, _ = _kkt_apply(fact, None, r1, None)
+        return (f, ratio), (df, jnp.zeros_like(ratio))
+
+    _JVP_CACHE[key] = core
+    return core
 
 
 def nullspace_projector(Q, M, rcond: float | None = None) -> jax.Array:
