@@ -154,7 +154,7 @@ def build_humans(humans: HumansConfig, **kwargs) -> list[tuple[str, Any]]:
         if "subject" in spec:
             out.append((label, human.reference_human(spec["subject"], **kwargs)))
         else:
-            out.append((label, human.generate_human(height=spec["height"], mass=spec["mass"], **kwargs)))
+            out.append((label, human.generate_human(spec["height"], spec["mass"], **kwargs)))
     return out
 
 

@@ -79,7 +79,9 @@ def frame_positions(model: Model, kin: Kinematics, frames: tuple[str, ...]) -> j
     return kin.p[idx]
 
 
-def interpolate_start(lower: np.ndarray, upper: np.ndarray, nominal: np.ndarray, key, count: int, spread: float) -> jax.Array:
+def interpolate_start(
+    lower: np.ndarray, upper: np.ndarray, nominal: np.ndarray, key, count: int, spread: float
+) -> jax.Array:
     """``count`` random starts around ``nominal`` within the bounds (spread: fraction of the range).
 
     The first start is ``nominal`` itself; infinite bounds use a +-1 range.

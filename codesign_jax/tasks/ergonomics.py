@@ -1,0 +1,187 @@
+"""Human-only ergonomics profile (the paper's Appendix B): L5-S1 torque against hand height.
+
+For every human and hand height ``h`` the human stands with both feet flat and
+holds a level bar (a massless load, or a load of ``load_mass`` kg) with both
+hands at height ``h``; the posture minimizes the human's squared joint torques
+under joint limits. The L5-S1 flexion torque of the optimal posture, and its
+profile normalized by the maximum over heights, is the result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..errors import CodesignError
+from ..model import Model, index_model
+from ..optim.least_squares import SolverSettings
+from ..robots.box import box_load
+from ..statics.batch import with_load_mass
+from .lifting import LiftingWeights, PostureData, lifting_task, posture_metrics, solve_postures
+
+DEFAULT_HEIGHTS = tuple(np.round(np.arange(0.4, 1.8001, 0.05), 4))
+
+
+@dataclasses.dataclass(frozen=True)
+class ErgonomicsProfile:
+    """L5-S1 torque of each human at each hand height.
+
+    Attributes:
+        heights: (H,) hand heights (m).
+        l5s1: (N, H) L5-S1 flexion torque (N m); NaN where the posture did not converge.
+        converged: (N, H) bool.
+        violation: (N, H) constraint violation of the returned posture.
+        human_torque_norm: (N, H) norm of all human joint torques (N m).
+        postures: (N, H, n) posture vectors (see :mod:`codesign_jax.tasks.posture`).
+        names: (N,) human labels.
+        load_mass: kg held in the hands.
+        seconds: wall time of the solve (compile included).
+    """
+
+    heights: np.ndarray
+    l5s1: np.ndarray
+    converged: np.ndarray
+    violation: np.ndarray
+    human_torque_norm: np.ndarray
+    postures: np.ndarray
+    names: tuple[str, ...]
+    load_mass: float
+    seconds: float
+
+    def normalized(self) -> np.ndarray:
+        """|L5-S1| of each human divided by its maximum over heights (N, H)."""
+        a = np.abs(self.l5s1)
+        return a / np.nanmax(a, axis=1, keepdims=True)
+
+    def summary(self) -> dict[str, np.ndarray]:
+        """Mean and standard deviation across humans of the normalized profile (H,)."""
+        n = self.normalized()
+        return {"mean": np.nanmean(n, axis=0), "std": np.nanstd(n, axis=0)}
+
+    def table(self):
+        """Long-format pandas table: one row per (human, height)."""
+        import pandas as pd
+
+        rows = []
+        norm = self.normalized()
+        for i, name in enumerate(self.names):
+            for j, h in enumerate(self.heights):
+                rows.append(
+                    dict(
+                        human=name,
+                        height=float(h),
+                        l5s1_torque=float(self.l5s1[i, j]),
+                        l5s1_normalized=float(norm[i, j]),
+                        human_torque_norm=float(self.human_torque_norm[i, j]),
+                        converged=bool(self.converged[i, j]),
+                        violation=float(self.violation[i, j]),
+                        load_mass=self.load_mass,
+                    )
+                )
+        return pd.DataFrame(rows)
+
+    def plot(self, path: str | Path) -> Path:
+        """PNG of the normalized profile: each human, and mean +- std across humans."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        n, s = self.normalized(), self.summary()
+        fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
+        for row in n:
+            ax.plot(self.heights, row, color="0.7", lw=0.8)
+        ax.plot(self.heights, s["mean"], color="C0", lw=2, label="mean over humans")
+        ax.fill_between(self.heights, s["mean"] - s["std"], s["mean"] + s["std"], color="C0", alpha=0.25, label="± std")
+        ax.set_xlabel("hand height (m)")
+        ax.set_ylabel("|L5-S1 torque| / max")
+        ax.set_title(f"Ergonomics profile ({len(self.names)} humans, load {self.load_mass:g} kg)")
+        ax.set_ylim(0, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path)
+        plt.close(fig)
+        return path
+
+
+def _bar(load_mass: float, hand_separation: float, dtype) -> Model:
+    """The held object: a light bar whose handles sit at its own height (hands at height h)."""
+    if not hand_separation > 0:
+        raise CodesignError(f"hand separation must be positive, got {hand_separation}")
+    if not load_mass >= 0:
+        raise CodesignError(f"load mass must be >= 0, got {load_mass}")
+    bar = box_load(
+        size=(0.5, hand_separation + 0.05, 0.02), mass=1.0, handle_y=hand_separation / 2, handle_z=0.0, dtype=dtype
+    )
+    return with_load_mass(bar, load_mass)
+
+
+def ergonomics_profile(
+    humans: Model,
+    heights=DEFAULT_HEIGHTS,
+    *,
+    names: tuple[str, ...] | None = None,
+    load_mass: float = 0.0,
+    hand_separation: float = 0.4,
+    restarts: int = 4,
+    settings: SolverSettings = SolverSettings(outer_iterations=10, inner_iterations=12),
+    seed: int = 0,
+) -> ErgonomicsProfile:
+    """Solve the human-only posture problem for every human x height in one batched call.
+
+    Args:
+        humans: a stacked population (leading axis = human) or one human.
+        heights: hand heights (m).
+        names: labels of the humans (default ``human_0``...).
+        load_mass: mass held with both hands (kg); 0 = empty hands.
+        hand_separation: distance between the hands (m).
+        restarts: random restarts per problem (the best converged is kept).
+        settings: posture solver settings.
+        seed: random seed of the restarts.
+    """
+    if not humans.batch_shape:
+        humans = jax.tree_util.tree_map(lambda x: x[None], humans)
+    heights = np.asarray(heights, dtype=float)
+    if heights.ndim != 1 or heights.size == 0 or np.any(~np.isfinite(heights)) or np.any(heights <= 0):
+        raise CodesignError(f"hand heights must be a non-empty list of positive numbers, got {heights}")
+    n = humans.batch_shape[0]
+    names = tuple(names or (f"human_{i}" for i in range(n)))
+    if len(names) != n:
+        raise CodesignError(f"{len(names)} names for {n} humans")
+    dtype = humans.params.mass.dtype
+    bar = _bar(load_mass, hand_separation, dtype)
+    first = index_model(humans, 0)
+    task = lifting_task(None, first, bar, weights=LiftingWeights(robot=0.0, human=1.0, com=0.0))
+    hs = jnp.asarray(heights, dtype)
+    keys = jax.random.split(jax.random.PRNGKey(seed), n * len(heights)).reshape(n, len(heights), -1)
+
+    def one(human, h, key):
+        data = PostureData(None, human, bar, h)
+        sol = solve_postures(task, data, key, restarts=restarts, settings=settings)
+        return sol, posture_metrics(task, sol.z, data)
+
+    run = jax.jit(jax.vmap(lambda human, ks: jax.vmap(lambda h, k: one(human, h, k))(hs, ks)))
+    t0 = time.perf_counter()
+    sol, metrics = jax.block_until_ready(run(humans, keys))
+    seconds = time.perf_counter() - t0
+    conv = np.asarray(sol.converged)
+    l5 = np.where(conv, np.asarray(metrics["l5s1_torque"]), np.nan)
+    return ErgonomicsProfile(
+        heights=heights,
+        l5s1=l5,
+        converged=conv,
+        violation=np.asarray(sol.violation),
+        human_torque_norm=np.asarray(metrics["human_torque_norm"]),
+        postures=np.asarray(sol.z),
+        names=names,
+        load_mass=float(load_mass),
+        seconds=seconds,
+    )

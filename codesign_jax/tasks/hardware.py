@@ -1,0 +1,284 @@
+"""The paper's hardware problem: link-length multipliers and lifting postures optimized together.
+
+Cost over the load heights ``h_i`` (DESIGN.md §4)::
+
+    sum_i [ W1 ||tau_R(h_i)||^2 + W2 ||tau_H(h_i)||^2 ] + W3 (1 / z_CoM0)^2
+
+with ``z_CoM0`` the robot CoM height above its soles at the zero joint
+configuration. Two ways to get a design:
+
+* :func:`optimize_hardware` — one joint constrained least-squares problem over
+  ``x = [pi, z_1, ..., z_H]`` (design and every height's posture). The gradient
+  w.r.t. the design flows directly through the joint problem (autodiff of the
+  statics and kinematics w.r.t. ``pi`` via :meth:`DesignSpace.apply`), so no
+  implicit differentiation is needed;
+* :func:`evaluate_design` — the postures solved height by height for a fixed
+  design (what a genetic search evaluates per candidate, and how a given
+  design such as the paper's design C is scored).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..design import DesignSpace
+from ..errors import CodesignError
+from ..kinematics import center_of_mass, forward_kinematics
+from ..model import Model
+from ..optim.least_squares import SolverSettings, best_of, solve
+from .lifting import LiftingTask, LiftingWeights, PostureData, lifting_task, posture_metrics, solve_postures
+
+
+def com_height_zero(model: Model, sole: str = "l_sole") -> jax.Array:
+    """Robot CoM height above its sole at the zero joint configuration (m)."""
+    kin = forward_kinematics(model, model.neutral())
+    return center_of_mass(model, kin)[2] - kin.p[model.topology.link_index(sole), 2]
+
+
+def standing_height(model: Model, sole: str = "l_sole") -> jax.Array:
+    """Height of the highest visual point above the sole at the zero configuration (m)."""
+    kin = forward_kinematics(model, model.neutral())
+    p = model.params
+    centre = kin.p + jnp.einsum("lij,lj->li", kin.R, p.visual_pos)
+    Rv = jnp.einsum("lij,ljk->lik", kin.R, p.visual_rot)
+    s = p.visual_size
+    shapes = np.asarray(model.topology.visual_shapes)
+    half = jnp.where(
+        jnp.asarray(shapes == "box")[:, None],
+        s / 2,
+        jnp.where(
+            jnp.asarray(shapes == "cylinder")[:, None],
+            jnp.stack([s[:, 0], s[:, 0], s[:, 1] / 2], -1),
+            jnp.where(jnp.asarray(shapes == "sphere")[:, None], jnp.repeat(s[:, :1], 3, -1), 0.0),
+        ),
+    )
+    top = centre[:, 2] + jnp.sum(jnp.abs(Rv[:, 2, :]) * half, -1)
+    top = jnp.where(jnp.asarray(shapes != "none"), top, -jnp.inf)
+    return jnp.max(top) - kin.p[model.topology.link_index(sole), 2]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class HardwareTask:
+    """Static structure of the joint design + postures problem (identity-hashed)."""
+
+    space: DesignSpace
+    posture: LiftingTask
+    heights: tuple[float, ...]
+
+    @property
+    def size(self) -> int:
+        return self.space.size + len(self.heights) * self.posture.size
+
+    def split(self, x: jax.Array):
+        n = self.space.size
+        return x[:n], x[n:].reshape(len(self.heights), self.posture.size)
+
+    def robot(self, pi: jax.Array) -> Model:
+        return Model(self.space.model.topology, self.space.apply(pi))
+
+    def residual_and_constraint(self, x: jax.Array, data: tuple[Model, Model]):
+        """Scaled residual and constraints of the joint problem; ``data = (human, load)``."""
+        human, load = data
+        pi, zs = self.split(x)
+        robot = self.robot(pi)
+        w = self.posture.weights
+        hs = jnp.asarray(self.heights, x.dtype)
+        r, c = jax.vmap(lambda z, h: self.posture.residual_and_constraint(z, PostureData(robot, human, load, h)))(
+            zs, hs
+        )
+        com = jnp.sqrt(w.com / w.scale) / com_height_zero(robot)
+        return jnp.concatenate([r.reshape(-1), com[None]]), c.reshape(-1)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.concatenate([self.space.lower] + [self.posture.lower] * len(self.heights))
+        hi = np.concatenate([self.space.upper] + [self.posture.upper] * len(self.heights))
+        return lo, hi
+
+
+def hardware_task(
+    space: DesignSpace, human: Model, load: Model, heights, weights: LiftingWeights = LiftingWeights()
+) -> HardwareTask:
+    """The joint problem of ``space`` (the robot's design space) with a human, a load and heights."""
+    heights = tuple(float(h) for h in np.atleast_1d(heights))
+    if not heights or any(not np.isfinite(h) or h <= 0 for h in heights):
+        raise CodesignError(f"load heights must be positive numbers, got {heights}")
+    return HardwareTask(space, lifting_task(space.model, human, load, weights=weights), heights)
+
+
+class DesignEvaluation(NamedTuple):
+    """A fixed design scored under the lifting formulation (numpy, one entry per height).
+
+    Attributes:
+        design: (n,) design vector.
+        cost: total cost (inf when a height is infeasible).
+        height_cost: (H,) ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` per height.
+        converged: (H,) posture found with the constraints met.
+        violation: (H,) constraint violation.
+        l5s1: (H,) human L5-S1 torque (N m), NaN where infeasible.
+        robot_torque_norm, human_torque_norm: (H,) N m.
+        z_com0: robot CoM height at zero configuration (m).
+        robot_height: standing height (m); robot_mass: kg.
+        postures: (H, n_z) solved postures.
+    """
+
+    design: np.ndarray
+    cost: float
+    height_cost: np.ndarray
+    converged: np.ndarray
+    violation: np.ndarray
+    l5s1: np.ndarray
+    robot_torque_norm: np.ndarray
+    human_torque_norm: np.ndarray
+    z_com0: float
+    robot_height: float
+    robot_mass: float
+    postures: np.ndarray
+
+
+def _solve_heights(task: HardwareTask, pi, human, load, keys, restarts, settings, starts=None):
+    robot = task.robot(pi)
+    hs = jnp.asarray(task.heights, pi.dtype)
+
+    def one(h, k, s):
+        data = PostureData(robot, human, load, h)
+        sol = solve_postures(task.posture, data, k, restarts=restarts, settings=settings, start=s)
+        return sol, posture_metrics(task.posture, sol.z, data)
+
+    if starts is None:
+        return jax.vmap(lambda h, k: one(h, k, None))(hs, keys)
+    return jax.vmap(one)(hs, keys, starts)
+
+
+def design_fitness(
+    task: HardwareTask,
+    pi,
+    human,
+    load,
+    key,
+    *,
+    restarts=2,
+    settings=SolverSettings(),
+    starts=None,
+    infeasible_penalty=1e6,
+):
+    """Traced fitness of a design: total cost, with ``infeasible_penalty`` x (1 + violation)
+    added per unconverged height so that a genetic search ranks infeasible designs last.
+
+    Returns (fitness, PostureSolution per height, metrics per height).
+    """
+    keys = jax.random.split(key, len(task.heights))
+    sol, metrics = _solve_heights(task, pi, human, load, keys, restarts, settings, starts)
+    w = task.posture.weights
+    com = w.com / com_height_zero(task.robot(pi)) ** 2
+    penalty = jnp.where(sol.converged, 0.0, infeasible_penalty * (1.0 + sol.violation))
+    return jnp.sum(sol.cost + penalty) + com, sol, metrics
+
+
+def evaluate_design(
+    task: HardwareTask, pi, human: Model, load: Model, *, restarts=4, settings=SolverSettings(), seed=0
+) -> DesignEvaluation:
+    """Score a fixed design: postures solved per height, cost, L5-S1, feasibility."""
+    pi = jnp.asarray(task.space.validate(pi, check_bounds=False), human.params.mass.dtype)
+    run = jax.jit(lambda p, k: design_fitness(task, p, human, load, k, restarts=restarts, settings=settings))
+    _, sol, metrics = run(pi, jax.random.PRNGKey(seed))
+    return _evaluation(task, pi, sol, metrics)
+
+
+def _evaluation(task, pi, sol, metrics) -> DesignEvaluation:
+    conv = np.asarray(sol.converged)
+    robot = task.robot(pi)
+    w = task.posture.weights
+    zc = float(com_height_zero(robot))
+    hc = np.asarray(sol.cost)
+    total = float(np.sum(hc) + w.com / zc**2) if conv.all() else float("inf")
+    return DesignEvaluation(
+        design=np.asarray(pi),
+        cost=total,
+        height_cost=hc,
+        converged=conv,
+        violation=np.asarray(sol.violation),
+        l5s1=np.where(conv, np.asarray(metrics["l5s1_torque"]), np.nan),
+        robot_torque_norm=np.asarray(metrics["robot_torque_norm"]),
+        human_torque_norm=np.asarray(metrics["human_torque_norm"]),
+        z_com0=zc,
+        robot_height=float(standing_height(robot)),
+        robot_mass=float(jnp.sum(robot.params.mass)),
+        postures=np.asarray(sol.z),
+    )
+
+
+class HardwareResult(NamedTuple):
+    """Outcome of :func:`optimize_hardware`."""
+
+    evaluation: DesignEvaluation
+    joint_converged: bool
+    joint_violation: float
+    seconds: float
+
+
+def optimize_hardware(
+    task: HardwareTask,
+    human: Model,
+    load: Model,
+    *,
+    initial_design=None,
+    restarts: int = 4,
+    posture_settings: SolverSettings = SolverSettings(),
+    joint_settings: SolverSettings = SolverSettings(outer_iterations=15, inner_iterations=20),
+    seed: int = 0,
+) -> HardwareResult:
+    """Joint optimization of the design and the postures at every height.
+
+    Postures are first solved height by height at ``initial_design`` (default:
+    the space's default, the original robot); where a height is out of reach the
+    best-effort posture still seeds the joint problem, whose design variables
+    can then grow the robot until it reaches. The final design is re-scored
+    with :func:`evaluate_design`'s per-height solve, warm-started from the joint
+    solution, so the reported numbers use the same formulation as any other design.
+    """
+    t0 = time.perf_counter()
+    space = task.space
+    pi0 = jnp.asarray(
+        space.default if initial_design is None else space.validate(initial_design), human.params.mass.dtype
+    )
+    key = jax.random.PRNGKey(seed)
+    k1, k2, k3 = jax.random.split(key, 3)
+    seed_run = jax.jit(
+        lambda p, k: design_fitness(task, p, human, load, k, restarts=restarts, settings=posture_settings)
+    )
+    _, sol0, _ = seed_run(pi0, k1)
+    x0 = jnp.concatenate([pi0, sol0.z.reshape(-1)])
+    lo, hi = task.bounds()
+    joint = jax.jit(lambda x: solve(task.residual_and_constraint, None, x, lo, hi, (human, load), joint_settings))
+    res = joint(x0)
+    pi, zs = task.split(res.x)
+    rescore = jax.jit(
+        lambda p, k, s: design_fitness(task, p, human, load, k, restarts=1, settings=posture_settings, starts=s)
+    )
+    _, sol, metrics = rescore(pi, k3, zs)
+    return HardwareResult(
+        evaluation=_evaluation(task, pi, sol, metrics),
+        joint_converged=bool(res.converged),
+        joint_violation=float(res.violation),
+        seconds=time.perf_counter() - t0,
+    )
+
+
+__all__ = [
+    "DesignEvaluation",
+    "HardwareResult",
+    "HardwareTask",
+    "best_of",
+    "com_height_zero",
+    "design_fitness",
+    "evaluate_design",
+    "hardware_task",
+    "optimize_hardware",
+    "standing_height",
+]

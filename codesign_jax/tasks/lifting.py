@@ -1,0 +1,284 @@
+"""Static lifting postures: robot and/or human holding a level load at a height, torques from statics.
+
+The posture problem at one load height ``h`` (DESIGN.md §4):
+
+* variables: each agent's posture ``z`` (:mod:`codesign_jax.tasks.posture`);
+  the load is fixed level at ``(0, 0, h)`` (this fixes the scene's horizontal
+  position and heading, which the physics does not care about);
+* constraints: each sole flat on the ground, each hand on its handle;
+  joint limits as bounds (switchable);
+* cost: ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` from the coupled statics.
+
+The robot stands on the +x side of the load facing -x, the human on the -x
+side facing +x. Every function here is pure JAX: postures for designs x
+heights x humans x load masses are one ``vmap`` of :func:`solve_postures`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..kinematics import forward_kinematics
+from ..model import Model
+from ..optim.least_squares import SolveResult, SolverSettings, best_of, solve
+from ..statics import StaticsResult, evaluate, lifting_scene
+from ..statics.scenes import HUMAN_FEET, HUMAN_HANDLES, HUMAN_HANDS, ROBOT_FEET, ROBOT_HANDLES, ROBOT_HANDS
+from .posture import (
+    feet_flat_residual,
+    frame_positions,
+    posture_bounds,
+    posture_size,
+    posture_to_q,
+    yaw_quaternion,
+)
+
+TORQUE_SCALE = 100.0  # N m: torque unit seen by the posture solver
+
+
+@dataclasses.dataclass(frozen=True)
+class LiftingWeights:
+    """Cost weights of the paper: ``W1 ||tau_R||^2 + W2 ||tau_H||^2 + W3 (1 / z_CoM0)^2``."""
+
+    robot: float = 1e5
+    human: float = 1e10
+    com: float = 1.0
+
+    def __post_init__(self) -> None:
+        from ..errors import CodesignError
+
+        for k in ("robot", "human", "com"):
+            if not getattr(self, k) >= 0:
+                raise CodesignError(f"lifting weight '{k}' must be >= 0, got {getattr(self, k)}")
+
+    @property
+    def scale(self) -> float:
+        """Internal normalization of the cost: the largest weight times ``TORQUE_SCALE**2``,
+        so that the solver sees torques in units of ``TORQUE_SCALE`` (residuals of order 1,
+        comparable with constraint residuals in m)."""
+        return max(self.robot, self.human, self.com, 1e-300) * TORQUE_SCALE**2
+
+
+class PostureData(NamedTuple):
+    """Traced inputs of one posture problem (any field may carry batch axes under vmap)."""
+
+    robot: Model | None
+    human: Model | None
+    load: Model
+    height: jax.Array
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LiftingTask:
+    """Static structure of a lifting posture problem (closed over by jitted solvers).
+
+    Build with :func:`lifting_task`. ``agents`` lists the agents with postures, in
+    the order their ``z`` blocks are concatenated. Compared and hashed by identity,
+    so a task can be a static argument of ``jax.jit``.
+    """
+
+    scene: object
+    agents: tuple[str, ...]
+    sizes: tuple[int, ...]
+    quat0: tuple[tuple[float, float, float, float], ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    weights: LiftingWeights
+    feet: dict
+    hands: dict
+    handles: dict
+
+    @property
+    def size(self) -> int:
+        return int(sum(self.sizes))
+
+    def split(self, z: jax.Array) -> dict[str, jax.Array]:
+        """Per-agent posture blocks of ``z``."""
+        out, off = {}, 0
+        for name, n in zip(self.agents, self.sizes):
+            out[name] = z[off : off + n]
+            off += n
+        return out
+
+    def configurations(self, z: jax.Array, height: jax.Array) -> dict[str, jax.Array]:
+        """{agent: q} for posture ``z`` with the load level at ``(0, 0, height)``."""
+        qs = {
+            name: posture_to_q(zi, jnp.asarray(q0, z.dtype))
+            for (name, zi), q0 in zip(self.split(z).items(), self.quat0)
+        }
+        one = jnp.ones((), z.dtype)
+        zero = jnp.zeros((), z.dtype)
+        qs["load"] = jnp.stack([zero, zero, height * one, one, zero, zero, zero])
+        return qs
+
+    def models(self, data: PostureData) -> dict[str, Model]:
+        m = {"load": data.load}
+        if "robot" in self.agents:
+            m["robot"] = data.robot
+        if "human" in self.agents:
+            m["human"] = data.human
+        return m
+
+    def statics(self, z: jax.Array, data: PostureData) -> StaticsResult:
+        """Coupled statics at posture ``z``."""
+        return evaluate(self.scene, self.models(data), self.configurations(z, data.height))
+
+    def residual_and_constraint(self, z: jax.Array, data: PostureData):
+        """Scaled cost residual (n_tau,) and constraint residual (p,) of posture ``z``."""
+        qs = self.configurations(z, data.height)
+        models = self.models(data)
+        kins = {name: forward_kinematics(models[name], qs[name]) for name in models}
+        # No iterative refinement inside the optimizer: its regularization bias
+        # (1e-12 relative in float64) is far below the solver tolerance.
+        res = evaluate(self.scene, models, qs, kinematics=kins, refine=0)
+        w, s = self.weights, self.weights.scale
+        r = []
+        if "robot" in self.agents:
+            r.append(jnp.sqrt(w.robot / s) * res.torques("robot"))
+        if "human" in self.agents:
+            r.append(jnp.sqrt(w.human / s) * res.torques("human"))
+        c = []
+        for name in self.agents:
+            kin = kins[name]
+            c.append(feet_flat_residual(models[name], kin, self.feet[name], self.scene.ground_height))
+            hand = frame_positions(models[name], kin, self.hands[name])
+            handle = frame_positions(data.load, kins["load"], self.handles[name])
+            c.append((hand - handle).reshape(-1))
+        return jnp.concatenate(r), jnp.concatenate(c)
+
+    def cost(self, z: jax.Array, data: PostureData) -> jax.Array:
+        """The weighted torque cost ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` (unscaled)."""
+        r, _ = self.residual_and_constraint(z, data)
+        return self.weights.scale * jnp.sum(r * r)
+
+
+def lifting_task(
+    robot: Model | None,
+    human: Model | None,
+    load: Model,
+    *,
+    weights: LiftingWeights = LiftingWeights(),
+    joint_limits: bool = True,
+    hand_dim: int = 3,
+) -> LiftingTask:
+    """The lifting posture task of a robot and/or a human holding ``load``.
+
+    Models are used for their topologies and joint limits (batched models: the first member).
+    """
+    scene = lifting_scene(robot, human, load, hand_dim=hand_dim)
+    agents, sizes, quat0, lows, highs = [], [], [], [], []
+    for name, model, yaw in (("robot", robot, np.pi), ("human", human, 0.0)):
+        if model is None:
+            continue
+        if model.batch_shape:
+            from ..model import index_model
+
+            model = index_model(model, (0,) * len(model.batch_shape))
+        agents.append(name)
+        sizes.append(posture_size(model))
+        quat0.append(tuple(float(v) for v in yaw_quaternion(yaw)))
+        lo, hi = posture_bounds(model, joint_limits)
+        lows.append(lo)
+        highs.append(hi)
+    return LiftingTask(
+        scene=scene,
+        agents=tuple(agents),
+        sizes=tuple(sizes),
+        quat0=tuple(quat0),
+        lower=np.concatenate(lows),
+        upper=np.concatenate(highs),
+        weights=weights,
+        feet={"robot": ROBOT_FEET, "human": HUMAN_FEET},
+        hands={"robot": ROBOT_HANDS, "human": HUMAN_HANDS},
+        handles={"robot": ROBOT_HANDLES, "human": HUMAN_HANDLES},
+    )
+
+
+def nominal_posture(task: LiftingTask, data: PostureData) -> jax.Array:
+    """A starting posture: each agent upright at the neutral joints, feet on the ground,
+    standing an arm's length from its side of the load (traced; works under vmap)."""
+    blocks = []
+    for name in task.agents:
+        model = data.robot if name == "robot" else data.human
+        q = model.neutral()
+        kin = forward_kinematics(model, q)
+        sole = kin.p[model.topology.link_index(task.feet[name][0]), 2]
+        hand = kin.p[model.topology.link_index(task.hands[name][0])]
+        reach = jnp.abs(hand[2] - kin.p[0, 2]) * 0.6 + 0.05
+        side = 1.0 if name == "robot" else -1.0
+        z = jnp.zeros(posture_size(model), q.dtype)
+        z = z.at[0].set(side * (0.25 + reach)).at[2].set(-sole)
+        blocks.append(z)
+    return jnp.concatenate(blocks)
+
+
+class PostureSolution(NamedTuple):
+    """Best posture over restarts for one problem (fields may carry batch axes).
+
+    Attributes:
+        z: (n,) posture vector of the agents in ``task.agents`` order.
+        cost: weighted torque cost ``W1 ||tau_R||^2 + W2 ||tau_H||^2``.
+        violation: max constraint residual (m or unitless rotation entries).
+        converged: True when the violation is below the solver tolerance.
+        restarts_converged: number of restarts that converged.
+    """
+
+    z: jax.Array
+    cost: jax.Array
+    violation: jax.Array
+    converged: jax.Array
+    restarts_converged: jax.Array
+
+
+def solve_postures(
+    task: LiftingTask,
+    data: PostureData,
+    key: jax.Array,
+    *,
+    restarts: int = 4,
+    spread: float = 0.3,
+    settings: SolverSettings = SolverSettings(),
+    start: jax.Array | None = None,
+) -> PostureSolution:
+    """Solve one posture problem from ``restarts`` starts (the first is ``start`` or the nominal one).
+
+    Pure and traceable; vmap over ``data`` (and ``key``/``start``) for batches.
+    """
+    z0 = nominal_posture(task, data) if start is None else start
+    lo = jnp.asarray(task.lower, z0.dtype)
+    hi = jnp.asarray(task.upper, z0.dtype)
+    noise = jax.random.uniform(key, (restarts, z0.shape[0]), z0.dtype, -1.0, 1.0)
+    width = jnp.where(jnp.isfinite(hi - lo), hi - lo, 2.0)
+    starts = jnp.clip(z0[None] + noise * spread * width / 2, lo, hi).at[0].set(jnp.clip(z0, lo, hi))
+    R: SolveResult = jax.vmap(lambda s: solve(task.residual_and_constraint, None, s, lo, hi, data, settings))(starts)
+    best = best_of(R)
+    return PostureSolution(
+        z=best.x,
+        cost=task.weights.scale * best.cost,
+        violation=best.violation,
+        converged=best.converged,
+        restarts_converged=jnp.sum(R.converged),
+    )
+
+
+def posture_metrics(task: LiftingTask, z: jax.Array, data: PostureData) -> dict[str, jax.Array]:
+    """Named scalar metrics of a solved posture: torque norms, L5-S1 torque, static residual."""
+    res = task.statics(z, data)
+    out = {"static_residual": res.residual}
+    if "robot" in task.agents:
+        out["robot_torque_norm"] = res.torque_norm("robot")
+    if "human" in task.agents:
+        out["human_torque_norm"] = res.torque_norm("human")
+        out["l5s1_torque"] = res.l5s1_torque
+    return out
+
+
+@functools.partial(jax.jit, static_argnames=("task", "restarts", "settings"))
+def solve_postures_jit(task, data, key, restarts=4, settings=SolverSettings(), start=None):
+    """Jitted :func:`solve_postures` (task, restarts and settings static)."""
+    return solve_postures(task, data, key, restarts=restarts, settings=settings, start=start)
