@@ -118,8 +118,15 @@ def _bar(load_mass: float, hand_separation: float, dtype) -> Model:
         raise CodesignError(f"hand separation must be positive, got {hand_separation}")
     if not load_mass >= 0:
         raise CodesignError(f"load mass must be >= 0, got {load_mass}")
+    # Handles on the bar's centre line (x = 0): held from one side only, a load whose CoM
+    # is off the line between the hands could not be balanced by two point forces.
     bar = box_load(
-        size=(0.5, hand_separation + 0.05, 0.02), mass=1.0, handle_y=hand_separation / 2, handle_z=0.0, dtype=dtype
+        size=(0.05, hand_separation + 0.05, 0.02),
+        mass=1.0,
+        handle_x=0.0,
+        handle_y=hand_separation / 2,
+        handle_z=0.0,
+        dtype=dtype,
     )
     return with_load_mass(bar, load_mass)
 

@@ -1,0 +1,156 @@
+"""Lifting posture problems and the hardware problem, checked with pinocchio and finite differences."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from codesign_jax.optim import SolverSettings
+from codesign_jax.robots import stickbot, stickbot_design_space
+from codesign_jax.robots.box import box_load
+from codesign_jax.robots.human import generate_human
+from codesign_jax.statics import evaluate
+from codesign_jax.tasks.hardware import com_height_zero, hardware_task
+from codesign_jax.tasks.lifting import LiftingWeights, PostureData, lifting_task, posture_metrics, solve_postures
+from codesign_jax.urdf import write_urdf
+
+SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=10)
+
+
+@pytest.fixture(scope="module")
+def human():
+    return generate_human(1.82, 72.7)
+
+
+@pytest.fixture(scope="module")
+def human_task(human):
+    bar = box_load(size=(0.05, 0.45, 0.02), mass=2.0, handle_x=0.0, handle_y=0.2, handle_z=0.0)
+    task = lifting_task(None, human, bar, weights=LiftingWeights(robot=0.0, human=1.0, com=0.0))
+
+    @jax.jit
+    def run(heights, key):
+        keys = jax.random.split(key, heights.shape[0])
+
+        def one(h, k):
+            data = PostureData(None, human, bar, h)
+            sol = solve_postures(task, data, k, restarts=3, settings=SETTINGS)
+            return sol, posture_metrics(task, sol.z, data)
+
+        return jax.vmap(one)(heights, keys)
+
+    return task, bar, run
+
+
+def _pin_frames(model, q, frames):
+    """World (R, p) of frames computed by pinocchio from the model's URDF (independent FK)."""
+    pm = pin.buildModelFromXML(write_urdf(model), pin.JointModelFreeFlyer())
+    pd = pm.createData()
+    qp = np.zeros(pm.nq)
+    qp[:3] = q[:3]
+    qp[3:7] = [q[4], q[5], q[6], q[3]]  # pinocchio stores (x, y, z, w)
+    names = model.topology.dof_names
+    for i, n in enumerate(names):
+        qp[pm.joints[pm.getJointId(n)].idx_q] = q[7 + i]
+    pin.framesForwardKinematics(pm, pd, qp)
+    return {f: (pd.oMf[pm.getFrameId(f)].rotation.copy(), pd.oMf[pm.getFrameId(f)].translation.copy()) for f in frames}
+
+
+def test_human_postures_meet_constraints_checked_by_pinocchio(human, human_task):
+    task, bar, run = human_task
+    heights = jnp.asarray(np.random.default_rng(0).uniform(0.7, 1.4, 3))
+    sol, metrics = run(heights, jax.random.PRNGKey(1))
+    assert np.all(np.asarray(sol.converged)), (sol.violation, sol.restarts_converged)
+    for k, h in enumerate(np.asarray(heights)):
+        qs = task.configurations(sol.z[k], heights[k])
+        frames = _pin_frames(human, np.asarray(qs["human"]), ["LeftSole", "RightSole", "LeftHandCOM", "RightHandCOM"])
+        bar_frames = _pin_frames(bar, np.asarray(qs["load"]), ["handle_human_left", "handle_human_right"])
+        for sole in ("LeftSole", "RightSole"):
+            R, p = frames[sole]
+            assert abs(p[2]) < 1e-4 and np.all(np.abs(R[:2, 2]) < 1e-3)
+        for hand, handle in (("LeftHandCOM", "handle_human_left"), ("RightHandCOM", "handle_human_right")):
+            np.testing.assert_allclose(frames[hand][1], bar_frames[handle][1], atol=1e-4)
+            assert frames[hand][1][2] == pytest.approx(h, abs=1e-4)
+        # joint limits hold
+        s = np.asarray(qs["human"][7:])
+        assert np.all(s >= np.asarray(human.params.lower) - 1e-9) and np.all(s <= np.asarray(human.params.upper) + 1e-9)
+    assert np.all(np.isfinite(np.asarray(metrics["l5s1_torque"])))
+    assert np.all(np.asarray(metrics["static_residual"]) < 1e-8)
+
+
+def test_solution_improves_on_feasible_neighbours(human, human_task):
+    """The returned posture beats nearby feasible postures: random moves projected back onto
+    the constraints (Gauss-Newton steps on c(z) = 0) never lower the cost noticeably."""
+    task, bar, run = human_task
+    h = jnp.asarray([1.0])
+    sol, _ = run(h, jax.random.PRNGKey(2))
+    z = sol.z[0]
+    data = PostureData(None, human, bar, h[0])
+    cons = jax.jit(lambda zz: task.residual_and_constraint(zz, data)[1])
+    cjac = jax.jit(jax.jacfwd(lambda zz: task.residual_and_constraint(zz, data)[1]))
+    cost = jax.jit(lambda zz: task.cost(zz, data))
+    base = float(cost(z))
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        zz = jnp.clip(z + 0.02 * jnp.asarray(rng.normal(size=z.shape)), task.lower, task.upper)
+        for _ in range(8):
+            C = cjac(zz)
+            zz = jnp.clip(zz - jnp.linalg.pinv(C) @ cons(zz), task.lower, task.upper)
+        if float(jnp.max(jnp.abs(cons(zz)))) < 1e-6:
+            assert float(cost(zz)) >= base * (1 - 0.05) - 1e-9
+
+
+def test_unreachable_height_is_not_converged_and_finite(human_task):
+    task, bar, run = human_task
+    sol, metrics = run(jnp.asarray([2.6]), jax.random.PRNGKey(3))
+    assert not bool(sol.converged[0])
+    assert np.isfinite(float(sol.violation[0])) and float(sol.violation[0]) > 0.1
+    assert np.all(np.isfinite(np.asarray(sol.z)))
+
+
+def test_coupled_lift_original_robot(human):
+    robot, box = stickbot(), box_load()
+    task = lifting_task(robot, human, box)
+    data = PostureData(robot, human, box, jnp.asarray(1.0))
+    sol = jax.jit(lambda k: solve_postures(task, data, k, restarts=2, settings=SolverSettings(outer_iterations=12, inner_iterations=10)))(
+        jax.random.PRNGKey(0)
+    )
+    assert bool(sol.converged)
+    qs = task.configurations(sol.z, data.height)
+    res = evaluate(task.scene, task.models(data), qs)
+    assert float(res.residual) < 1e-8
+    # the reported cost is the paper's weighted torque cost of that posture
+    w = task.weights
+    expected = w.robot * float(jnp.sum(res.torques("robot") ** 2)) + w.human * float(jnp.sum(res.torques("human") ** 2))
+    assert float(sol.cost) == pytest.approx(expected, rel=1e-6)
+
+
+def test_design_gradient_of_joint_problem_matches_finite_differences(human):
+    space = stickbot_design_space()
+    box = box_load()
+    task = hardware_task(space, human, box, (0.9,))
+    rng = np.random.default_rng(4)
+    pi = jnp.asarray(rng.uniform(0.8, 1.2, space.size))
+    zs = jnp.asarray(rng.normal(scale=0.05, size=task.posture.size))
+    z0 = jnp.concatenate([jnp.asarray([0.5, 0.0, 0.7, 0, 0, 0]), jnp.zeros(25), jnp.asarray([-0.5, 0, 1.0, 0, 0, 0]), jnp.zeros(33)])
+    x = jnp.concatenate([pi, z0 + zs])
+
+    def objective(x):
+        r, c = task.residual_and_constraint(x, (human, box))
+        return jnp.sum(r * r) + jnp.sum(c * c)
+
+    g = jax.jit(jax.grad(objective))(x)
+    f = jax.jit(objective)
+    eps = 1e-6
+    for i in range(space.size):
+        fd = (f(x.at[i].add(eps)) - f(x.at[i].add(-eps))) / (2 * eps)
+        assert float(g[i]) == pytest.approx(float(fd), rel=1e-4, abs=1e-8)
+
+
+def test_com_height_grows_with_leg_length():
+    space = stickbot_design_space()
+    base = float(com_height_zero(space.apply_model(space.default)))
+    longer = float(com_height_zero(space.apply_model(space.vector({"thigh": 1.3, "shin": 1.3}))))
+    assert longer > base + 0.05
