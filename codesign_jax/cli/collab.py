@@ -1,0 +1,144 @@
+"""``codesign collab``: simulate collaborative lifting of a design with a human in MJX; optionally search the gains."""
+
+from __future__ import annotations
+
+import argparse
+
+PAPER = {
+    "tracking_mean": 0.0084,
+    "tracking_max_mean": 0.0339,
+    "l5s1_peak": {"0": (43.95, 24.88), "1": (50.66, 25.77), "2": (44.88, 31.82)},
+}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "collab",
+        help="simulate human-robot collaborative lifting (MJX) and compare the human's L5-S1 torque with/without the robot",
+        description="Plan the robot's range ends with the posture solver, simulate the psi-following controller with "
+        "the human's hands as a driven partner, and report tracking error and the human's L5-S1 torque with and "
+        "without the robot for each payload. With --optimize-gains, search the controller gains (genetic search).",
+    )
+    p.add_argument("--design", default="original", help="'original' or comma-separated length multipliers")
+    p.add_argument("--human-height", type=float, default=1.82, help="m (generated human)")
+    p.add_argument("--human-mass", type=float, default=72.7, help="kg (generated human)")
+    p.add_argument("--reference-dir", default=None, help="use reference subject --subject from this folder")
+    p.add_argument("--subject", type=int, default=4, help="reference subject number (with --reference-dir)")
+    p.add_argument("--low", type=float, default=0.8, help="low end of the collaboration range (load height, m)")
+    p.add_argument("--high", type=float, default=1.2, help="high end of the collaboration range (m)")
+    p.add_argument("--top", type=float, default=1.15, help="load height at the top of the human's motion (m)")
+    p.add_argument("--speeds", default="0.1,0.2", help="peak hand speeds of the motions (m/s)")
+    p.add_argument("--payloads", default="0,1,2", help="payloads added to the box (kg)")
+    p.add_argument("--box-mass", type=float, default=5.0, help="empty box mass (kg)")
+    p.add_argument("--cycles", type=float, default=1.0, help="up/down cycles per motion")
+    p.add_argument("--threshold", type=float, default=30.0, help="L5-S1 high-stress threshold (N m)")
+    p.add_argument("--k-psi", type=float, default=5.0, help="hand-height following gain (1/s)")
+    p.add_argument("--kp-scale", type=float, default=1.0)
+    p.add_argument("--kd-scale", type=float, default=1.0)
+    p.add_argument("--k-i", type=float, default=0.5, help="integral gain relative to the stiffness (1/s)")
+    p.add_argument("--plan-robot-only", action="store_true", help="plan the range ends without the human's cost")
+    p.add_argument("--optimize-gains", action="store_true", help="genetic search of the gains")
+    p.add_argument("--population", type=int, default=8)
+    p.add_argument("--generations", type=int, default=4)
+    p.add_argument("--out", default="results/collab", help="output folder (JSON)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import time
+    from pathlib import Path
+
+    import numpy as np
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..collab import Gains, HeightRange, motions, prepare, rollout_metrics, simulate
+    from ..collab.metrics import summary
+    from ..collab.sim import motion_duration
+    from ..errors import ConfigError
+    from ..robots import box_load, generate_human, reference_human, stickbot, stickbot_design_space
+
+    console = Console()
+    ds = stickbot_design_space()
+    if args.design == "original":
+        design = ds.default
+    else:
+        try:
+            design = np.array([float(v) for v in args.design.split(",")])
+        except ValueError:
+            raise ConfigError(f"--design '{args.design}': 'original' or {ds.size} comma-separated numbers") from None
+        if design.shape != (ds.size,):
+            raise ConfigError(f"--design needs {ds.size} multipliers ({', '.join(ds.names)}), got {design.size}")
+    robot = stickbot() if args.design == "original" else ds.apply_model(design)
+    if args.reference_dir:
+        human, hlabel = reference_human(args.subject, reference_dir=args.reference_dir), f"subject {args.subject:02d}"
+    else:
+        human, hlabel = (
+            generate_human(args.human_height, args.human_mass),
+            f"{args.human_height} m, {args.human_mass} kg",
+        )
+    box = box_load(mass=args.box_mass)
+    t0 = time.perf_counter()
+    prep = prepare(robot, box, [human], HeightRange(args.low, args.high), plan_with_human=not args.plan_robot_only)
+    plan_s = time.perf_counter() - t0
+    speeds = [float(v) for v in args.speeds.split(",")]
+    payloads = [float(v) for v in args.payloads.split(",")]
+    sp, pl = np.meshgrid(speeds, payloads, indexing="ij")
+    start = float(prep.plans[0].heights[0])
+    mo = motions(args.top, sp.ravel(), pl.ravel(), args.cycles)
+    duration = max(motion_duration(start, args.top, s, args.cycles) for s in speeds) + 0.5
+    gains = Gains(*(np.asarray(v, float) for v in (args.k_psi, args.kp_scale, args.kd_scale, args.k_i, 0.0, 1.0)))
+    search = None
+    if args.optimize_gains:
+        from ..collab.optimize import optimize_gains
+        from ..optim.genetic import GeneticSettings
+
+        res = optimize_gains(
+            prep, mo, duration=duration, progress=True,
+            settings=GeneticSettings(population=args.population, generations=args.generations),
+        )  # fmt: skip
+        gains = Gains(*res.best)
+        search = {"best": res.best.tolist(), "fitness": res.best_fitness, "history": res.history.tolist(),
+                  "evaluations": res.evaluations, "seconds": res.seconds}  # fmt: skip
+    t0 = time.perf_counter()
+    out = simulate(prep, gains, mo, duration=duration)
+    sim_s = time.perf_counter() - t0
+    m = {k: np.asarray(v) for k, v in rollout_metrics(out, args.threshold).items()}
+    table = Table(title=f"collaborative lifting: design {args.design}, human {hlabel}, range {args.low}-{args.high} m")
+    for c in ("speed m/s", "payload kg", "track mean m", "track max m", "L5-S1 peak alone", "L5-S1 peak with robot",
+              "L5-S1 mean alone", "L5-S1 mean with", "robot |tau| mean", "high stress with", "paper peak alone→with"):  # fmt: skip
+        table.add_column(c)
+    rows = []
+    for i, (s, p) in enumerate(zip(sp.ravel(), pl.ravel())):
+        ref = PAPER["l5s1_peak"].get(f"{p:g}")
+        table.add_row(
+            f"{s:g}", f"{p:g}", f"{m['tracking_mean'][i]:.4f}", f"{m['tracking_max'][i]:.4f}",
+            f"{m['l5s1_peak_without'][i]:.1f}", f"{m['l5s1_peak_with'][i]:.1f}", f"{m['l5s1_mean_without'][i]:.1f}",
+            f"{m['l5s1_mean_with'][i]:.1f}", f"{m['robot_torque_mean'][i]:.1f}",
+            f"{100 * m['high_stress_fraction_with'][i]:.0f} %", f"{ref[0]}→{ref[1]}" if ref else "",
+        )  # fmt: skip
+        rows.append({"speed": float(s), "payload": float(p), **{k: v[i].tolist() for k, v in m.items() if v.ndim == 1}})
+    console.print(table)
+    console.print(
+        f"mean tracking error {np.mean(m['tracking_mean']):.4f} m (paper 0.0084), mean max "
+        f"{np.mean(m['tracking_max']):.4f} m (paper 0.0339); plan {plan_s:.1f} s, simulation {sim_s:.1f} s"
+    )
+    if args.out:
+        outdir = Path(args.out)
+        outdir.mkdir(parents=True, exist_ok=True)
+        plan = prep.plans[0]
+        payload = {
+            "design": args.design, "multipliers": np.asarray(design).tolist(), "human": hlabel,
+            "range": [args.low, args.high], "planned_hand_heights": np.asarray(plan.hand_heights).tolist(),
+            "top": args.top, "box_mass": args.box_mass, "cycles": args.cycles, "duration_s": duration,
+            "gains": dict(zip(("k_psi", "kp_scale", "kd_scale", "k_i", "psi_lo", "psi_hi"),
+                              (float(np.asarray(g)) for g in gains))),
+            "sim": {k: getattr(prep.cfg, k) for k in prep.cfg.__dataclass_fields__},
+            "threshold": args.threshold, "rollouts": rows, "summary": summary({k: v for k, v in m.items()}),
+            "search": search, "paper": PAPER, "plan_s": plan_s, "simulate_s": sim_s,
+        }  # fmt: skip
+        name = "collab_gain_search.json" if args.optimize_gains else "collab.json"
+        (outdir / name).write_text(json.dumps(payload, indent=1))
+        console.print(f"wrote {outdir / name}")
+    return 0

@@ -1,0 +1,322 @@
+"""MJX simulation of the robot and the box with the human's hands as a driven partner; batched rollouts.
+
+Model (built once per design from :func:`codesign_jax.walking.mjcf.build_spec`):
+the robot's soles are welded to the floor (weld equality constraints: the base
+is fixed for this instance, no contacts are simulated), the box is a free body
+welded to both robot hand frames (a rigid grasp), and the human's hands pull
+the box's human-side handles through the human arm's impedance: on each handle
+``F = w_H + K (p_target - p) + D (v_target - v)``, with ``w_H`` the human's
+intended share of the box weight and ``p_target`` the human's hand following a
+lifting motion (up/down cosine cycles at a given peak speed). ``F`` is applied
+as an external force on the box, so the load the human carries is known
+exactly; ``-F`` acts on the human's hands for the human statics.
+
+Per rollout (traced, ``vmap``-ed): the plan of its human, the gains, the
+motion and the payload; the stacked MJX model is shared and the weld poses,
+box mass and joint damping are replaced per rollout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from ..kinematics import forward_kinematics
+from ..model import Model
+from ..spatial import quat_to_matrix
+from ..statics import lifting_scene
+from ..statics.batch import with_load_mass
+from ..walking import batch as batch_lib
+from ..walking import mjcf
+from . import controller as ctl
+from .loads import hand_indices, human_l5s1_alone, human_l5s1_with_forces, robot_feedforward, standing_scene
+from .plan import SOLES, CollabError, HumanPostures, human_configuration
+
+G = 9.81
+WELDS = ("l_hand_frame", "r_hand_frame", "l_sole", "r_sole")  # body1 of each weld (body2: box, box, world, world)
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+    """Static simulation settings (hashable).
+
+    Attributes:
+        timestep: physics step (s); substeps: physics steps per control tick.
+        armature: joint rotor inertia (kg m^2).
+        human_stiffness: human arm stiffness per hand (N/m); human_damping: (N s/m).
+        human_share: fraction of the box weight the human means to hold (the robot's
+            feed-forward takes the rest).
+        l5s1_every: human statics evaluated every this many control ticks.
+        solver_iterations, ls_iterations: MuJoCo constraint solver settings.
+    """
+
+    timestep: float = 0.002
+    substeps: int = 5
+    armature: float = 0.05
+    human_stiffness: float = 1500.0
+    human_damping: float = 80.0
+    human_share: float = 0.5
+    l5s1_every: int = 5
+    solver_iterations: int = 4
+    ls_iterations: int = 8
+
+    def __post_init__(self) -> None:
+        for k in ("timestep", "human_stiffness"):
+            if not getattr(self, k) > 0:
+                raise CollabError(f"SimConfig.{k} must be positive, got {getattr(self, k)}")
+        if self.substeps < 1 or self.l5s1_every < 1:
+            raise CollabError("SimConfig.substeps and l5s1_every must be >= 1")
+        if not 0.0 <= self.human_share <= 1.0 or self.human_damping < 0:
+            raise CollabError("SimConfig.human_share must be in [0, 1] and human_damping >= 0")
+
+    @property
+    def dt(self) -> float:
+        return self.timestep * self.substeps
+
+
+class Motion(NamedTuple):
+    """A lifting motion of the human (arrays; batch them).
+
+    Attributes: top: load height at the top of each cycle (m; the motion starts at the
+    robot's start height); speed: peak vertical hand speed (m/s); payload: kg added to the box;
+    cycles: number of up/down cycles (after them the hands rest at the start height).
+    """
+
+    top: jax.Array
+    speed: jax.Array
+    payload: jax.Array
+    cycles: jax.Array
+
+
+def check_motions(m: Motion) -> None:
+    a = {k: np.asarray(v, float) for k, v in m._asdict().items()}
+    if not np.all(np.isfinite(a["speed"]) & (a["speed"] > 0)):
+        raise CollabError(f"motion speed must be positive, got {a['speed'].tolist()}")
+    if not np.all(a["payload"] >= 0) or not np.all(a["cycles"] >= 0):
+        raise CollabError("motion payload and cycles must be >= 0")
+    if not np.all(np.isfinite(a["top"]) & (a["top"] > 0)):
+        raise CollabError(f"motion top height must be positive, got {a['top'].tolist()}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Indices:
+    """Static MuJoCo addresses (hashable)."""
+
+    qpos_joint: tuple[int, ...]
+    qvel_joint: tuple[int, ...]
+    actuator_joint: tuple[int, ...]
+    box_qpos: int
+    box_body: int
+    hand_bodies: tuple[int, ...]
+
+
+def build_mj(robot: Model, box: Model, cfg: SimConfig = SimConfig()) -> tuple[mujoco.MjModel, Indices]:
+    """Compiled MuJoCo model of the design + box with the four welds (their poses are set per rollout)."""
+    opts = mjcf.MjcfOptions(
+        timestep=cfg.timestep, armature=cfg.armature, damping=0.0,
+        solver_iterations=cfg.solver_iterations, ls_iterations=cfg.ls_iterations,
+    )  # fmt: skip
+    spec = mjcf.build_spec(robot, opts)
+    for geom in spec.geoms:  # welded feet: no contact is simulated at all
+        geom.contype = geom.conaffinity = 0
+    p = box.params
+    body = spec.worldbody.add_body(name="box", pos=[0.0, 0.0, 1.0])
+    body.add_freejoint(name="box_root")
+    body.explicitinertial = True
+    body.mass = float(p.mass[0])
+    I = np.asarray(p.inertia[0])
+    body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    size = np.asarray(p.visual_size[0]) / 2
+    g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=size.tolist(), mass=0.0)
+    g.contype = g.conaffinity = 0
+    for name in WELDS:
+        kw = dict(name2="box") if "hand" in name else {}
+        spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name1=name, **kw)
+    mj = spec.compile()
+    lay = mjcf.layout(robot, mj)
+    bid = lambda n: int(mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, n))  # noqa: E731
+    jid = int(mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_JOINT, "box_root"))
+    idx = Indices(
+        qpos_joint=lay.qpos_joint, qvel_joint=lay.qvel_joint, actuator_joint=lay.actuator_joint,
+        box_qpos=int(mj.jnt_qposadr[jid]), box_body=bid("box"), hand_bodies=(bid(WELDS[0]), bid(WELDS[1])),
+    )  # fmt: skip
+    return mj, idx
+
+
+def weld_data(mx_eq_data: jax.Array, robot: Model, q: jax.Array, p_box: jax.Array) -> jax.Array:
+    """Weld rows (4, NEQDATA) holding the hands on the box (level at ``p_box``) and the soles where they are at ``q``.
+
+    MuJoCo's weld data: anchor (3), pose of body2 in body1's frame (3 + quat 4), torque scale.
+    """
+    kin = forward_kinematics(robot, q)
+    rows = []
+    for i, name in enumerate(WELDS):
+        k = robot.topology.link_index(name)
+        R1, p1 = kin.R[k], kin.p[k]
+        p2 = p_box if "hand" in name else jnp.zeros(3, q.dtype)  # box level (identity) or the world
+        row = mx_eq_data[i].at[0:3].set(0.0).at[3:6].set(R1.T @ (p2 - p1)).at[6:10].set(ctl.matrix_to_quat(R1.T))
+        rows.append(row.at[10].set(1.0))
+    return jnp.stack(rows)
+
+
+class Scenario(NamedTuple):
+    """Everything traced about one batch: the design, the box, the humans and their plans."""
+
+    robot: Model
+    box: Model
+    humans: Model  # stacked (H,)
+    postures: HumanPostures  # stacked (H,)
+    setups: ctl.RobotSetup  # stacked (H,) plan of the robot with each human
+
+
+def _handles(box: Model) -> jax.Array:
+    """(4, 3) handle offsets in the box frame: robot left, robot right, human left, human right."""
+    kin = forward_kinematics(box, jnp.array([0.0, 0, 0, 1, 0, 0, 0], box.params.mass.dtype))
+    names = ("handle_robot_left", "handle_robot_right", "handle_human_left", "handle_human_right")
+    return kin.p[np.asarray([box.topology.link_index(n) for n in names])]
+
+
+def _rollout(sc: Scenario, mx: mjx.Model, hidx, gains: ctl.Gains, motion: Motion, *, cfg, idx, n_ticks, scenes):
+    robot, setup = sc.robot, jax.tree_util.tree_map(lambda x: x[hidx], sc.setups)
+    human = jax.tree_util.tree_map(lambda x: x[hidx], sc.humans)
+    post = jax.tree_util.tree_map(lambda x: x[hidx], sc.postures)
+    dtype = setup.s1.dtype
+    qj, vj, aj = (np.asarray(x) for x in (idx.qpos_joint, idx.qvel_joint, idx.actuator_joint))
+    hands = hand_indices(robot)
+    rscene, hscene, ascene = scenes
+    ds = setup.s2 - setup.s1
+    # initial state: psi at the low end of the used range, the box level in the robot's hands
+    psi0 = jnp.asarray(gains.psi_lo, dtype)
+    q0 = ctl.reference_configuration(robot, setup.s1 + psi0 * ds, setup.sole_p, setup.sole_R)
+    kin0 = forward_kinematics(robot, q0)
+    off = _handles(sc.box)
+    z_r0 = jnp.mean(kin0.p[hands, 2])
+    p_box = jnp.mean(kin0.p[hands], 0) - jnp.mean(off[:2], 0)
+    m_box = jnp.sum(sc.box.params.mass) + motion.payload
+    bi = idx.box_body
+    mx = mx.replace(
+        eq_data=mx.eq_data.at[:4].set(weld_data(mx.eq_data, robot, q0, p_box)),
+        body_mass=mx.body_mass.at[bi].set(m_box),
+        body_inertia=mx.body_inertia.at[bi].multiply(m_box / jnp.sum(sc.box.params.mass)),
+        dof_damping=mx.dof_damping.at[vj].set(ctl.damping(setup, gains)),
+    )
+    bq = idx.box_qpos
+    qpos = mx.qpos0.at[:7].set(q0[:7]).at[qj].set(q0[7:])
+    qpos = qpos.at[bq : bq + 3].set(p_box).at[bq + 3 : bq + 7].set(jnp.array([1.0, 0, 0, 0], dtype))
+    d = mjx.make_data(mx).replace(qpos=qpos)
+    # the human's hand targets: the human-side handles moved vertically by the cosine cycles
+    h_start = p_box[2]
+    amp = jnp.abs(motion.top - h_start) / 2
+    omega = motion.speed / jnp.maximum(amp, 1e-6)
+    t_end = motion.cycles * 2 * jnp.pi / omega
+    sgn = jnp.sign(motion.top - h_start)
+
+    def target(t):
+        on = t < t_end
+        dz = jnp.where(on, sgn * amp * (1 - jnp.cos(omega * t)), 0.0)
+        vz = jnp.where(on, sgn * amp * omega * jnp.sin(omega * t), 0.0)
+        return dz, vz
+
+    p_h0 = p_box + off[2:]  # (2, 3) human handles at the start
+    w_h = cfg.human_share * m_box * G / 2
+    K, D = cfg.human_stiffness, cfg.human_damping
+
+    def human_force(d, t, prev):
+        bpos, R = d.qpos[bq : bq + 3], quat_to_matrix(d.qpos[bq + 3 : bq + 7])
+        p = bpos + off[2:] @ R.T
+        v = (p - prev) / cfg.timestep
+        dz, vz = target(t)
+        p_t = p_h0.at[:, 2].add(dz)
+        F = K * (p_t - p) + D * (jnp.zeros_like(p).at[:, 2].set(vz) - v)
+        F = F.at[:, 2].add(w_h)
+        wrench = jnp.concatenate([F.sum(0), jnp.cross(p - bpos, F).sum(0)])
+        return F, wrench, p
+
+    def physics(carry, k, tick, tau_base, kp):
+        d, prev, F_acc, tau_acc = carry
+        t = (tick * cfg.substeps + k) * cfg.timestep
+        F, wrench, p = human_force(d, t, prev)
+        tau = tau_base - kp * d.qpos[qj]
+        d = d.replace(ctrl=jnp.zeros(mx.nu, dtype).at[aj].set(tau), xfrc_applied=d.xfrc_applied.at[bi].set(wrench))
+        d = mjx.step(mx, d)
+        tau_motor = tau - ctl.damping(setup, gains) * d.qvel[vj]
+        return (d, p, F_acc + F / cfg.substeps, tau_acc + jnp.linalg.norm(tau_motor) / cfg.substeps), None
+
+    def tick(carry, tick_i):
+        d, state, prev, bad = carry
+        t = tick_i * cfg.dt
+        dz, _ = target(t)
+        z_h = jnp.mean(p_h0[:, 2]) + dz
+        # MuJoCo's body poses lag the state by one step and are empty before the first one
+        z_r = jnp.where(tick_i > 0, jnp.mean(d.xpos[np.asarray(idx.hand_bodies), 2]), z_r0)
+        psi, psi_dot, _ = ctl.adjust(robot, setup, gains, state.psi, z_h, z_r, cfg.dt, hands)
+        s_r, sd_r = setup.s1 + psi * ds, ds * psi_dot
+        q_r = ctl.reference_configuration(robot, s_r, setup.sole_p, setup.sole_R)
+        tau_ff = robot_feedforward(rscene, robot, q_r, (1 - cfg.human_share) * m_box * G / 2)
+        s = d.qpos[qj]
+        integral = state.integral + cfg.dt * (s_r - s)
+        kp = gains.kp_scale * setup.kp
+        tau_base = ctl.joint_torque(setup, gains, s_r, sd_r, tau_ff, integral, jnp.zeros_like(s))
+        zero = jnp.zeros((), dtype)
+        (d_new, prev_new, F, tau_n), _ = jax.lax.scan(
+            lambda c, k: physics(c, k, tick_i, tau_base, kp), (d, prev, jnp.zeros((2, 3), dtype), zero),
+            jnp.arange(cfg.substeps, dtype=dtype),
+        )  # fmt: skip
+        ok = jnp.isfinite(d_new.qpos).all() & jnp.isfinite(d_new.qvel).all()
+        # freeze a rollout whose state went non-finite (its metrics are flagged, others untouched)
+        d = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), d_new, d)
+        prev = jnp.where(ok, prev_new, prev)
+        rec = dict(z_h=z_h, z_r=z_r, psi=psi, force=jnp.where(ok, F, 0.0), tau_norm=jnp.where(ok, tau_n, 0.0))
+        return (d, ctl.ControlState(psi, integral), prev, bad | ~ok), rec
+
+    state0 = ctl.ControlState(psi0, jnp.zeros_like(setup.s1))
+    (_, _, _, bad), rec = jax.lax.scan(tick, (d, state0, p_h0, jnp.zeros((), bool)), jnp.arange(n_ticks, dtype=dtype))
+    # human statics along the motion (every l5s1_every ticks): posture at the human's hand height
+    sub = slice(0, n_ticks, cfg.l5s1_every)
+    load_h = rec["z_h"][sub] - off[2, 2]
+    full = with_load_mass(sc.box, m_box)
+
+    def l5(h, F):
+        q = human_configuration(post, h)
+        return human_l5s1_with_forces(hscene, human, q, -F), human_l5s1_alone(ascene, human, full, q, h)
+
+    with_r, alone = jax.vmap(l5)(load_h, rec["force"][sub])
+    return dict(**rec, l5s1_with=with_r, l5s1_alone=alone, nonfinite=bad, box_mass=m_box)
+
+
+def make_scenes(robot: Model, human: Model, box: Model) -> tuple:
+    """Static scenes (host side, concrete models): robot standing, human standing, human lifting the box alone."""
+    return standing_scene(robot, "robot"), standing_scene(human, "human"), lifting_scene(None, human, box, hand_dim=6)
+
+
+@functools.lru_cache(maxsize=8)
+def simulator(cfg: SimConfig, idx: Indices, n_ticks: int, scenes: tuple):
+    """Jitted batched rollout ``(scenario, mx, human_index (B,), gains (B,), motions (B,)) -> dict``."""
+    one = functools.partial(_rollout, cfg=cfg, idx=idx, n_ticks=n_ticks, scenes=scenes)
+    return jax.jit(jax.vmap(one, in_axes=(None, None, 0, 0, 0)))
+
+
+def put_model(mj: mujoco.MjModel) -> mjx.Model:
+    return batch_lib.put(mj)
+
+
+def n_ticks_for(cfg: SimConfig, duration: float) -> int:
+    if not duration > 0:
+        raise CollabError(f"simulated duration must be positive, got {duration}")
+    return int(np.ceil(duration / cfg.dt))
+
+
+def motion_duration(start: float, motion_top: float, speed: float, cycles: float) -> float:
+    """Seconds of ``cycles`` up/down cycles from ``start`` to ``motion_top`` at peak ``speed``."""
+    amp = abs(motion_top - start) / 2
+    return float(cycles * 2 * np.pi * amp / speed) if amp > 0 else 0.0
+
+
+__all__ = ["SimConfig", "Motion", "Scenario", "build_mj", "simulator", "SOLES"]
