@@ -114,9 +114,11 @@ def test_coupled_lift_original_robot(human):
     robot, box = stickbot(), box_load()
     task = lifting_task(robot, human, box)
     data = PostureData(robot, human, box, jnp.asarray(1.0))
-    sol = jax.jit(lambda k: solve_postures(task, data, k, restarts=2, settings=SolverSettings(outer_iterations=12, inner_iterations=10)))(
-        jax.random.PRNGKey(0)
-    )
+    sol = jax.jit(
+        lambda k: solve_postures(
+            task, data, k, restarts=2, settings=SolverSettings(outer_iterations=12, inner_iterations=10)
+        )
+    )(jax.random.PRNGKey(0))
     assert bool(sol.converged)
     qs = task.configurations(sol.z, data.height)
     res = evaluate(task.scene, task.models(data), qs)
@@ -134,7 +136,9 @@ def test_design_gradient_of_joint_problem_matches_finite_differences(human):
     rng = np.random.default_rng(4)
     pi = jnp.asarray(rng.uniform(0.8, 1.2, space.size))
     zs = jnp.asarray(rng.normal(scale=0.05, size=task.posture.size))
-    z0 = jnp.concatenate([jnp.asarray([0.5, 0.0, 0.7, 0, 0, 0]), jnp.zeros(25), jnp.asarray([-0.5, 0, 1.0, 0, 0, 0]), jnp.zeros(33)])
+    z0 = jnp.concatenate(
+        [jnp.asarray([0.5, 0.0, 0.7, 0, 0, 0]), jnp.zeros(25), jnp.asarray([-0.5, 0, 1.0, 0, 0, 0]), jnp.zeros(33)]
+    )
     x = jnp.concatenate([pi, z0 + zs])
 
     def objective(x):
@@ -154,3 +158,21 @@ def test_com_height_grows_with_leg_length():
     base = float(com_height_zero(space.apply_model(space.default)))
     longer = float(com_height_zero(space.apply_model(space.vector({"thigh": 1.3, "shin": 1.3}))))
     assert longer > base + 0.05
+
+
+def test_block_jacobian_of_joint_problem_equals_dense(human):
+    space = stickbot_design_space()
+    box = box_load()
+    task = hardware_task(space, human, box, (0.9, 1.1))
+    rng = np.random.default_rng(5)
+    x = jnp.asarray(
+        np.concatenate([rng.uniform(0.8, 1.2, space.size), rng.normal(scale=0.1, size=2 * task.posture.size)])
+    )
+    x = x.at[space.size + 2].add(0.7).at[space.size + task.posture.size + 2].add(0.7)
+    r, c, Jr, Jc = jax.jit(lambda x: task.residual_jacobian(x, (human, box)))(x)
+    (Jr_d, Jc_d) = jax.jit(jax.jacfwd(lambda x: task.residual_and_constraint(x, (human, box))))(x)
+    r_d, c_d = task.residual_and_constraint(x, (human, box))
+    np.testing.assert_allclose(r, r_d, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(c, c_d, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(Jr, Jr_d, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(Jc, Jc_d, rtol=1e-8, atol=1e-10)

@@ -93,11 +93,14 @@ def solve(
     upper: Array,
     args: Any = None,
     settings: SolverSettings = SolverSettings(),
+    jacobian: Callable[[Array, Any], tuple[Array, Array, Array, Array]] | None = None,
 ) -> SolveResult:
     """Solve one problem from ``x0``; ``residual(x, args)`` (m,), ``constraint(x, args)`` (p,).
 
     With ``constraint=None``, ``residual(x, args)`` returns the pair ``(r, c)``, so that
     work shared by cost and constraints (kinematics) is done once per evaluation.
+    ``jacobian(x, args) -> (r, c, J_r, J_c)`` replaces the forward-mode Jacobian, e.g.
+    to exploit block sparsity.
 
     Pure and traceable: ``jax.vmap(solve, in_axes=(None, None, 0, ...))`` runs restarts.
     Non-finite trial points are rejected, so the iterate stays finite.
@@ -122,6 +125,8 @@ def solve(
 
     def evaluate(x):
         """Residuals and their Jacobians from one forward-mode pass: (r, c, J_r, J_c)."""
+        if jacobian is not None:
+            return jacobian(x, args)
 
         def f(x):
             rc = both(x, args)
@@ -159,7 +164,15 @@ def solve(
         ok = finite & (f_new < f_cur)
         keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
         mu = jnp.clip(jnp.where(ok, mu * 0.3, mu * 5.0), 1e-12, 1e12)
-        new_state = (keep(x_new, x), keep(r_new, r), keep(c_new, c), keep(Jr_new, Jr), keep(Jc_new, Jc), mu, keep(f_new, f_cur))
+        new_state = (
+            keep(x_new, x),
+            keep(r_new, r),
+            keep(c_new, c),
+            keep(Jr_new, Jr),
+            keep(Jc_new, Jc),
+            mu,
+            keep(f_new, f_cur),
+        )
         return new_state, None
 
     def outer(carry, _unused):

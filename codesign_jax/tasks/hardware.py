@@ -95,6 +95,44 @@ class HardwareTask:
         com = jnp.sqrt(w.com / w.scale) / com_height_zero(robot)
         return jnp.concatenate([r.reshape(-1), com[None]]), c.reshape(-1)
 
+    def residual_jacobian(self, x: jax.Array, data: tuple[Model, Model]):
+        """(r, c, J_r, J_c) of :meth:`residual_and_constraint`, exploiting its block structure.
+
+        Height ``i``'s residuals depend only on the design and ``z_i``, so each height is
+        differentiated w.r.t. ``(pi, z_i)`` alone (``n + P`` tangents instead of
+        ``n + H P``) and the blocks are placed into the dense Jacobian.
+        """
+        human, load = data
+        n, P, H = self.space.size, self.posture.size, len(self.heights)
+        pi, zs = self.split(x)
+        topo = self.space.model.topology
+        hs = jnp.asarray(self.heights, x.dtype)
+
+        def per_height(z, h):
+            def f(v):
+                robot = Model(topo, self.space.apply(v[:n]))
+                rc = self.posture.residual_and_constraint(v[n:], PostureData(robot, human, load, h))
+                return rc, rc
+
+            (Jr, Jc), (r, c) = jax.jacfwd(f, has_aux=True)(jnp.concatenate([pi, z]))
+            return r, c, Jr, Jc
+
+        r, c, Jr, Jc = jax.vmap(per_height)(zs, hs)  # (H, m), (H, m, n + P)
+
+        def place(J):
+            m = J.shape[1]
+            out = jnp.zeros((H, m, n + H * P), x.dtype).at[:, :, :n].set(J[:, :, :n])
+            for i in range(H):
+                out = out.at[i, :, n + i * P : n + (i + 1) * P].set(J[i, :, n:])
+            return out.reshape(H * m, n + H * P)
+
+        w = self.posture.weights
+        com_fn = lambda p: jnp.sqrt(w.com / w.scale) / com_height_zero(self.robot(p))  # noqa: E731
+        com, com_grad = jax.value_and_grad(com_fn)(pi)
+        J_com = jnp.concatenate([com_grad, jnp.zeros(H * P, x.dtype)])[None]
+        r_all = jnp.concatenate([r.reshape(-1), com[None]])
+        return r_all, c.reshape(-1), jnp.concatenate([place(Jr), J_com], 0), place(Jc)
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo = np.concatenate([self.space.lower] + [self.posture.lower] * len(self.heights))
         hi = np.concatenate([self.space.upper] + [self.posture.upper] * len(self.heights))
@@ -255,7 +293,18 @@ def optimize_hardware(
     _, sol0, _ = seed_run(pi0, k1)
     x0 = jnp.concatenate([pi0, sol0.z.reshape(-1)])
     lo, hi = task.bounds()
-    joint = jax.jit(lambda x: solve(task.residual_and_constraint, None, x, lo, hi, (human, load), joint_settings))
+    joint = jax.jit(
+        lambda x: solve(
+            task.residual_and_constraint,
+            None,
+            x,
+            lo,
+            hi,
+            (human, load),
+            joint_settings,
+            jacobian=task.residual_jacobian,
+        )
+    )
     res = joint(x0)
     pi, zs = task.split(res.x)
     rescore = jax.jit(
