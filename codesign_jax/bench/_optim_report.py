@@ -1,0 +1,100 @@
+"""The README block of ``codesign bench optim``: one section per device JSON."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+MARK_START, MARK_END = "<!-- optim:start -->", "<!-- optim:end -->"
+
+
+def _s(x) -> str:
+    return "-" if x is None else (f"{x:.3g}" if abs(x) < 100 else f"{x:.0f}")
+
+
+def markdown(payloads: Sequence[dict]) -> str:
+    """The block between the optim markers."""
+    L = [
+        MARK_START,
+        "## optim",
+        "",
+        "`codesign bench optim`: (a) ergonomics profile (8 humans x 29 hand heights, K restarts), "
+        "(b) the paper's hardware problem (subject 04, loads at 0.8/1.0/1.2/1.5 m, 5 kg box), "
+        "(c) genetic search (P x G x 8 humans x 4 heights, warm-started posture solves), "
+        "(d) the same human-only posture problem by CasADi + IPOPT on the same CPU. "
+        "Compile = tracing + lowering + XLA compilation; run = the rest of the call. "
+        "Costs are `||tau_H||^2` (N^2 m^2) evaluated with the JAX statics at each solver's answer.",
+    ]
+    for pl in payloads:
+        la = pl.get("load_average_1min", {})
+        pr, hw, ga, ref = pl["profile"], pl["hardware"], pl["genetic"], pl["reference"]
+        L += [
+            "",
+            f"### {pl['device']} ({'quick, ' if pl.get('quick') else ''}jax {pl['jax']}, {pl['time']}, "
+            f"load average {_s(la.get('before'))} -> {_s(la.get('after'))})",
+            "",
+            f"Humans: {pl['humans_source']}.",
+            "",
+            "| part | size | compile s | run s | total s | result |",
+            "|---|---|---|---|---|---|",
+            f"| (a) profile | {pr['humans']} x {pr['heights']} x K={pr['restarts']} | {_s(pr['compile_s'])} | {_s(pr['run_s'])} "
+            f"| {_s(pr['total_s'])} | {pr['converged']}/{pr['problems']} converged, {pr['per_problem_run_s'] * 1e3:.3g} ms/problem |",
+        ]
+        if hw:
+            conv = f"{sum(hw['converged'])}/{len(hw['converged'])}"
+            L.append(
+                f"| (b) hardware | {len(hw['heights'])} heights | {_s(hw['compile_s'])} | {_s(hw['run_s'])} "
+                f"| {_s(hw['total_s'])} | cost {hw['cost']:.6g}, heights converged {conv} |"
+            )
+        if ga:
+            L.append(
+                f"| (c) genetic | P={ga['population']} x G={ga['generations_run']} x {ga['humans']} x {ga['heights']} "
+                f"| {_s(ga['compile_s'])} | {_s(ga['run_s'])} | {_s(ga['compile_s'] + ga['run_s'])} "
+                f"| {_s(ga['per_generation_s'])} s/generation, best fitness "
+                f"{ga['best_fitness_first']:.4g} -> {ga['best_fitness_last']:.4g} |"
+            )
+        else:
+            L.append("| (b), (c) | - | - | - | - | not run (--quick) |")
+        ex = (ga or {}).get("extrapolated_to_target")
+        if ex:
+            L += [
+                "",
+                f"(c) **extrapolated** to P={ex['population']} x G={ex['generations']}: {_s(ex['run_s'])} s ({ex['basis']}).",
+            ]
+        L += [
+            "",
+            f"(d) subject {ref['subject']:02d}, per height: cost / violation (IPOPT status, solve s).",
+            "",
+            "| height m | JAX (batched) | " + " | ".join(f"IPOPT {n}" for n in ref["ipopt"]) + " |",
+            "|---|---|" + "---|" * len(ref["ipopt"]),
+        ]
+        for k, j in enumerate(ref["jax"]):
+            cells = [f"{j['cost']:.4g} / {j['violation']:.1e}{'' if j['converged'] else ' (not converged)'}"]
+            for v in ref["ipopt"].values():
+                s = v["solves"][k]
+                cells.append(f"{s['cost']:.4g} / {s['violation']:.1e} ({s['status']}, {s['solve_s']:.3g} s)")
+            L.append(f"| {j['height']:.2f} | " + " | ".join(cells) + " |")
+        L.append("")
+        for name, c in pl["comparison"].items():
+            L.append(
+                f"- vs IPOPT {name}: median solve {c['ipopt_median_solve_s']:.3g} s (success {c['ipopt_success']}/{c['problems']}, "
+                f"feasible {c['ipopt_feasible']}/{c['problems']}); JAX {c['jax_per_problem_s'] * 1e3:.3g} ms per problem in the batch of (a): "
+                f"**{c['speedup']:.0f}x**; JAX cost equal or lower on {c['jax_cost_equal_or_lower']}/{c['problems']}"
+            )
+        for name, t in pl["targets"].items():
+            bound = f"<= {t['limit']:g}" if "limit" in t else f">= {t['min']:g}"
+            extra = " (extrapolated)" if t.get("extrapolated") else ""
+            L.append(f"- target {name}: {'PASS' if t['pass'] else 'FAIL'} ({_s(t['value'])} {bound}){extra}")
+    L.append(MARK_END)
+    return "\n".join(L)
+
+
+def write_readme_section(readme: Path, block: str) -> None:
+    """Replace the optim block in ``readme`` (append it, or create the file, if absent); others stay."""
+    text = readme.read_text() if readme.exists() else "# Benchmarks\n\nOne section per `codesign bench <target>`.\n"
+    if MARK_START in text and MARK_END in text:
+        head, rest = text.split(MARK_START, 1)
+        text = head + block + rest.split(MARK_END, 1)[1]
+    else:
+        text = text.rstrip("\n") + "\n\n" + block + "\n"
+    readme.write_text(text)

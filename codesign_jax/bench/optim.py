@@ -1,0 +1,432 @@
+"""``codesign bench optim``: the posture and hardware optimizers against CasADi + IPOPT.
+
+Four parts, compile and run timed separately (compile = tracing, lowering and
+XLA compilation, summed from JAX's own compile events during the call):
+
+(a) the ergonomics profile (8 humans x 29 hand heights 0.4-1.8 m, K restarts);
+(b) the paper's hardware problem (:func:`~codesign_jax.tasks.hardware.optimize_hardware`,
+    subject 04, load heights 0.8/1.0/1.2/1.5 m, the 5 kg box);
+(c) a genetic search, population P x G generations, fitness = the mean over
+    8 humans of the 4-height lifting cost with warm-started posture solves;
+    scaled down where the full size does not fit the time budget, and
+    extrapolated (labelled as such);
+(d) the reference: the human-only posture problem of (a) for subject 04 at a
+    few heights solved by CasADi + IPOPT (the paper's settings: L-BFGS Hessian,
+    MUMPS; and the exact Hessian) on this CPU, side by side with the JAX
+    solutions of the same problems: time per problem, final cost (both
+    evaluated with the JAX statics), constraint violation.
+
+Humans are the reference subjects when the reference directory is there,
+otherwise generated humans of the same (height, mass) pairs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _common
+from ._optim_report import MARK_END, MARK_START, write_readme_section  # noqa: F401
+
+HARDWARE_HEIGHTS = (0.8, 1.0, 1.2, 1.5)
+REFERENCE_HEIGHTS, QUICK_REFERENCE_HEIGHTS = (0.6, 0.8, 1.0, 1.2, 1.4), (0.8, 1.2)
+RESTARTS = 4
+SUBJECT = 4  # the paper's human (182 cm, 72.7 kg)
+GA_TARGET = {"population": 1024, "generations": 100}
+GA_BUDGET_S = {"cpu": 60.0, "gpu": 150.0}  # generations are cut (and extrapolated) beyond this
+COMPILE_EVENTS = (
+    "/jax/core/compile/jaxpr_trace_duration",
+    "/jax/core/compile/jaxpr_to_mlir_module_duration",
+    "/jax/core/compile/backend_compile_duration",
+)
+
+
+class _CompileClock:
+    """Sums JAX's compile-event durations while active (one listener for the process)."""
+
+    def __init__(self) -> None:
+        self.total = 0.0
+        self.active = False
+        jax.monitoring.register_event_duration_secs_listener(self._listen)
+
+    def _listen(self, event: str, duration: float, **_kw) -> None:
+        if self.active and event in COMPILE_EVENTS:
+            self.total += duration
+
+    @contextlib.contextmanager
+    def measure(self, out: dict):
+        """Fill ``out`` with total_s, compile_s and run_s (= total - compile) of the block."""
+        self.total, self.active = 0.0, True
+        t0 = time.perf_counter()
+        try:
+            yield out
+        finally:
+            self.active = False
+            out["total_s"] = time.perf_counter() - t0
+            out["compile_s"] = self.total
+            out["run_s"] = out["total_s"] - self.total
+
+
+_CLOCK: _CompileClock | None = None
+
+
+def _clock() -> _CompileClock:
+    global _CLOCK
+    if _CLOCK is None:
+        _CLOCK = _CompileClock()
+    return _CLOCK
+
+
+def reference_dir(args=None) -> Path:
+    """``--reference-dir``, else ``$CODESIGN_REFERENCE_DIR``, else ``../shared/reference``."""
+    given = getattr(args, "reference_dir", None)
+    return Path(given or os.environ.get("CODESIGN_REFERENCE_DIR") or Path("..") / "shared" / "reference")
+
+
+def humans_for(ref: Path):
+    """(stacked humans, names, source, subject-04 model): reference subjects or generated equivalents."""
+    from ..model import index_model
+    from ..robots.human import REFERENCE_SUBJECTS, human_population, reference_population
+
+    names = tuple(f"subject_{i:02d}" for i in REFERENCE_SUBJECTS)
+    human_dir = ref / "human" if (ref / "human").is_dir() else ref
+    if all((human_dir / f"humanSubject{i:02d}_48dof.urdf").is_file() for i in REFERENCE_SUBJECTS):
+        humans, source = reference_population(ref, dtype=np.float64), "reference URDF subjects"
+    else:
+        humans, source = human_population(dtype=np.float64), "generated humans of the reference (height, mass) pairs"
+    return humans, names, source, index_model(humans, list(REFERENCE_SUBJECTS).index(SUBJECT))
+
+
+# ---- (a) ergonomics profile --------------------------------------------------------------
+
+
+def bench_profile(humans, names, heights, restarts: int) -> tuple[dict, object]:
+    from ..tasks.ergonomics import ergonomics_profile
+
+    rec: dict = {}
+    with _clock().measure(rec):
+        prof = ergonomics_profile(humans, heights, names=names, restarts=restarts)
+    n = prof.converged.size
+    rec.update(
+        humans=len(names),
+        heights=len(prof.heights),
+        restarts=restarts,
+        problems=int(n),
+        converged=int(prof.converged.sum()),
+        max_violation=float(np.max(prof.violation)),
+        per_problem_run_s=rec["run_s"] / n,
+    )
+    return rec, prof
+
+
+# ---- (b) hardware problem ----------------------------------------------------------------
+
+
+def bench_hardware(human, heights) -> dict:
+    from ..robots import stickbot, stickbot_design_space
+    from ..robots.box import box_load
+    from ..tasks.hardware import hardware_task, optimize_hardware
+
+    space = stickbot_design_space(stickbot(dtype=np.float64))
+    load = box_load(dtype=np.float64)
+    task = hardware_task(space, human, load, heights)
+    rec: dict = {}
+    with _clock().measure(rec):
+        res = optimize_hardware(task, human, load)
+    ev = res.evaluation
+    rec.update(
+        heights=list(heights),
+        design=dict(zip(space.names, np.round(ev.design, 4).tolist())),
+        cost=ev.cost,
+        converged=ev.converged.tolist(),
+        l5s1=[None if not np.isfinite(v) else float(v) for v in ev.l5s1],
+        robot_height_m=ev.robot_height,
+        robot_mass_kg=ev.robot_mass,
+        joint_converged=res.joint_converged,
+        joint_violation=res.joint_violation,
+    )
+    return rec
+
+
+# ---- (c) genetic search ------------------------------------------------------------------
+
+
+def ga_program(task, humans, load, settings, chunk: int):
+    """Jitted ``(pop (P, n), starts (N, H, n_z)) -> (fitness (P,), postures (P, N, H, n_z))``.
+
+    Fitness = mean over humans of ``design_fitness`` (one posture solve per height,
+    warm-started from ``starts``). Candidates are evaluated ``chunk`` at a time
+    (``lax.map``) to bound memory. The same program prepares the warm starts
+    (a population of copies of the original design), so it compiles once.
+    """
+    from ..tasks.hardware import design_fitness
+
+    keys = jax.random.split(jax.random.PRNGKey(1), humans.batch_shape[0])
+
+    def one(pi, starts):
+        f, sol, _ = jax.vmap(
+            lambda hm, k, s: design_fitness(task, pi, hm, load, k, restarts=1, settings=settings, starts=s)
+        )(humans, keys, starts)
+        return jnp.mean(f), sol.z
+
+    return jax.jit(lambda pop, starts: jax.lax.map(lambda p: one(p, starts), pop, batch_size=min(chunk, pop.shape[0])))
+
+
+def nominal_starts(task, humans, load, pi0):
+    """(N, H, n_z) nominal postures of the original design with every human at every height."""
+    from ..tasks.lifting import PostureData, nominal_posture
+
+    robot = task.robot(pi0)
+    hs = jnp.asarray(task.heights, pi0.dtype)
+    f = jax.vmap(lambda hm: jax.vmap(lambda h: nominal_posture(task.posture, PostureData(robot, hm, load, h)))(hs))
+    return jax.jit(f)(humans)
+
+
+def bench_genetic(humans, population: int, generations: int, budget_s: float, chunk: int, warm_passes: int = 2) -> dict:
+    from ..model import index_model
+    from ..optim.genetic import GeneticSettings, genetic_search
+    from ..optim.least_squares import SolverSettings
+    from ..robots import stickbot, stickbot_design_space
+    from ..robots.box import box_load
+    from ..tasks.hardware import hardware_task
+
+    space = stickbot_design_space(stickbot(dtype=np.float64))
+    load = box_load(dtype=np.float64)
+    task = hardware_task(space, index_model(humans, 0), load, HARDWARE_HEIGHTS)
+    pi0 = jnp.asarray(space.default, jnp.float64)
+    n_h = humans.batch_shape[0]
+    settings = SolverSettings(outer_iterations=8, inner_iterations=10)
+    program = ga_program(task, humans, load, settings, chunk)
+    lo, hi = np.full(space.size, 0.6), np.full(space.size, 1.8)
+    starts = nominal_starts(task, humans, load, pi0)
+    copies = jnp.broadcast_to(pi0, (population, space.size))
+    comp: dict = {}
+    with _clock().measure(comp):
+        compiled = program.lower(copies, starts).compile()
+    # Warm starts: passes of the posture solves at the original design, from the nominal postures.
+    t0 = time.perf_counter()
+    for _ in range(warm_passes):
+        fit0, zs = compiled(copies, starts)
+        starts = jax.block_until_ready(zs[0])
+    per_gen = (time.perf_counter() - t0) / warm_passes
+    run_gens = int(max(1, min(generations, (budget_s - per_gen) // per_gen)))
+    res = genetic_search(
+        lambda p: compiled(p, starts)[0],
+        lo,
+        hi,
+        GeneticSettings(population=population, generations=run_gens, seed=0),
+        initial=np.asarray(space.default)[None],
+    )
+    per_gen_measured = res.seconds / (run_gens + 1)
+    problems = population * n_h * len(HARDWARE_HEIGHTS)
+    return {
+        "population": population,
+        "generations_run": run_gens,
+        "generations_requested": generations,
+        "humans": n_h,
+        "heights": len(HARDWARE_HEIGHTS),
+        "chunk": min(chunk, population),
+        "posture_settings": {"outer": settings.outer_iterations, "inner": settings.inner_iterations, "restarts": 1},
+        "warm_start_s": warm_passes * per_gen,
+        "warm_start_passes": warm_passes,
+        "original_design_fitness": float(fit0[0]),
+        "compile_s": comp["total_s"],
+        "run_s": res.seconds,
+        "per_generation_s": per_gen_measured,
+        "posture_problems_per_generation": problems,
+        "per_posture_problem_s": per_gen_measured / problems,
+        "best_fitness_first": float(res.history[0]),
+        "best_fitness_last": float(res.history[-1]),
+        "best_design": np.round(res.best, 4).tolist(),
+        "evaluations": res.evaluations,
+    }
+
+
+def extrapolate_ga(rec: dict, population: int, generations: int) -> dict:
+    """Projected run time of a P x G search from the measured per-problem time (linear in P x G)."""
+    problems = population * rec["humans"] * rec["heights"]
+    return {
+        "population": population,
+        "generations": generations,
+        "run_s": rec["per_posture_problem_s"] * problems * (generations + 1),
+        "basis": f"measured P={rec['population']} x {rec['generations_run'] + 1} evaluations, linear in P x G",
+    }
+
+
+# ---- (d) CasADi + IPOPT reference --------------------------------------------------------
+
+
+def bench_reference(human, heights, max_cpu_time: float, variants) -> dict:
+    """IPOPT solves of subject 04's posture problem at ``heights``; costs re-evaluated with the JAX task."""
+    from ..tasks.ergonomics import _bar  # the ergonomics task's own bar, so the scene is the same
+    from ..tasks.lifting import LiftingWeights, PostureData, lifting_task
+    from . import _optim_casadi as oc
+
+    bar = _bar(0.0, 0.4, np.float64)
+    task = lifting_task(None, human, bar, weights=LiftingWeights(robot=0.0, human=1.0, com=0.0))
+    check = jax.jit(
+        lambda z, h: (
+            task.cost(z, PostureData(None, human, bar, h)),
+            task.residual_and_constraint(z, PostureData(None, human, bar, h))[1],
+        )
+    )
+    out = {}
+    for name, (base, hessian) in variants.items():
+        t0 = time.perf_counter()
+        problem = oc.build_problem(human, bar, base=base)
+        solver = oc.ipopt_solver(problem, hessian, max_cpu_time)
+        build_s = time.perf_counter() - t0
+        solves = []
+        for h in heights:
+            r = oc.solve_ipopt(solver, problem, h)
+            z = problem.to_posture(r.pop("x"))
+            cost, c = check(jnp.asarray(z), jnp.asarray(h))
+            r.update(height=float(h), cost=float(cost), violation=float(np.max(np.abs(np.asarray(c)))))
+            solves.append(r)
+            print(
+                f"  ipopt {name} h={h:.2f}: {r['solve_s']:.2f} s {r['status']} cost {r['cost']:.4g} viol {r['violation']:.1e}",
+                flush=True,
+            )
+        out[name] = {"base": base, "hessian": hessian, "linear_solver": "mumps", "build_s": build_s, "solves": solves}
+    return out
+
+
+def jax_on_reference(prof, heights, subject_index: int, problem_s: float) -> list[dict]:
+    """The JAX profile's solutions of the reference problems (same human, same heights)."""
+    rows = []
+    for h in heights:
+        j = int(np.argmin(np.abs(prof.heights - h)))
+        if abs(prof.heights[j] - h) > 1e-9:
+            raise ValueError(f"reference height {h} is not on the profile grid")
+        rows.append(
+            {
+                "height": float(h),
+                "cost": float(prof.human_torque_norm[subject_index, j] ** 2),
+                "violation": float(prof.violation[subject_index, j]),
+                "converged": bool(prof.converged[subject_index, j]),
+                "per_problem_s": problem_s,
+            }
+        )
+    return rows
+
+
+def compare(jax_rows: list[dict], reference: dict, tol: float = 1e-4) -> dict:
+    """Speed-up and quality: JAX per-problem batched time vs IPOPT's median solve, costs side by side."""
+    out = {}
+    for name, ref in reference.items():
+        solves = ref["solves"]
+        t_ipopt = float(np.median([s["solve_s"] for s in solves]))
+        t_jax = jax_rows[0]["per_problem_s"]
+        pairs = [(j, s) for j, s in zip(jax_rows, solves)]
+        equal_or_lower = [
+            j["converged"] and (s["violation"] > tol or j["cost"] <= s["cost"] * (1 + 1e-6)) for j, s in pairs
+        ]
+        out[name] = {
+            "ipopt_median_solve_s": t_ipopt,
+            "ipopt_success": sum(s["success"] for s in solves),
+            "ipopt_feasible": sum(s["violation"] <= tol for s in solves),
+            "jax_per_problem_s": t_jax,
+            "speedup": t_ipopt / t_jax,
+            "jax_cost_equal_or_lower": int(sum(equal_or_lower)),
+            "problems": len(pairs),
+        }
+    return out
+
+
+# ---- entry point -------------------------------------------------------------------------
+
+
+def main(args) -> dict:
+    """Entry point of ``codesign bench optim``: (a), (d), (c), (b), the JSON rewritten after each part."""
+    from ..robots.human import REFERENCE_SUBJECTS
+    from ..tasks.ergonomics import DEFAULT_HEIGHTS
+    from ._optim_report import markdown
+
+    jax.config.update("jax_enable_x64", True)  # the posture solver's tolerances are float64 ones
+    quick = bool(getattr(args, "quick", False))
+    kind = "cpu" if jax.devices()[0].platform == "cpu" else "gpu"
+    load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    t_start = time.perf_counter()
+    humans, names, source, subject = humans_for(reference_dir(args))
+    ref_heights = QUICK_REFERENCE_HEIGHTS if quick else REFERENCE_HEIGHTS
+    heights = ref_heights if quick else DEFAULT_HEIGHTS
+    payload: dict = {"quick": quick, "humans_source": source, "restarts": RESTARTS, "hardware": None, "genetic": None}
+
+    def save() -> dict:
+        payload["targets"] = targets(
+            None if quick else payload["profile"], payload["hardware"], payload["genetic"], payload["comparison"], kind
+        )
+        payload["wall_s"] = time.perf_counter() - t_start
+        after = os.getloadavg()[0] if load_before is not None else None
+        # Other processes on the machine slow both sides; record how busy it was.
+        payload["load_average_1min"] = {"before": load_before, "after": after}
+        path = _common.write_json(args.out, "optim", payload)
+        payloads = [json.loads(p.read_text()) for p in sorted(Path(args.out).glob("optim_*.json"))]
+        write_readme_section(Path(args.out) / "README.md", markdown(payloads))
+        return json.loads(path.read_text())
+
+    print(f"humans: {source}; (a) ergonomics profile {len(names)} x {len(heights)}", flush=True)
+    profile, prof = bench_profile(humans, names, heights, RESTARTS)
+    payload["profile"] = profile
+    print(
+        f"  {profile['total_s']:.1f} s (compile {profile['compile_s']:.1f} s), {profile['converged']} converged",
+        flush=True,
+    )
+
+    print(f"(d) CasADi + IPOPT reference, subject {SUBJECT:02d}, heights {list(ref_heights)}", flush=True)
+    variants = {"paper": ("quaternion", "limited-memory"), "exact_hessian": ("quaternion", "exact")}
+    reference = bench_reference(subject, ref_heights, 20.0 if quick else 60.0, variants)
+    jax_rows = jax_on_reference(
+        prof, ref_heights, list(REFERENCE_SUBJECTS).index(SUBJECT), profile["per_problem_run_s"]
+    )
+    payload["reference"] = {"subject": SUBJECT, "heights": list(ref_heights), "ipopt": reference, "jax": jax_rows}
+    payload["comparison"] = compare(jax_rows, reference)
+    out = save()
+    if quick:
+        # Each of (b) and (c) compiles the coupled robot + human posture solver: minutes on a 2-core CPU.
+        print("(b), (c) skipped with --quick", flush=True)
+        return out
+
+    ga_p, ga_g = (GA_TARGET["population"], GA_TARGET["generations"]) if kind == "gpu" else (2, 1)
+    if getattr(args, "max_batch", None):
+        ga_p = min(ga_p, int(args.max_batch))
+    print(f"(c) genetic search P={ga_p} x G={ga_g} x {len(names)} humans x 4 heights", flush=True)
+    genetic = bench_genetic(humans, ga_p, ga_g, GA_BUDGET_S[kind], chunk=256, warm_passes=2 if kind == "gpu" else 1)
+    done = (genetic["population"], genetic["generations_run"]) == tuple(GA_TARGET.values())
+    genetic["extrapolated_to_target"] = None if done else extrapolate_ga(genetic, **GA_TARGET)
+    payload["genetic"] = genetic
+    print(f"  {genetic['per_generation_s']:.2f} s per generation (compile {genetic['compile_s']:.1f} s)", flush=True)
+    save()
+
+    print("(b) hardware problem", flush=True)
+    payload["hardware"] = bench_hardware(subject, HARDWARE_HEIGHTS)
+    print(f"  {payload['hardware']['total_s']:.1f} s (compile {payload['hardware']['compile_s']:.1f} s)", flush=True)
+    out = save()
+    print(f"updated {Path(args.out) / 'README.md'} ({payload['wall_s']:.0f} s)")
+    return out
+
+
+def targets(profile: dict, hardware: dict, genetic: dict, comparison: dict, kind: str) -> dict:
+    """The issue's targets, PASS/FAIL with the measured value (GA: extrapolated where scaled down)."""
+    out = {}
+    if kind == "cpu" and profile is not None:
+        out["profile_total_s_cpu"] = {"value": profile["total_s"], "limit": 30.0}
+    if hardware is not None:
+        out["hardware_total_s"] = {"value": hardware["total_s"], "limit": 60.0 if kind == "cpu" else 10.0}
+    if genetic is not None and kind == "gpu":
+        ga = genetic["extrapolated_to_target"] or {"run_s": genetic["run_s"]}
+        extrapolated = genetic["extrapolated_to_target"] is not None
+        out["genetic_1024x100_s"] = {"value": ga["run_s"], "limit": 600.0, "extrapolated": extrapolated}
+    for name, c in comparison.items():
+        out[f"speedup_vs_ipopt_{name}"] = {"value": c["speedup"], "min": 100.0}
+        out[f"cost_equal_or_lower_vs_{name}"] = {"value": c["jax_cost_equal_or_lower"], "min": c["problems"]}
+    for t in out.values():
+        t["pass"] = bool(t["value"] <= t["limit"]) if "limit" in t else bool(t["value"] >= t["min"])
+    return out
