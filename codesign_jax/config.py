@@ -78,10 +78,11 @@ class PopulationConfig:
 class HumansConfig:
     subjects: tuple[int, ...]  # reference subjects 1..8
     population: PopulationConfig | None
+    generated: tuple[int, ...] = ()  # generated humans of the reference subjects' (height, mass)
 
     @property
     def count(self) -> int:
-        return len(self.subjects) + (self.population.count if self.population else 0)
+        return len(self.subjects) + len(self.generated) + (self.population.count if self.population else 0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,6 +130,8 @@ class SweepConfig:
         """Plain nested dict (defaults filled in) that :func:`parse_config` reads back to an equal config."""
         d, s, h, t = self.design, self.sampler, self.humans, self.task
         humans: dict[str, Any] = {"subjects": list(h.subjects)}
+        if h.generated:  # only when given, so that older configurations keep their hash
+            humans["generated"] = list(h.generated)
         if h.population:
             p = h.population
             humans["population"] = {"count": p.count, "height": list(p.height), "mass": list(p.mass), "seed": p.seed}
@@ -276,6 +279,12 @@ def _humans(r: _Reader, ctx: _Context, run_seed: int) -> HumansConfig:
     subjects = tuple(_subject(ctx, f"{r.key('subjects')}[{i}]", v) for i, v in enumerate(raw))
     if len(set(subjects)) != len(subjects):
         ctx.fail(r.key("subjects"), f"lists a subject twice: {list(subjects)}")
+    raw = r.get("generated", "any", [])
+    if not isinstance(raw, list):
+        ctx.fail(r.key("generated"), f"must be a list of subject numbers, got {raw!r}")
+    generated = tuple(_subject(ctx, f"{r.key('generated')}[{i}]", v) for i, v in enumerate(raw))
+    if len(set(generated)) != len(generated):
+        ctx.fail(r.key("generated"), f"lists a subject twice: {list(generated)}")
     population = None
     if r.has("population"):
         pr = r.table("population")
@@ -289,7 +298,7 @@ def _humans(r: _Reader, ctx: _Context, run_seed: int) -> HumansConfig:
         population = PopulationConfig(count, height, mass, pr.get("seed", "int", run_seed))
         pr.finish()
     r.finish()
-    return HumansConfig(subjects, population)
+    return HumansConfig(subjects, population, generated)
 
 
 def _heights(r: _Reader, ctx: _Context) -> tuple[float, ...]:
@@ -383,7 +392,10 @@ def parse_config(data: Mapping[str, Any], *, text: str | None = None, source: st
     solver = _solver(top.table("solver"), ctx)
     top.finish()
     if task.kind != "screen" and humans.count == 0:
-        ctx.fail("humans", f"task kind '{task.kind}' needs humans: give humans.subjects or a [humans.population] table")
+        ctx.fail(
+            "humans",
+            f"task kind '{task.kind}' needs humans: give humans.subjects, humans.generated or a [humans.population] table",
+        )
     return SweepConfig(design, sampler, humans, task, solver, run, source)
 
 

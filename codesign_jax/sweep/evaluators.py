@@ -126,10 +126,17 @@ def design_space(design: DesignConfig, dtype: str = "float64"):
 def human_specs(humans: HumansConfig) -> list[tuple[str, dict[str, Any]]]:
     """Labels and parameters of the configured humans, deterministic from the population seed.
 
-    Reference subjects give ``("s04", {"subject": 4})``; a generated population gives
+    Reference subjects give ``("s04", {"subject": 4})``; ``generated`` subjects give
+    ``("gs04", {"height": 1.82, "mass": 72.7})`` (a generated human of the subject's
+    height and mass, no reference files needed); a generated population gives
     ``("g00", {"height": m, "mass": kg})`` with height and mass drawn uniformly in their ranges.
     """
+    from ..robots.human import REFERENCE_SUBJECTS
+
     specs: list[tuple[str, dict[str, Any]]] = [(f"s{s:02d}", {"subject": s}) for s in humans.subjects]
+    for s in getattr(humans, "generated", ()):
+        ref = REFERENCE_SUBJECTS[s]
+        specs.append((f"gs{s:02d}", {"height": ref.height_m, "mass": ref.mass_kg}))
     p = humans.population
     if p is not None:
         rng = np.random.default_rng(np.random.SeedSequence([p.seed, 0x48554D]))
@@ -141,8 +148,12 @@ def human_specs(humans: HumansConfig) -> list[tuple[str, dict[str, Any]]]:
     return specs
 
 
-def build_humans(humans: HumansConfig, **kwargs) -> list[tuple[str, Any]]:
-    """The configured human models, as ``(label, model)``; keyword arguments go to the builders."""
+def build_humans(humans: HumansConfig, reference_dir=None, **kwargs) -> list[tuple[str, Any]]:
+    """The configured human models, as ``(label, model)``; keyword arguments go to the builders.
+
+    ``reference_dir`` (the reference root or its ``human/`` folder) is where reference
+    subjects are read from; default ``$CODESIGN_REFERENCE_DIR``.
+    """
     try:
         from ..robots import human
     except ImportError as e:
@@ -152,7 +163,7 @@ def build_humans(humans: HumansConfig, **kwargs) -> list[tuple[str, Any]]:
     out = []
     for label, spec in human_specs(humans):
         if "subject" in spec:
-            out.append((label, human.reference_human(spec["subject"], **kwargs)))
+            out.append((label, human.reference_human(spec["subject"], reference_dir=reference_dir, **kwargs)))
         else:
             out.append((label, human.generate_human(spec["height"], spec["mass"], **kwargs)))
     return out

@@ -1,0 +1,203 @@
+"""``codesign ergonomics``: the human-only L5-S1 profile against hand height (the paper's Appendix B)."""
+
+from __future__ import annotations
+
+import argparse
+
+EPILOG = """\
+examples:
+  codesign ergonomics                                          # sweeps/ergonomics_profile.toml
+  codesign ergonomics --reference-dir ../shared/reference      # the 8 reference subjects
+  codesign ergonomics --load-mass 10 --heights 0.6:1.4:0.1     # carrying 10 kg, fewer heights
+
+Humans: the configuration's reference subjects when their files are found
+(--reference-dir or $CODESIGN_REFERENCE_DIR); otherwise generated humans of the
+same subjects' height and mass, and the output says so. Writes profile.png,
+profile.csv (one row per human x height: L5-S1 torque, normalized profile,
+mean and std across humans) and profile.json to <run.output>/ergonomics/ (or --out).
+"""
+
+DEFAULT_CONFIG = "sweeps/ergonomics_profile.toml"
+
+
+def parse_heights(text: str) -> list[float]:
+    """``a:b:step`` (inclusive range) or comma-separated heights (m)."""
+    import numpy as np
+
+    from ..errors import ConfigError
+
+    try:
+        if ":" in text:
+            a, b, step = (float(v) for v in text.split(":"))
+            if step <= 0 or b < a:
+                raise ConfigError(f"--heights '{text}': needs start <= stop and step > 0")
+            n = int(round((b - a) / step)) + 1
+            return [round(a + i * step, 10) for i in range(n)]
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError(f"--heights '{text}': expected start:stop:step or comma-separated numbers (m)") from None
+    if not values or not np.all(np.asarray(values) > 0):
+        raise ConfigError(f"--heights '{text}': heights must be positive numbers (m)")
+    return values
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "ergonomics",
+        help="human-only lifting postures: L5-S1 torque against hand height for several humans (Appendix B)",
+        description="Solve the human-only posture problem (feet flat, both hands at height h, least squared joint "
+        "torques, joint limits) for every human x hand height in one batched call, and write the L5-S1 profile "
+        "normalized by its maximum (mean +- std across humans) as PNG, CSV and JSON.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "config", nargs="?", default=None, metavar="CONFIG.toml", help=f"configuration (default {DEFAULT_CONFIG})"
+    )
+    p.add_argument(
+        "--load-mass",
+        type=float,
+        default=None,
+        metavar="KG",
+        help="mass held in the hands (default: task.load_masses[0])",
+    )
+    p.add_argument(
+        "--reference-dir", default=None, metavar="DIR", help="reference folder with human/humanSubject0N_48dof.urdf"
+    )
+    p.add_argument(
+        "--heights", type=parse_heights, default=None, metavar="a:b:step", help="hand heights (default: task.heights)"
+    )
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/ergonomics)")
+    p.set_defaults(func=run)
+
+
+def resolve_humans(humans, reference_dir):
+    """(HumansConfig to build, note): reference subjects if their files are found, else generated ones."""
+    import dataclasses
+    import os
+    from pathlib import Path
+
+    from ..robots.human import ENV_VAR
+
+    if not humans.subjects:
+        return humans, "humans as configured"
+    root = reference_dir or os.environ.get(ENV_VAR)
+    if root:
+        folder = Path(root) / "human" if (Path(root) / "human").is_dir() else Path(root)
+        if all((folder / f"humanSubject{s:02d}_48dof.urdf").is_file() for s in humans.subjects):
+            return humans, f"reference subjects {list(humans.subjects)} read from {folder}"
+    generated = tuple(dict.fromkeys(humans.generated + humans.subjects))
+    note = (
+        f"reference files not found (give --reference-dir or set ${ENV_VAR}): using generated humans of the "
+        f"height and mass of subjects {list(humans.subjects)}"
+    )
+    return dataclasses.replace(humans, subjects=(), generated=generated), note
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import time
+    from pathlib import Path
+
+    import numpy as np
+    from rich.console import Console
+
+    from ..config import load_config
+    from ..errors import ConfigError
+
+    path = args.config
+    if path is None:
+        path = DEFAULT_CONFIG
+        if not Path(path).is_file():
+            raise ConfigError(
+                f"no configuration given and {DEFAULT_CONFIG} not found here (run from the repository root or pass CONFIG.toml)"
+            )
+    config = load_config(path)
+    if config.humans.count == 0:
+        raise ConfigError(
+            "humans: the ergonomics profile needs humans (humans.subjects, humans.generated or humans.population)"
+        )
+    heights = args.heights or list(config.task.heights)
+    if not heights:
+        raise ConfigError("task.heights: no hand heights (give task.heights or --heights)")
+    load_mass = config.task.load_masses[0] if args.load_mass is None else args.load_mass
+    if not load_mass >= 0:
+        raise ConfigError(f"--load-mass must be >= 0 kg, got {load_mass}")
+    import jax
+
+    if config.run.precision == "float64":
+        jax.config.update("jax_enable_x64", True)
+    from ..model import stack_models
+    from ..optim.least_squares import SolverSettings
+    from ..sweep.evaluators import build_humans
+    from ..tasks.ergonomics import ergonomics_profile
+
+    console = Console()
+    t0 = time.perf_counter()
+
+    def log(msg: str) -> None:
+        console.print(f"[dim]{time.perf_counter() - t0:7.1f} s[/dim]  {msg}")
+
+    humans_cfg, note = resolve_humans(config.humans, args.reference_dir)
+    log(f"humans: {note}")
+    built = build_humans(humans_cfg, reference_dir=args.reference_dir, dtype=np.dtype(config.run.precision))
+    names = tuple(label for label, _ in built)
+    s = config.solver
+    settings = SolverSettings(outer_iterations=s.outer_iterations, inner_iterations=s.inner_iterations, tol=s.tol)
+    log(
+        f"solving {len(names)} humans x {len(heights)} heights x {s.restarts} restarts in one batched call "
+        f"(load {load_mass:g} kg; compile + solve, no intermediate progress)"
+    )
+    prof = ergonomics_profile(
+        stack_models([m for _, m in built]),
+        heights,
+        names=names,
+        load_mass=load_mass,
+        restarts=s.restarts,
+        settings=settings,
+        seed=config.run.seed,
+    )
+    n_ok = int(prof.converged.sum())
+    log(f"solved in {prof.seconds:.1f} s: {n_ok} of {prof.converged.size} postures converged")
+    dest = Path(args.out) if args.out else Path(config.run.output) / "ergonomics"
+    table = prof.table()
+    summ = prof.summary()
+    by_h = dict(zip(np.round(prof.heights, 10), zip(summ["mean"], summ["std"])))
+    table["normalized_mean"] = [by_h[round(h, 10)][0] for h in table["height"]]
+    table["normalized_std"] = [by_h[round(h, 10)][1] for h in table["height"]]
+    dest.mkdir(parents=True, exist_ok=True)
+    table.to_csv(dest / "profile.csv", index=False)
+    png = prof.plot(dest / "profile.png")
+
+    def clean(a):
+        return [[None if not np.isfinite(v) else float(v) for v in row] for row in np.atleast_2d(a)]
+
+    payload = {
+        "config": config.source,
+        "humans": list(names),
+        "humans_note": note,
+        "heights_m": prof.heights.tolist(),
+        "load_mass_kg": prof.load_mass,
+        "l5s1_torque_Nm": clean(prof.l5s1),
+        "normalized": clean(prof.normalized()),
+        "normalized_mean": clean(summ["mean"])[0],
+        "normalized_std": clean(summ["std"])[0],
+        "converged": prof.converged.tolist(),
+        "violation": prof.violation.tolist(),
+        "seconds_solve": prof.seconds,
+        "seconds_total": time.perf_counter() - t0,
+        "solver": {
+            "outer_iterations": s.outer_iterations,
+            "inner_iterations": s.inner_iterations,
+            "restarts": s.restarts,
+            "tol": s.tol,
+        },
+    }
+    (dest / "profile.json").write_text(json.dumps(payload, indent=1))
+    k = int(np.nanargmax(summ["mean"])) if np.isfinite(summ["mean"]).any() else None
+    if k is not None:
+        console.print(
+            f"largest normalized |L5-S1| (mean over humans) at {prof.heights[k]:g} m; smallest at {prof.heights[int(np.nanargmin(summ['mean']))]:g} m"
+        )
+    console.print(f"wrote {png}, {dest / 'profile.csv'}, {dest / 'profile.json'}")
+    return 0

@@ -1,0 +1,192 @@
+"""``codesign optimize``: gradient, genetic or hybrid design search on a sweep configuration's lifting problem."""
+
+from __future__ import annotations
+
+import argparse
+
+EPILOG = """\
+examples:
+  codesign optimize sweeps/quickstart.toml                    # genetic search, minutes on a laptop CPU
+  codesign optimize sweeps/quickstart.toml --method hybrid    # then gradient refinement of the best
+  codesign optimize sweeps/ergocub.toml --method gradient     # the paper's joint problem
+  codesign optimize sweeps/ergocub.toml --method genetic --population 256 --generations 50
+  codesign optimize sweeps/ergocub.toml --reference-dir ../shared/reference   # compare with design C
+
+Methods: 'gradient' solves design + postures jointly from the original design;
+'genetic' searches the design bounds (fitness: the postures' cost, warm-started,
+aggregated over humans as task.aggregation.humans says and worst over load
+masses); 'hybrid' runs the genetic search, refines its best candidate by the
+gradient method and keeps the better. Writes <run.output>/<run.name>/optimize.json
+and optimize.csv (or into --out). The configuration keys are in docs/sweeps.md.
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "optimize",
+        help="optimize the robot design for the lifting problem of a configuration (gradient / genetic / hybrid)",
+        description="Search the design space of a sweep configuration for the design of least lifting cost "
+        "(W1 ||tau_R||^2 + W2 ||tau_H||^2 + W3 / z_CoM0^2 over the load heights, postures solved per design), "
+        "and compare it with the original design (and the paper's design C).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("config", metavar="CONFIG.toml", help="configuration with task.kind = 'lifting' (see sweeps/)")
+    p.add_argument("--method", default="genetic", help="genetic (default), gradient or hybrid")
+    p.add_argument("--population", type=int, default=8, metavar="N", help="genetic population (default 8)")
+    p.add_argument("--generations", type=int, default=3, metavar="N", help="genetic generations (default 3)")
+    p.add_argument(
+        "--reference-dir",
+        default=None,
+        metavar="DIR",
+        help="reference folder (robot/model_C.urdf, human/...): also score the paper's design C, and read reference subjects from here",
+    )
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/<run.name>)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _num(v, fmt: str = ".4g", infeasible: str = "infeasible") -> str:
+    import math
+
+    return infeasible if v is None or not math.isfinite(float(v)) else format(float(v), fmt)
+
+
+def report(problem, out: dict) -> dict:
+    """JSON-ready summary of :func:`~codesign_jax.tasks.design_search.optimize_design`'s output."""
+    import math
+
+    import numpy as np
+
+    from ..tasks.design_search import l5s1_per_height
+
+    def clean(x):
+        x = np.asarray(x, float)
+        return (
+            [None if not math.isfinite(v) else v for v in x.reshape(-1).tolist()]
+            if x.ndim
+            else (None if not math.isfinite(float(x)) else float(x))
+        )
+
+    cfg = problem.config
+    designs = {}
+    for label, s in out["scores"].items():
+        designs[label] = {
+            "multipliers": dict(zip(problem.space.names, np.asarray(s["design"], float).tolist())),
+            "fitness": clean(s["fitness"]),
+            "cost": clean(s["total_cost"]),
+            "feasible": bool(s["feasible"]),
+            "robot_height_m": float(s["robot_height"]),
+            "robot_mass_kg": float(s["robot_mass"]),
+            "z_com0_m": float(s["z_com0"]),
+            "l5s1_per_height": clean(l5s1_per_height(problem, s)),
+            "l5s1": np.where(s["converged"], s["l5s1"], np.nan).tolist(),
+            "converged": np.asarray(s["converged"]).tolist(),
+            "posture_cost": np.asarray(s["cost"]).tolist(),
+            "violation": np.asarray(s["violation"]).tolist(),
+        }
+    opt, orig = out["scores"]["optimized"], out["scores"]["original"]
+    lo, lopt = l5s1_per_height(problem, orig), l5s1_per_height(problem, opt)
+    reach = np.isfinite(lo)
+    checks = {
+        "cost_not_above_original": bool(float(opt["fitness"]) <= float(orig["fitness"])),
+        "l5s1_below_original_where_reachable": bool(np.all(lopt[reach] < lo[reach])) if reach.any() else None,
+    }
+    if "design_C" in out["scores"]:
+        checks["cost_not_above_design_C"] = bool(float(opt["fitness"]) <= float(out["scores"]["design_C"]["fitness"]))
+    return {
+        "config": cfg.source,
+        "name": cfg.run.name,
+        "method": out["method"],
+        "kept": out["kept"],
+        "heights_m": list(problem.heights),
+        "humans": list(problem.human_labels),
+        "load_masses_kg": list(cfg.task.load_masses),
+        "aggregation_humans": cfg.task.aggregation_humans,
+        "weights": dict(zip(("W1", "W2", "W3"), cfg.task.weights)),
+        "designs": designs,
+        "checks": checks,
+        "genetic": out.get("genetic"),
+        "gradient": out.get("gradient"),
+        "seconds": out["seconds"],
+        "config_dict": cfg.to_dict(),
+    }
+
+
+def summary_rows(rep: dict) -> tuple[list[str], list[list[str]]]:
+    """(column labels, rows) of the summary table: one column per scored design."""
+    cols = [c for c in ("original", "optimized", "design_C") if c in rep["designs"]]
+    d = rep["designs"]
+    rows = [[name] + [f"{d[c]['multipliers'][name]:.3f}" for c in cols] for name in d["original"]["multipliers"]]
+    rows.append(["robot height (m)"] + [f"{d[c]['robot_height_m']:.3f}" for c in cols])
+    rows.append(["robot mass (kg)"] + [f"{d[c]['robot_mass_kg']:.2f}" for c in cols])
+    rows.append(["z_com0 (m)"] + [f"{d[c]['z_com0_m']:.3f}" for c in cols])
+    for k, h in enumerate(rep["heights_m"]):
+        rows.append([f"|L5-S1| at {h:g} m (N m)"] + [_num(d[c]["l5s1_per_height"][k], ".2f") for c in cols])
+    rows.append(["cost"] + [_num(d[c]["cost"], ".6g") for c in cols])
+    return cols, rows
+
+
+def run(args: argparse.Namespace) -> int:
+    import csv
+    import json
+    import time
+    from pathlib import Path
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..config import load_config
+    from ..errors import ConfigError
+
+    config = load_config(args.config)
+    if args.method not in ("gradient", "genetic", "hybrid"):
+        raise ConfigError(f"--method: unknown method '{args.method}' (known: gradient, genetic, hybrid)")
+    import jax
+
+    if config.run.precision == "float64":
+        jax.config.update("jax_enable_x64", True)
+    from ..tasks.design_search import design_problem, optimize_design
+
+    console = Console()
+    t0 = time.perf_counter()
+
+    def log(msg: str) -> None:
+        console.print(f"[dim]{time.perf_counter() - t0:7.1f} s[/dim]  {msg}")
+
+    problem = design_problem(config, reference_dir=args.reference_dir)
+    N, L, H = problem.shape
+    log(
+        f"{config.run.name}: {len(problem.vary)} design parameters, {H} heights x {N} humans "
+        f"({', '.join(problem.human_labels)}) x {L} load masses, method {args.method}"
+    )
+    out = optimize_design(
+        problem,
+        args.method,
+        population=args.population,
+        generations=args.generations,
+        reference_dir=args.reference_dir,
+        progress=not args.no_progress,
+        log=log,
+    )
+    rep = report(problem, out)
+    rep["seconds"]["total"] = time.perf_counter() - t0
+    dest = Path(args.out) if args.out else config.output_dir
+    dest.mkdir(parents=True, exist_ok=True)
+    (dest / "optimize.json").write_text(json.dumps(rep, indent=1))
+    cols, rows = summary_rows(rep)
+    with open(dest / "optimize.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["quantity", *cols])
+        w.writerows(rows)
+    t = Table(title=f"codesign optimize {config.run.name} ({args.method}; kept: {out['kept']})")
+    t.add_column("")
+    for c in cols:
+        t.add_column(c.replace("_", " "), justify="right")
+    for r in rows:
+        t.add_row(*r)
+    console.print(t)
+    for k, v in rep["checks"].items():
+        console.print(f"{k.replace('_', ' ')}: {v}")
+    console.print(f"total {rep['seconds']['total']:.1f} s; wrote {dest / 'optimize.json'} and {dest / 'optimize.csv'}")
+    return 0

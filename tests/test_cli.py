@@ -1,0 +1,221 @@
+"""The ``codesign`` command line: help texts, optimize and ergonomics on tiny problems, bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from codesign_jax import cli
+from codesign_jax.config import load_config, loads_config
+from codesign_jax.errors import ConfigError
+
+SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
+COMMANDS = ("bench", "demo", "ergonomics", "export", "optimize", "pareto", "sweep", "view", "walk")
+
+TINY = """
+[run]
+name = "tiny"
+output = "{out}"
+precision = "float64"
+[design]
+parameters = ["upper_arm", "thigh"]
+[sampler]
+kind = "uniform"
+n = 4
+[humans]
+generated = [4]
+[task]
+kind = "lifting"
+heights = [1.0]
+[solver]
+outer_iterations = 4
+inner_iterations = 5
+restarts = 1
+tol = 1e-4
+"""
+
+
+def _write(tmp_path, text, name="tiny.toml"):
+    path = tmp_path / name
+    path.write_text(text.format(out=str(tmp_path / "results")))
+    return path
+
+
+def test_top_level_help_runs_as_a_program():
+    out = subprocess.run([sys.executable, "-m", "codesign_jax", "--help"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    for cmd in ("optimize", "ergonomics", "sweep", "pareto", "export"):
+        assert cmd in out.stdout
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_subcommand_has_help(command, capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main([command, "--help"])
+    assert e.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith("usage: codesign " + command)
+
+
+def test_generated_humans_of_reference_subjects():
+    from codesign_jax.robots.human import REFERENCE_SUBJECTS
+    from codesign_jax.sweep.evaluators import human_specs
+
+    cfg = loads_config(
+        '[run]\nname = "g"\n[sampler]\nkind = "grid"\n[design]\nparameters = []\n'
+        '[humans]\nsubjects = [2]\ngenerated = [4, "07"]\n[task]\nkind = "lifting"\nheights = [1.0]\n'
+    )
+    assert cfg.humans.generated == (4, 7) and cfg.humans.count == 3
+    specs = human_specs(cfg.humans)
+    assert [label for label, _ in specs] == ["s02", "gs04", "gs07"]
+    assert specs[1][1] == {"height": REFERENCE_SUBJECTS[4].height_m, "mass": REFERENCE_SUBJECTS[4].mass_kg}
+    assert loads_config(cfg_text := _roundtrip(cfg)).humans == cfg.humans, cfg_text
+    # configurations without the key keep their hash (resumable results stay valid)
+    old = load_config(SWEEPS / "ergocub.toml")
+    assert "generated" not in old.to_dict()["humans"]
+    with pytest.raises(ConfigError, match=r"humans.generated\[0\]"):
+        loads_config(
+            '[run]\nname = "g"\n[sampler]\nkind = "grid"\n[design]\nparameters = []\n[humans]\ngenerated = [9]\n'
+        )
+
+
+def _roundtrip(cfg) -> str:
+    import tomli_w
+
+    return tomli_w.dumps(cfg.to_dict())
+
+
+def test_shipped_objectives_are_evaluator_metrics():
+    from codesign_jax.sweep.evaluators import SCREEN_METRICS
+    from codesign_jax.tasks.evaluators import LIFTING_METRICS
+
+    known = {"lifting": LIFTING_METRICS, "screen": SCREEN_METRICS, "ergonomics": ("human_l5s1_torque",)}
+    for path in sorted(SWEEPS.glob("*.toml")):
+        cfg = load_config(path)
+        missing = set(cfg.task.objectives) - set(known[cfg.task.kind])
+        assert not missing, f"{path.name}: objectives {missing} are not metrics of the '{cfg.task.kind}' evaluator"
+
+
+@pytest.mark.parametrize(
+    "text, args, message",
+    [
+        (TINY.replace("restarts = 1", "restarts = 0"), [], "solver.restarts"),
+        (TINY.replace("heights = [1.0]", "heights = [1.0]\nheightz = [1.0]"), [], "task.heightz"),
+        (TINY.replace('kind = "lifting"', 'kind = "screen"'), [], "task.kind"),
+        (TINY, ["--method", "newton"], "--method"),
+        (TINY, ["--population", "1"], "--population"),
+        (
+            TINY.replace(
+                '[design]\nparameters = ["upper_arm", "thigh"]',
+                '[design]\nparameters = ["upper_arm"]\n[design.bounds]\nupper_arm = [1.1, 1.5]',
+            ),
+            [],
+            "design.bounds.upper_arm",
+        ),
+    ],
+)
+def test_optimize_bad_input_exits_2_naming_the_key(tmp_path, capsys, text, args, message):
+    path = _write(tmp_path, text)
+    assert cli.main(["optimize", str(path), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("codesign optimize: error:") and message in err, err
+
+
+def test_optimize_tiny_genetic_writes_its_report(tmp_path):
+    path = _write(tmp_path, TINY)
+    out = tmp_path / "opt"
+    assert (
+        cli.main(
+            [
+                "optimize",
+                str(path),
+                "--method",
+                "genetic",
+                "--population",
+                "4",
+                "--generations",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    rep = json.loads((out / "optimize.json").read_text())
+    table = pd.read_csv(out / "optimize.csv")
+    assert rep["method"] == "genetic" and rep["kept"] == "genetic_best" and rep["humans"] == ["gs04"]
+    orig, opt = rep["designs"]["original"], rep["designs"]["optimized"]
+    assert orig["multipliers"] == {n: 1.0 for n in orig["multipliers"]}
+    # only the varying parameters moved, within their bounds
+    fixed = [n for n in opt["multipliers"] if n not in ("upper_arm", "thigh")]
+    assert all(opt["multipliers"][n] == 1.0 for n in fixed)
+    assert all(0.6 <= opt["multipliers"][n] <= 1.8 for n in ("upper_arm", "thigh"))
+    # elitism with the original design in the first population: never worse than it
+    hist = np.asarray(rep["genetic"]["history"])
+    assert np.all(np.diff(hist) <= 0) and opt["fitness"] <= orig["fitness"] * (1 + 1e-12)
+    # the fitness is the configured aggregation of the per-posture costs (1 human, 1 mass: a sum)
+    for d in (orig, opt):
+        c, conv, viol = (np.asarray(d[k], float) for k in ("posture_cost", "converged", "violation"))
+        expect = np.sum(c + np.where(conv > 0, 0.0, 1e6 * (1 + viol))) + rep["weights"]["W3"] / d["z_com0_m"] ** 2
+        assert d["fitness"] == pytest.approx(expect, rel=1e-9)
+        assert (d["cost"] is None) == (not conv.all())
+        assert (d["l5s1_per_height"][0] is None) == (not conv.all())
+    # robot mass and CoM height against the design space applied independently of the scorer
+    from codesign_jax.kinematics import center_of_mass, forward_kinematics
+    from codesign_jax.sweep.evaluators import design_space
+
+    space = design_space(load_config(path).design)
+    model = space.apply_model(np.asarray(list(opt["multipliers"].values())))
+    assert opt["robot_mass_kg"] == pytest.approx(float(np.sum(model.params.mass)), rel=1e-12)
+    kin = forward_kinematics(model, model.neutral())
+    z = float(center_of_mass(model, kin)[2] - kin.p[model.topology.link_index("l_sole"), 2])
+    assert opt["z_com0_m"] == pytest.approx(z, rel=1e-9)
+    assert list(table.columns) == ["quantity", "original", "optimized"]
+    assert "|L5-S1| at 1 m (N m)" in set(table["quantity"])
+
+
+def test_ergonomics_one_human_two_heights(tmp_path):
+    text = TINY.replace('kind = "lifting"', 'kind = "ergonomics"').replace("[design]\n", "[design]\n#")
+    text = text.replace('#parameters = ["upper_arm", "thigh"]', "parameters = []").replace(
+        'kind = "uniform"\nn = 4', 'kind = "grid"'
+    )
+    path = _write(
+        tmp_path,
+        text.replace("outer_iterations = 4", "outer_iterations = 8").replace(
+            "inner_iterations = 5", "inner_iterations = 10"
+        ),
+    )
+    out = tmp_path / "ergo"
+    assert cli.main(["ergonomics", str(path), "--heights", "0.8:1.2:0.4", "--load-mass", "2", "--out", str(out)]) == 0
+    table = pd.read_csv(out / "profile.csv")
+    rep = json.loads((out / "profile.json").read_text())
+    assert (out / "profile.png").stat().st_size > 1000
+    assert list(table["height"]) == [0.8, 1.2] and list(table["human"]) == ["gs04", "gs04"]
+    assert (
+        rep["heights_m"] == [0.8, 1.2] and rep["load_mass_kg"] == 2.0 and rep["humans_note"] == "humans as configured"
+    )
+    ok = table["converged"].to_numpy()
+    assert ok.any(), rep["violation"]
+    norm = table.loc[ok, "l5s1_normalized"].to_numpy()
+    np.testing.assert_allclose(np.max(norm), 1.0)  # normalized by its own maximum
+    np.testing.assert_allclose(norm, np.abs(table.loc[ok, "l5s1_torque"]) / np.abs(table.loc[ok, "l5s1_torque"]).max())
+    np.testing.assert_allclose(table.loc[ok, "normalized_std"], 0.0, atol=1e-12)  # one human: no spread
+
+
+def test_ergonomics_says_when_it_generates_humans(tmp_path, monkeypatch):
+    from codesign_jax.cli.ergonomics import parse_heights, resolve_humans
+
+    monkeypatch.delenv("CODESIGN_REFERENCE_DIR", raising=False)
+    cfg = load_config(SWEEPS / "ergonomics_profile.toml")
+    humans, note = resolve_humans(cfg.humans, str(tmp_path))
+    assert humans.subjects == () and humans.generated == tuple(range(1, 9)) and "generated humans" in note
+    assert parse_heights("0.4:1.8:0.05")[-1] == 1.8 and len(parse_heights("0.4:1.8:0.05")) == 29
+    with pytest.raises(ConfigError, match="--heights"):
+        parse_heights("1.0:0.5:0.1")
