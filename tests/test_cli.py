@@ -219,3 +219,19 @@ def test_ergonomics_says_when_it_generates_humans(tmp_path, monkeypatch):
     assert parse_heights("0.4:1.8:0.05")[-1] == 1.8 and len(parse_heights("0.4:1.8:0.05")) == 29
     with pytest.raises(ConfigError, match="--heights"):
         parse_heights("1.0:0.5:0.1")
+
+
+def test_sweep_accepts_a_folder_holding_only_an_optimize_report(tmp_path):
+    from codesign_jax.sweep.engine import _prepare_folder
+    from codesign_jax.sweep.results import ResultsError
+
+    cfg = load_config(_write(tmp_path, TINY))
+    out = cfg.output_dir
+    out.mkdir(parents=True)
+    (out / "optimize.json").write_text("{}")
+    (out / "optimize.csv").write_text("")
+    _prepare_folder(out, cfg, overwrite=False)  # `codesign optimize` first, `codesign sweep` next
+    (out / "notes.txt").write_text("x")
+    (out / "chunks").rmdir()
+    with pytest.raises(ResultsError, match="not a results folder"):
+        _prepare_folder(out, cfg, overwrite=False)

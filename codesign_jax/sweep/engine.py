@@ -152,7 +152,8 @@ def _prepare_folder(out: Path, config: SweepConfig, overwrite: bool) -> None:
     """Create ``out`` or check that it holds this config's sweep; ``overwrite`` clears it first."""
     if out.exists() and not out.is_dir():
         raise ResultsError(f"{out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()):
+    # Files other commands write beside a sweep's results (codesign optimize) do not make it foreign.
+    if out.exists() and any(p.name not in ("optimize.json", "optimize.csv") for p in out.iterdir()):
         try:
             old = read_metadata(out)
             same = old.get("config_hash") == config.hash()
