@@ -91,12 +91,16 @@ def check_bounds(lower, upper) -> tuple[np.ndarray, np.ndarray]:
     """Validate a box: same shape, finite, lower <= upper (named error otherwise)."""
     lo, hi = np.asarray(lower, float), np.asarray(upper, float)
     if lo.shape != hi.shape or lo.ndim != 1 or lo.size == 0:
-        raise CodesignError(f"bounds must be two 1-D arrays of one non-zero length, got shapes {lo.shape} and {hi.shape}")
+        raise CodesignError(
+            f"bounds must be two 1-D arrays of one non-zero length, got shapes {lo.shape} and {hi.shape}"
+        )
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
         raise CodesignError("genetic search bounds must be finite")
     bad = np.nonzero(lo > hi)[0]
     if bad.size:
-        raise CodesignError(f"bounds with lower > upper at index {bad.tolist()}: {lo[bad].tolist()} > {hi[bad].tolist()}")
+        raise CodesignError(
+            f"bounds with lower > upper at index {bad.tolist()}: {lo[bad].tolist()} > {hi[bad].tolist()}"
+        )
     return lo, hi
 
 
