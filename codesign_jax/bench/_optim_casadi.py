@@ -315,12 +315,13 @@ def ipopt_solver(problem: CasadiPosture, hessian: str = "limited-memory", max_cp
 def solve_ipopt(solver, problem: CasadiPosture, height: float) -> dict:
     """Solve at ``height`` from the problem's start; returns solve time, status, success, iterations, x."""
     zeros = np.zeros(problem.g.shape[0])
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = solver(x0=problem.x0, p=float(height), lbx=problem.lbx, ubx=problem.ubx, lbg=zeros, ubg=zeros)
-    solve_s = time.perf_counter() - t0
+    solve_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
     stats = solver.stats()
     return {
         "solve_s": solve_s,
+        "process_cpu_s": cpu_s,
         "status": str(stats.get("return_status")),
         "success": bool(stats.get("success")),
         "iterations": int(stats.get("iter_count", -1)),

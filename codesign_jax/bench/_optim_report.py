@@ -35,26 +35,26 @@ def markdown(payloads: Sequence[dict]) -> str:
             "",
             f"Humans: {pl['humans_source']}.",
             "",
-            "| part | size | compile s | run s | total s | result |",
-            "|---|---|---|---|---|---|",
+            "| part | size | compile s | run s | total s | process CPU s | result |",
+            "|---|---|---|---|---|---|---|",
             f"| (a) profile | {pr['humans']} x {pr['heights']} x K={pr['restarts']} | {_s(pr['compile_s'])} | {_s(pr['run_s'])} "
-            f"| {_s(pr['total_s'])} | {pr['converged']}/{pr['problems']} converged, {pr['per_problem_run_s'] * 1e3:.3g} ms/problem |",
+            f"| {_s(pr['total_s'])} | {_s(pr.get('process_cpu_s'))} | {pr['converged']}/{pr['problems']} converged, {pr['per_problem_run_s'] * 1e3:.3g} ms/problem |",
         ]
         if hw:
             conv = f"{sum(hw['converged'])}/{len(hw['converged'])}"
             L.append(
                 f"| (b) hardware | {len(hw['heights'])} heights | {_s(hw['compile_s'])} | {_s(hw['run_s'])} "
-                f"| {_s(hw['total_s'])} | cost {hw['cost']:.6g}, heights converged {conv} |"
+                f"| {_s(hw['total_s'])} | {_s(hw.get('process_cpu_s'))} | cost {hw['cost']:.6g}, heights converged {conv} |"
             )
         if ga:
             L.append(
                 f"| (c) genetic | P={ga['population']} x G={ga['generations_run']} x {ga['humans']} x {ga['heights']} "
-                f"| {_s(ga['compile_s'])} | {_s(ga['run_s'])} | {_s(ga['compile_s'] + ga['run_s'])} "
+                f"| {_s(ga['compile_s'])} | {_s(ga['run_s'])} | {_s(ga['compile_s'] + ga['run_s'])} | - "
                 f"| {_s(ga['per_generation_s'])} s/generation, best fitness "
                 f"{ga['best_fitness_first']:.4g} -> {ga['best_fitness_last']:.4g} |"
             )
         else:
-            L.append("| (b), (c) | - | - | - | - | not run (--quick) |")
+            L.append("| (b), (c) | - | - | - | - | - | not run (--quick) |")
         ex = (ga or {}).get("extrapolated_to_target")
         if ex:
             L += [

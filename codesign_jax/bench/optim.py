@@ -62,13 +62,17 @@ class _CompileClock:
 
     @contextlib.contextmanager
     def measure(self, out: dict):
-        """Fill ``out`` with total_s, compile_s and run_s (= total - compile) of the block."""
+        """Fill ``out`` with total_s, compile_s, run_s (= total - compile) and the process CPU time of the block.
+
+        On a shared machine the CPU time (all threads) tells how much of the wall time was this process's.
+        """
         self.total, self.active = 0.0, True
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             yield out
         finally:
             self.active = False
+            out["process_cpu_s"] = time.process_time() - c0
             out["total_s"] = time.perf_counter() - t0
             out["compile_s"] = self.total
             out["run_s"] = out["total_s"] - self.total
