@@ -269,7 +269,12 @@ def run(
                 q_all = random_configurations(model, max(batches), rng)
                 pm_key = "robot" if case == "designs" else case
                 if pm_key not in reference:
-                    reference[pm_key] = pinocchio_reference(case, frames, q_all[:64], ref, repeats, min_time)
+                    try:
+                        reference[pm_key] = pinocchio_reference(case, frames, q_all[:64], ref, repeats, min_time)
+                    except ImportError as e:
+                        # The accelerator machine may lack pinocchio: the reference then comes
+                        # from a CPU run (named in results/bench/README.md), not from this one.
+                        reference[pm_key] = {"unavailable": f"pinocchio not importable here ({e})"}
                     log(f"pinocchio {pm_key}: {reference[pm_key]}")
                 for quantity in quantities:
                     if points is not None and (case, quantity, dtype) not in points:
@@ -285,13 +290,13 @@ def run(
                         if out.dtype != dt:  # a silent promotion would make float32 numbers meaningless
                             raise TypeError(f"{case} {quantity}: output dtype {out.dtype}, expected {dtype}")
                         t = _common.time_compile_and_run(fn, *args, repeats=repeats, min_time=min_time)
-                        pin_rate = reference[pm_key]["loop"][quantity]
+                        pin_rate = reference[pm_key].get("loop", {}).get(quantity)
                         rec.update(compile_s=t["compile_s"], run_s=t["run_s"], evals_per_s=batch / t["run_s"])
-                        rec["ratio_to_pinocchio"] = rec["evals_per_s"] / pin_rate
+                        rec["ratio_to_pinocchio"] = rec["evals_per_s"] / pin_rate if pin_rate else None
                         records.append(rec)
                         log(
                             f"{case:8s} {quantity:13s} {dtype} B={batch:6d}: {rec['evals_per_s']:12.0f} /s "
-                            f"(x{rec['ratio_to_pinocchio']:.2f} pinocchio), compile {t['compile_s']:.2f} s"
+                            f"(x{rec['ratio_to_pinocchio'] or float('nan'):.2f} pinocchio), compile {t['compile_s']:.2f} s"
                         )
     payload = {"batches": list(batches), "records": records, "pinocchio": reference, "skipped_cases": skipped_cases}
     payload["targets"] = targets(records, reference)
@@ -308,7 +313,7 @@ def targets(records: list[dict], reference: dict) -> dict:
 
     out = {}
     g64 = best("gravity", "float64")
-    if g64 and "robot" in reference:
+    if g64 and "loop" in reference.get("robot", {}):
         pin_rate = reference["robot"]["loop"]["gravity"]
         out["gravity_f64_vs_pinocchio_loop"] = {
             "ratio": g64["evals_per_s"] / pin_rate,
@@ -369,9 +374,12 @@ def markdown(payloads: Sequence[dict]) -> str:
             last = rows[max(rows)]
             cells = [_rate(rows[b]["evals_per_s"]) if b in rows else "-" for b in batches]
             lines.append(
-                f"| {' | '.join(key)} | {' | '.join(cells)} | {top['ratio_to_pinocchio']:.2f} | {last['compile_s']:.2f} |"
+                f"| {' | '.join(key)} | {' | '.join(cells)} | {top['ratio_to_pinocchio'] or float('nan'):.2f} | {last['compile_s']:.2f} |"
             )
         for name, ref in pl["pinocchio"].items():
+            if "loop" not in ref:
+                lines.append(f"\npinocchio {name}: {ref.get('unavailable', 'not measured')}; see the CPU table for the reference.")
+                continue
             loop = ", ".join(f"{k} {_rate(v)}" for k, v in ref["loop"].items())
             par = ", ".join(f"{k} {_rate(v)}" for k, v in ref["batched"].items())
             lines.append(f"\npinocchio {name}: loop (evals/s) {loop}; batched (B={ref['batched_size']}) {par}.")

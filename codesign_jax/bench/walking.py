@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 
 import jax
@@ -42,6 +43,8 @@ def main(args) -> None:
     cfg = rollout.WalkConfig()
     sim_time = 2.0 if args.quick else 10.0
     sizes = [2, 8] if args.quick else [64, 256, 1024, 4096]
+    if os.environ.get("CODESIGN_BENCH_SIZES"):  # e.g. "1024": time only these batch sizes
+        sizes = [int(v) for v in os.environ["CODESIGN_BENCH_SIZES"].split(",")]
     if args.max_batch:
         sizes = [n for n in sizes if n <= args.max_batch] or [args.max_batch]
     dt_phys = cfg.sim.timestep
