@@ -322,8 +322,6 @@ def _heights(r: _Reader, ctx: _Context) -> tuple[float, ...]:
 def _task(r: _Reader, ctx: _Context) -> TaskConfig:
     kind = ctx.choice(r.key("kind"), r.get("kind", "str", "screen"), TASKS)
     heights = _heights(r, ctx)
-    if kind != "screen" and not heights:
-        ctx.fail(r.key("heights"), f"task kind '{kind}' needs load heights")
     masses = r.get("load_masses", "floats", (5.0,))
     if any(m < 0 for m in masses):
         ctx.fail(r.key("load_masses"), f"load masses must be >= 0 kg, got {list(masses)}")
@@ -349,7 +347,9 @@ def _task(r: _Reader, ctx: _Context) -> TaskConfig:
         if w < 0:
             ctx.fail(wr.key(k), f"weights must be >= 0, got {w}")
     wr.finish()
-    r.finish()
+    r.finish()  # unknown keys first: a misspelt 'heights' is reported as such
+    if kind != "screen" and not heights:
+        ctx.fail(r.key("heights"), f"task kind '{kind}' needs load heights")
     return TaskConfig(kind, heights, masses, objectives, maximize, agg_h, agg_z, weights)
 
 
