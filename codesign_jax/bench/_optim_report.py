@@ -53,8 +53,10 @@ def markdown(payloads: Sequence[dict]) -> str:
                 f"| {_s(ga['per_generation_s'])} s/generation, best fitness "
                 f"{ga['best_fitness_first']:.4g} -> {ga['best_fitness_last']:.4g} |"
             )
-        else:
-            L.append("| (b), (c) | - | - | - | - | - | not run (--quick) |")
+        if not hw or not ga:
+            why = "--quick" if pl.get("quick") else "run stopped before this part"
+            missing = ", ".join(n for n, v in (("(c)", ga), ("(b)", hw)) if not v)
+            L.append(f"| {missing} | - | - | - | - | - | not run ({why}) |")
         ex = (ga or {}).get("extrapolated_to_target")
         if ex:
             L += [
