@@ -225,7 +225,7 @@ def bench_genetic(humans, population: int, generations: int, budget_s: float, ch
         lambda p: compiled(p, starts)[0],
         lo,
         hi,
-        GeneticSettings(population=population, generations=run_gens, seed=0),
+        GeneticSettings(population=population, generations=run_gens, tournament=min(3, population), seed=0),
         initial=np.asarray(space.default)[None],
     )
     per_gen_measured = res.seconds / (run_gens + 1)
