@@ -72,3 +72,16 @@ def write_json(out_dir: str | Path, name: str, payload: dict) -> Path:
     path.write_text(json.dumps(payload, indent=2))
     print(f"wrote {path}")
     return path
+
+
+def replace_readme_block(readme: Path, block: str, start: str, end: str) -> None:
+    """Replace the block between the ``start``/``end`` markers in ``readme`` (append it, or create
+    the file, if absent); every other benchmark's block stays as it is."""
+    readme = Path(readme)
+    text = readme.read_text() if readme.exists() else "# Benchmarks\n\nOne section per `codesign bench <target>`.\n"
+    if start in text and end in text:
+        head, rest = text.split(start, 1)
+        text = head + block + rest.split(end, 1)[1]
+    else:
+        text = text.rstrip("\n") + "\n\n" + block + "\n"
+    readme.write_text(text)

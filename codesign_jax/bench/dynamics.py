@@ -394,14 +394,10 @@ def markdown(payloads: Sequence[dict]) -> str:
 
 
 def write_readme_section(readme: Path, block: str) -> None:
-    """Replace this benchmark's marked block in ``readme`` (append it, or create the file, if absent)."""
-    text = readme.read_text() if readme.exists() else "# Benchmarks\n\nOne section per `codesign bench <target>`.\n"
-    if MARK_START in text and MARK_END in text:
-        head, rest = text.split(MARK_START, 1)
-        text = head + block + rest.split(MARK_END, 1)[1]
-    else:
-        text = text.rstrip("\n") + "\n\n" + block + "\n"
-    readme.write_text(text)
+    """Replace this benchmark's marked block in ``readme`` (see ``_common.replace_readme_block``)."""
+    from ._common import replace_readme_block
+
+    replace_readme_block(readme, block, MARK_START, MARK_END)
 
 
 def main(args) -> None:
