@@ -25,6 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="results/bench", help="output folder (default: results/bench)")
     p.add_argument("--max-batch", type=int, default=None, help="largest batch size to time")
     p.add_argument(
+        "--workers", type=int, default=None, help="host processes for per-design model builds (default: all cores)"
+    )
+    p.add_argument(
         "--reference-dir",
         default=None,
         help="folder of the reference models (default: $CODESIGN_REFERENCE_DIR, else ../shared/reference)",

@@ -80,6 +80,119 @@ def stack(models: Sequence[mjx.Model]) -> mjx.Model:
     return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *fixed)
 
 
+def _getter(key: str):
+    """A function reading the MjModel value behind the MJX field ``key`` (e.g. ``body_mass``,
+    ``opt.timestep``, ``stat.meaninertia``, ``opt._impl.o_margin``, ``_impl.dof_hasfrictionloss``)
+    as ``put_model`` derives it; raises ``KeyError`` for a field without a known source."""
+    parts = key.split(".")
+    name = parts[-1]
+    if parts[0] in ("opt", "stat"):
+        if name == "has_fluid_params":
+            return lambda m: bool(m.opt.density > 0 or m.opt.viscosity > 0 or np.any(m.opt.wind))
+        if name not in dir(mujoco.MjOption if parts[0] == "opt" else mujoco.MjStatistic):
+            raise KeyError(key)
+        return lambda m: getattr(getattr(m, parts[0]), name)
+    if parts[0] == "_impl":
+        if name in ("dof_hasfrictionloss", "tendon_hasfrictionloss"):
+            source = name.replace("hasfrictionloss", "frictionloss")
+            return lambda m: getattr(m, source) > 0
+        raise KeyError(key)
+    if len(parts) != 1 or not hasattr(mujoco.MjModel, name):
+        raise KeyError(key)
+    return lambda m: getattr(m, name)
+
+
+# ``_impl`` fields that hold for every model without meshes and tendon wraps (put_model's constants)
+_IMPL_CONSTANT = ("wrap_inside_maxiter", "wrap_inside_tolerance", "wrap_inside_z_init", "is_wrap_inside", "mesh_convex")
+
+
+def _same(source, value) -> bool:
+    """Whether an MjModel value equals the static MJX field ``value`` (an array, number, enum or bytes)."""
+    if isinstance(value, np.ndarray):
+        return _equal(np.asarray(source), value)
+    try:
+        return _equal(type(value)(source), value)
+    except (TypeError, ValueError):
+        return False
+
+
+def stack_compiled(mj_models: Sequence[mujoco.MjModel]) -> mjx.Model:
+    """Batched MJX model of compiled variants of one structure, same as ``stack([put(m) ...])``.
+
+    Only the first variant goes through ``mjx.put_model`` (for the structure and the static
+    fields); every traced field is read from each ``MjModel``, stacked in NumPy and moved to
+    the device once per field, instead of one ``put_model`` per variant and a stack on the
+    device. Static fields are checked against the first variant as :func:`stack` does, and
+    each traced field of the first variant is checked against ``put_model``'s value, so a
+    field that the MJX version derives differently is caught rather than copied.
+    Models with meshes or tendon wraps (whose MJX fields are derived in Python) go through
+    :func:`stack`.
+
+    Raises:
+        ModelError: when a static field differs between variants (named in the message).
+    """
+    if not mj_models:
+        raise ModelError("stack_compiled needs at least one MuJoCo model")
+    if any(m.nmesh or m.nwrap for m in mj_models):
+        return stack([put(m) for m in mj_models])
+    ref = put(mj_models[0])
+    static = {
+        k: v
+        for k, v in _static_fields(ref).items()
+        if k.split(".")[-1] not in UNUSED_STATIC and not (k.startswith("_impl.") and k.split(".")[-1] in _IMPL_CONSTANT)
+    }
+    leaves = jax.tree_util.tree_leaves_with_path(ref)
+    keys = [jax.tree_util.keystr(path, simple=True, separator=".") for path, _ in leaves]
+    try:
+        get_static = {k: _getter(k) for k in static}
+        get_traced = [_getter(k) for k in keys]
+    except KeyError:  # a field this function does not know how to read: the general path
+        return stack([put(m) for m in mj_models])
+    first = mj_models[0]
+    if not all(_same(get(first), static[k]) for k, get in get_static.items()) or not all(
+        np.array_equal(np.asarray(get(first)).reshape(x.shape), np.asarray(x))
+        for get, (_, x) in zip(get_traced, leaves)
+    ):  # put_model derives a field differently than read here: the general path
+        return stack([put(m) for m in mj_models])
+    bad: dict[int, list[str]] = {}
+    changes = {}
+    for k, get in get_static.items():
+        v = static[k]
+        if isinstance(v, np.ndarray):
+            values = [np.asarray(get(m)) for m in mj_models]
+            if all(w.shape == v.shape for w in values):
+                arr = np.stack(values)
+                differs = ~(arr == v).reshape(len(values), -1).all(1)
+            else:
+                arr, differs = None, np.array([not _same(w, v) for w in values])
+        else:
+            arr, differs = None, np.array([not _same(get(m), v) for m in mj_models])
+        if not differs.any():
+            continue
+        if (
+            k in SAMEFRAME and arr is not None
+        ):  # the general transform (0) wherever the variants' shortcut flags disagree
+            changes[k] = np.where((arr == arr[0]).all(0), arr[0], 0).astype(v.dtype)
+            continue
+        for i in np.nonzero(differs)[0]:
+            bad.setdefault(int(i), []).append(k)
+    if bad:
+        i = min(bad)
+        raise ModelError(
+            f"MJX model {i} differs from model 0 in static fields {bad[i]}: variants must share one structure"
+        )
+    if changes:
+        ref = ref.replace(**changes)
+    # one host-to-device transfer for all fields (no per-variant puts, no device-side stacking)
+    stacked = jax.device_put(
+        [
+            np.stack([np.asarray(get(m)).reshape(x.shape) for m in mj_models]).astype(x.dtype)
+            for get, (_, x) in zip(get_traced, leaves)
+        ]
+    )
+    return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(ref), stacked)
+
+
 SAMEFRAME = ("body_sameframe", "geom_sameframe", "site_sameframe")
 
 

@@ -17,7 +17,12 @@ compensation) in JAX, which is more flexible than MuJoCo position servos.
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+import os
+import warnings
+from concurrent.futures import ProcessPoolExecutor
 
+import jax
 import mujoco
 import numpy as np
 
@@ -59,32 +64,53 @@ def _quat(R: np.ndarray) -> np.ndarray:
     return q
 
 
-def build_spec(model: Model, options: MjcfOptions | None = None, damping=None) -> mujoco.MjSpec:
-    """MjSpec of one (unbatched) design: its bodies, joints, shapes, feet, floor and motors.
+@dataclasses.dataclass
+class _Template:
+    """An MjSpec of one structure with handles to every element a design writes (see :func:`_write`)."""
 
-    Args:
-        model: a floating-base model (e.g. ``stickbot()`` or ``DesignSpace.apply_model(pi)``).
-        options: simulation settings (defaults: :class:`MjcfOptions`).
-        damping: (D,) joint damping (N m s / rad) in the model's joint order, overriding
-            ``options.damping`` (the walking controller puts its D gains here).
+    spec: mujoco.MjSpec
+    bodies: list
+    joints: dict
+    visuals: dict
 
-    Raises:
-        ModelError: batched or fixed-base model, or missing sole frames.
-    """
-    options = options or MjcfOptions()
+
+def _check(model: Model, options: MjcfOptions, batched: bool) -> None:
     topo = model.topology
-    if model.batch_shape:
-        raise ModelError(f"model '{topo.name}': build_spec takes one design; index the batch first")
+    if bool(model.batch_shape) != batched:
+        raise ModelError(
+            f"model '{topo.name}': "
+            + (
+                "compile_models takes a batch of designs (one leading axis)"
+                if batched
+                else "build_spec takes one design; index the batch first"
+            )
+        )
+    if len(model.batch_shape) > 1:
+        raise ModelError(f"model '{topo.name}': expected one batch axis, got batch shape {model.batch_shape}")
     if not topo.floating_base:
         raise ModelError(f"model '{topo.name}': the walking model needs a floating base")
-    soles = [topo.link_index(n) for n in options.sole_frames]
-    p = {k: np.asarray(v, dtype=float) for k, v in dataclasses.asdict(model.params).items()}
-    damping = np.full(topo.num_dofs, options.damping) if damping is None else np.asarray(damping, dtype=float)
-    if damping.shape != (topo.num_dofs,) or not np.all(np.isfinite(damping)) or np.any(damping < 0):
-        raise ModelError(
-            f"model '{topo.name}': damping must be {topo.num_dofs} finite non-negative values, got shape {damping.shape}"
-        )
+    for n in options.sole_frames:
+        topo.link_index(n)  # raises on a missing sole frame
 
+
+def _damping(model: Model, options: MjcfOptions, damping) -> np.ndarray:
+    """(..., D) damping per design; ``options.damping`` everywhere when ``damping`` is None."""
+    topo = model.topology
+    shape = (*model.batch_shape, topo.num_dofs)
+    damping = np.full(shape, options.damping) if damping is None else np.asarray(damping, dtype=float)
+    if damping.shape != shape or not np.all(np.isfinite(damping)) or np.any(damping < 0):
+        raise ModelError(
+            f"model '{topo.name}': damping must be {shape} finite non-negative values, got shape {damping.shape}"
+        )
+    return damping
+
+
+def _structure(topo, options: MjcfOptions, has_mass: np.ndarray) -> _Template:
+    """Bodies, joints, shapes, feet, floor and motors of ``model``'s topology; design values unset.
+
+    ``has_mass`` (L,) says which links get an explicit inertial (massless frames get none:
+    MuJoCo rejects zero inertia), so it is part of the structure.
+    """
     spec = mujoco.MjSpec()
     spec.modelname = topo.name
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
@@ -100,37 +126,35 @@ def build_spec(model: Model, options: MjcfOptions | None = None, damping=None) -
     floor.friction = [options.friction, 0.005, 0.0001]
 
     bodies: list[mujoco.MjsBody] = []
+    joints, visuals = {}, {}
     for i, name in enumerate(topo.link_names):
         parent = spec.worldbody if i == 0 else bodies[topo.parents[i]]
-        pos = np.zeros(3) if i == 0 else p["joint_pos"][i]
-        quat = np.array([1.0, 0, 0, 0]) if i == 0 else _quat(p["joint_rot"][i])
-        body = parent.add_body(name=name, pos=pos, quat=quat)
-        if p["mass"][i] > 0:  # massless frames stay without an inertial (MuJoCo rejects zero inertia)
-            body.explicitinertial = True
-            body.mass = p["mass"][i]
-            body.ipos = p["com"][i]
-            I = p["inertia"][i]
-            body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+        body = parent.add_body(name=name)
+        body.explicitinertial = bool(has_mass[i])
         jtype = topo.joint_types[i]
         if i == 0:
             body.add_freejoint(name="root")
         elif jtype in ("revolute", "continuous"):
-            d = topo.link_dof[i]
             joint = body.add_joint(name=topo.joint_names[i], type=mujoco.mjtJoint.mjJNT_HINGE, axis=topo.axes_array[i])
-            if jtype == "revolute":
-                joint.range = [p["lower"][d], p["upper"][d]]
             joint.armature = options.armature
-            joint.damping = [damping[d], 0.0, 0.0]  # linear viscous term only
+            joints[i] = joint
         elif jtype == "prismatic":
             raise ModelError(
                 f"model '{topo.name}': prismatic joint '{topo.joint_names[i]}' is not supported by the walking model"
             )
-        _add_visual(body, topo.visual_shapes[i], p["visual_size"][i], p["visual_pos"][i], p["visual_rot"][i])
+        shape = topo.visual_shapes[i]
+        if shape != "none":  # a non-colliding, massless geom
+            gtype = {"box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
+            geom = body.add_geom(type=gtype.get(shape, mujoco.mjtGeom.mjGEOM_SPHERE))
+            geom.contype = geom.conaffinity = 0
+            geom.mass = 0.0
+            geom.density = 0.0
+            visuals[i] = geom
         bodies.append(body)
 
     length, width = SOLE_SIZE
-    for side, link in zip("lr", soles):
-        geom = bodies[link].add_geom(
+    for side, n in zip("lr", options.sole_frames):
+        geom = bodies[topo.link_index(n)].add_geom(
             name=f"{side}_foot_contact",
             type=mujoco.mjtGeom.mjGEOM_BOX,
             size=[length / 2, width / 2, FOOT_THICKNESS / 2],
@@ -143,23 +167,119 @@ def build_spec(model: Model, options: MjcfOptions | None = None, damping=None) -
     for d in topo.dof_names:
         act = spec.add_actuator(name=d, target=d, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_motor()
-    return spec
+    return _Template(spec, bodies, joints, visuals)
 
 
-def _add_visual(body, shape: str, size, pos, rot) -> None:
-    """The link's shape as a non-colliding, massless geom (MuJoCo sizes are half-lengths)."""
-    if shape == "none":
-        return
-    if shape == "box":
-        gtype, gsize = mujoco.mjtGeom.mjGEOM_BOX, [size[0] / 2, size[1] / 2, size[2] / 2]
-    elif shape == "cylinder":
-        gtype, gsize = mujoco.mjtGeom.mjGEOM_CYLINDER, [size[0], size[1] / 2, 0.0]
-    else:
-        gtype, gsize = mujoco.mjtGeom.mjGEOM_SPHERE, [size[0], 0.0, 0.0]
-    geom = body.add_geom(type=gtype, size=gsize, pos=pos, quat=_quat(rot))
-    geom.contype = geom.conaffinity = 0
-    geom.mass = 0.0
-    geom.density = 0.0
+def _write(t: _Template, topo, p: dict, damping: np.ndarray) -> None:
+    """Write one design's values (``p``: NumPy params of one design) into the template's elements."""
+    for i, body in enumerate(t.bodies):
+        if i > 0:
+            body.pos = p["joint_pos"][i]
+            body.quat = _quat(p["joint_rot"][i])
+        if body.explicitinertial:
+            body.mass = p["mass"][i]
+            body.ipos = p["com"][i]
+            I = p["inertia"][i]
+            body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    for i, joint in t.joints.items():
+        d = topo.link_dof[i]
+        if topo.joint_types[i] == "revolute":
+            joint.range = [p["lower"][d], p["upper"][d]]
+        joint.damping = [damping[d], 0.0, 0.0]  # linear viscous term only
+    for i, geom in t.visuals.items():
+        size = p["visual_size"][i]  # MuJoCo sizes are half-lengths
+        shape = topo.visual_shapes[i]
+        if shape == "box":
+            geom.size = [size[0] / 2, size[1] / 2, size[2] / 2]
+        elif shape == "cylinder":
+            geom.size = [size[0], size[1] / 2, 0.0]
+        else:
+            geom.size = [size[0], 0.0, 0.0]
+        geom.pos = p["visual_pos"][i]
+        geom.quat = _quat(p["visual_rot"][i])
+
+
+def _numpy_params(model: Model) -> dict:
+    return {k: np.asarray(v, dtype=float) for k, v in dataclasses.asdict(jax.device_get(model.params)).items()}
+
+
+def build_spec(model: Model, options: MjcfOptions | None = None, damping=None) -> mujoco.MjSpec:
+    """MjSpec of one (unbatched) design: its bodies, joints, shapes, feet, floor and motors.
+
+    Args:
+        model: a floating-base model (e.g. ``stickbot()`` or ``DesignSpace.apply_model(pi)``).
+        options: simulation settings (defaults: :class:`MjcfOptions`).
+        damping: (D,) joint damping (N m s / rad) in the model's joint order, overriding
+            ``options.damping`` (the walking controller puts its D gains here).
+
+    Raises:
+        ModelError: batched or fixed-base model, or missing sole frames.
+    """
+    options = options or MjcfOptions()
+    _check(model, options, batched=False)
+    p = _numpy_params(model)
+    damping = _damping(model, options, damping)
+    t = _structure(model.topology, options, p["mass"] > 0)
+    _write(t, model.topology, p, damping)
+    return t.spec
+
+
+# a worker process gets at least this many designs (below it, forking costs more than it saves)
+MIN_DESIGNS_PER_WORKER = 16
+
+
+def _compile_all(topo, options: MjcfOptions, p: dict, damping: np.ndarray) -> list[mujoco.MjModel]:
+    """Compile designs ``p`` (NumPy params with a leading batch axis): one spec per structure,
+    each design's values written into it before MuJoCo compiles it."""
+    templates: dict[bytes, _Template] = {}
+    out = []
+    for k in range(len(damping)):
+        pk = {name: v[k] for name, v in p.items()}
+        has_mass = pk["mass"] > 0
+        t = templates.get(has_mass.tobytes())
+        if t is None:
+            t = templates[has_mass.tobytes()] = _structure(topo, options, has_mass)
+        _write(t, topo, pk, damping[k])
+        out.append(t.spec.compile())
+    return out
+
+
+def compile_models(
+    model: Model, options: MjcfOptions | None = None, damping=None, workers: int | None = 1
+) -> tuple[mujoco.MjModel, ...]:
+    """Compiled ``mujoco.MjModel`` of every design of a batch, each the same as ``compile_model``'s.
+
+    The spec is built once per structure (which links carry mass) and each design only writes
+    its values into it before MuJoCo compiles it, so every derived field (subtree masses,
+    inverse weights, actuator terms, bounding radii, ...) is computed by MuJoCo for that design.
+
+    Args:
+        model: a batched floating-base model, batch shape (N,).
+        options: simulation settings (defaults: :class:`MjcfOptions`).
+        damping: (N, D) joint damping per design, or None for ``options.damping``.
+        workers: processes compiling chunks of designs in parallel (None: ``os.cpu_count()``);
+            each gets at least ``MIN_DESIGNS_PER_WORKER`` designs, so small batches compile here.
+            Workers are forked and run only MuJoCo and NumPy (never JAX).
+    """
+    options = options or MjcfOptions()
+    _check(model, options, batched=True)
+    p = _numpy_params(model)
+    damping = _damping(model, options, damping)
+    n = model.batch_shape[0]
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ModelError(f"model '{model.topology.name}': workers must be >= 1, got {workers}")
+    chunks = max(1, min(workers, n // MIN_DESIGNS_PER_WORKER))
+    if chunks == 1:
+        return tuple(_compile_all(model.topology, options, p, damping))
+    bounds = np.linspace(0, n, chunks + 1).astype(int)
+    parts = [({k: v[a:b] for k, v in p.items()}, damping[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+    with warnings.catch_warnings():
+        # JAX warns on any fork; the workers never call JAX
+        warnings.filterwarnings("ignore", message="os.fork", category=RuntimeWarning)
+        with ProcessPoolExecutor(chunks, mp_context=multiprocessing.get_context("fork")) as pool:
+            results = pool.map(_compile_all, *zip(*[(model.topology, options, pc, dc) for pc, dc in parts]))
+            return tuple(m for chunk in results for m in chunk)
 
 
 def compile_model(model: Model, options: MjcfOptions | None = None, damping=None) -> mujoco.MjModel:

@@ -1,7 +1,9 @@
 """Batched MJX walking rollouts: designs x gaits in one ``vmap``, time in ``lax.scan``.
 
 Host side (:func:`prepare`): apply each design, compute its standing pose and
-gains, compile its MJCF with those damping gains, stack the MJX models.
+gains, compile its MJCF with those damping gains (one spec per structure, each
+design's values written into it), stack the MJX model fields on the host and
+move them to the device once.
 Device side (:func:`simulate`): for every (design, gait) pair, plan the walk,
 then scan over control ticks; each tick runs the controller once and
 ``control_substeps`` physics steps with the joint PD. Per-rollout summaries are
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import time
 
 import jax
 import jax.numpy as jnp
@@ -60,13 +63,29 @@ def _reference_fn(cfg: ControllerConfig, armature: float):
     return jax.jit(jax.vmap(lambda m: design_reference(m, cfg, armature)))
 
 
-def prepare(models: Model, cfg: WalkConfig = WalkConfig()) -> Batch:
-    """Host-side build of a batch of designs (``models`` has one leading batch axis)."""
-    refs = _reference_fn(cfg.controller, cfg.sim.armature)(models)
-    n = models.batch_shape[0]
-    kd = np.asarray(refs.kd)
-    mj_models = tuple(mjcf.compile_model(index_model(models, i), cfg.sim, damping=kd[i]) for i in range(n))
-    mx = batch_lib.stack([batch_lib.put(m) for m in mj_models])
+def prepare(
+    models: Model, cfg: WalkConfig = WalkConfig(), workers: int | None = None, timings: dict | None = None
+) -> Batch:
+    """Host-side build of a batch of designs (``models`` has one leading batch axis).
+
+    Args:
+        models: batched designs, batch shape (N,).
+        cfg: walking settings.
+        workers: processes compiling the MuJoCo models (None: ``os.cpu_count()``; see
+            :func:`~codesign_jax.walking.mjcf.compile_models`).
+        timings: if given, filled with the seconds of each stage: ``reference_s`` (standing pose
+            and gains, jit compile included), ``build_s`` (MuJoCo models), ``transfer_s``
+            (stacked MJX model on the device).
+    """
+    t0 = time.perf_counter()
+    refs = jax.block_until_ready(_reference_fn(cfg.controller, cfg.sim.armature)(models))
+    t1 = time.perf_counter()
+    mj_models = mjcf.compile_models(models, cfg.sim, damping=np.asarray(refs.kd), workers=workers)
+    t2 = time.perf_counter()
+    mx = jax.block_until_ready(batch_lib.stack_compiled(mj_models))
+    t3 = time.perf_counter()
+    if timings is not None:
+        timings.update(reference_s=t1 - t0, build_s=t2 - t1, transfer_s=t3 - t2)
     lay = mjcf.layout(index_model(models, 0), mj_models[0], sole_frames=cfg.controller.sole_frames)
     return Batch(model=models, ref=refs, mx=mx, layout=lay, mj_models=mj_models)
 
