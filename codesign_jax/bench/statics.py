@@ -72,23 +72,44 @@ def paper_inputs(dtype, n: int, seed: int = 0):
     return scene, models, space, jnp.asarray(designs, dtype), qs
 
 
-def batched_function(scene, space, method: str):
-    """jit(vmap) of one coupled evaluation: (designs (B, 8), human, box, postures) -> (tau, f)."""
+def batched_function(scene, space, method: str, **options):
+    """jit(vmap) of one coupled evaluation: (designs (B, 8), human, box, postures) -> (tau, f).
+
+    ``method`` "fast" / "nlambda" (options go to the solver), or "assembly": only
+    the design, the kinematics, g and Q (returns (g, Q)), to split the fast path's time.
+    """
     from ..model import Model
     from ..statics import evaluate
+    from ..statics.scene import assemble
 
     topo = space.model.topology
 
     def one(pi, human, box, q):
         models = {"robot": Model(topo, space.apply(pi)), "human": human, "load": box}
-        r = evaluate(scene, models, q, method=method)
+        if method == "assembly":
+            asm = assemble(scene, models, q)
+            return asm.g, asm.Q
+        r = evaluate(scene, models, q, method=method, **options)
         return r.tau, r.f
 
     return jax.jit(jax.vmap(one, in_axes=(0, None, None, 0)))
 
 
-def reference_timing(count: int, seed: int = 0) -> dict:
-    """Per-evaluation seconds of the pinocchio + numpy N_Lambda loop on one thread (subprocess)."""
+#: Parts of the fast path timed at the largest batch (float32): assembly alone and fewer refinement steps.
+BREAKDOWN = (
+    ("assembly", {}),
+    ("fast", {"refine": 0}),
+    ("fast", {"refine": 1}),
+    ("fast", {"inverse": False}),  # triangular solves instead of the explicit inverses
+)
+
+
+def reference_timing(count: int, seed: int = 0) -> dict | None:
+    """Per-evaluation seconds of the pinocchio + numpy N_Lambda loop on one thread (subprocess); None without pinocchio."""
+    import importlib.util
+
+    if importlib.util.find_spec("pinocchio") is None:
+        return None
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", JAX_PLATFORMS="cpu")
     out = subprocess.run(
         [sys.executable, "-m", "codesign_jax.bench._statics_reference", str(count), str(seed)],
@@ -106,6 +127,8 @@ def main(args) -> dict:
     max_batch = getattr(args, "max_batch", None)
     if max_batch:
         batches = tuple(b for b in batches if b <= max_batch) or (max_batch,)
+    # on a GPU the SVD-based N_Lambda path runs at a flat ~3 ms per evaluation whatever the batch: cap it
+    accelerator = jax.default_backend() != "cpu"
     rows = []
     accuracy = {}
     n_acc = 64
@@ -120,7 +143,7 @@ def main(args) -> dict:
             for method in ("fast", "nlambda"):
                 fn = None
                 for b in batches:
-                    if method == "nlambda" and b > (256 if quick else NLAMBDA_MAX):
+                    if method == "nlambda" and b > (256 if quick or accelerator else NLAMBDA_MAX):
                         continue
                     scene, models, space, designs, qs = paper_inputs(np.dtype(dtype), b)
                     fn = fn or batched_function(scene, space, method)
@@ -151,10 +174,25 @@ def main(args) -> dict:
             "fast_vs_nlambda64_rel_max": float(np.max(rel)),
         }
         print(f"{dtype} fast vs float64 N_Lambda: median rel {np.median(rel):.2e}, max {np.max(rel):.2e}")
+    breakdown = []
+    with precision("float32"):
+        b = max(batches)
+        scene, models, space, designs, qs = paper_inputs(np.float32, b)
+        for part, options in BREAKDOWN:
+            fn = batched_function(scene, space, part, **options)
+            t = _common.time_compile_and_run(
+                fn, designs, models["human"], models["load"], qs, repeats=3 if quick else 5
+            )
+            name = part + "".join(f"_{k}{v}" for k, v in options.items())
+            breakdown.append({"part": name, "dtype": "float32", "batch": b, **t, "evals_per_s": b / t["run_s"]})
+            print(f"breakdown {name:16s} float32 batch {b:6d}: {t['run_s'] / b * 1e6:9.3f} us/eval", flush=True)
     ref = reference_timing(QUICK_REFERENCE_COUNT if quick else REFERENCE_COUNT)
-    print(f"pinocchio + numpy N_Lambda loop (1 thread): {ref['per_eval_s'] * 1e6:.1f} us/eval")
+    if ref is None:
+        print("pinocchio is not installed here: no reference timing (ratios come from the CPU run)")
+    else:
+        print(f"pinocchio + numpy N_Lambda loop (1 thread): {ref['per_eval_s'] * 1e6:.1f} us/eval")
     for row in rows:
-        row["speedup_vs_pinocchio"] = ref["per_eval_s"] / row["per_eval_s"]
+        row["speedup_vs_pinocchio"] = ref["per_eval_s"] / row["per_eval_s"] if ref else None
     best = {}
     for row in rows:
         key = f"{row['method']}_{row['dtype']}"
@@ -162,6 +200,7 @@ def main(args) -> dict:
             best[key] = {
                 "batch": row["batch"],
                 "per_eval_s": row["per_eval_s"],
+                "evals_per_s": row["evals_per_s"],
                 "speedup_vs_pinocchio": row["speedup_vs_pinocchio"],
             }
     compile_max = max(r["compile_s"] for r in rows if r["method"] == "fast")
@@ -174,11 +213,13 @@ def main(args) -> dict:
         "best": best,
         "fast_compile_s_max": compile_max,
         "accuracy": accuracy,
-        "reference": {"name": "pinocchio + numpy N_Lambda loop, one thread", **ref},
+        "breakdown": breakdown,
+        "reference": {"name": "pinocchio + numpy N_Lambda loop, one thread", **ref} if ref else None,
     }
     for key, b in best.items():
+        ratio = f", {b['speedup_vs_pinocchio']:.1f}x pinocchio" if ref else ""
         print(
-            f"best {key}: batch {b['batch']}, {b['per_eval_s'] * 1e6:.2f} us/eval, {b['speedup_vs_pinocchio']:.1f}x pinocchio"
+            f"best {key}: batch {b['batch']}, {b['per_eval_s'] * 1e6:.2f} us/eval, {b['evals_per_s']:.0f} evals/s{ratio}"
         )
     _common.write_json(getattr(args, "out", "results/bench"), "statics", payload)
     return payload

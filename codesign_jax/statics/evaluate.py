@@ -52,7 +52,7 @@ def evaluate(
             paper's projection, for reference).
         gravity: (3,) gravity acceleration, default (0, 0, -9.81) m/s^2.
         kinematics: optional {agent: Kinematics at qs} to reuse (see :func:`assemble`).
-        **options: solver options (``reg``, ``rank_tol``, ``refine`` for
+        **options: solver options (``reg``, ``rank_tol``, ``refine``, ``inverse`` for
             "fast"; ``rcond``, ``rank_tol`` for "nlambda").
 
     Raises:

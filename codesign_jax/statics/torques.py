@@ -87,7 +87,15 @@ def _safe_chol(A, rel):
 
 
 def fast_torques(
-    g, Q, unactuated, actuated, *, reg: float | None = None, rank_tol: float | None = None, refine: int = 3
+    g,
+    Q,
+    unactuated,
+    actuated,
+    *,
+    reg: float | None = None,
+    rank_tol: float | None = None,
+    refine: int = 3,
+    inverse: bool = True,
 ) -> TorqueSolution:
     """Minimum-norm static torques without the mass matrix (see module docstring).
 
@@ -100,6 +108,9 @@ def fast_torques(
             by dtype); iterative refinement on the exact system removes its bias.
         rank_tol: relative pivot below which the rows count as dependent.
         refine: iterative-refinement steps.
+        inverse: form the explicit inverses of the two Cholesky-factorized
+            blocks once, so that every later solve is a matrix product (faster
+            in batch); False solves with the triangular factors each time.
 
     Returns:
         TorqueSolution; with dependent contact rows ``f`` is the minimum-norm
@@ -109,40 +120,69 @@ def fast_torques(
     reg = dreg if reg is None else reg
     rank_tol = dtol if rank_tol is None else rank_tol
     u, a = tuple(int(i) for i in unactuated), tuple(int(i) for i in actuated)
-    f, rank_ratio = _kkt_wrench(g, Q, u, float(reg), int(refine))
+    f, rank_ratio = _kkt_wrench(g, Q, u, float(reg), int(refine), bool(inverse))
     ai = np.asarray(a, dtype=np.int32)
     tau = g[ai] - Q[:, ai].T @ f
     rank_ratio = jax.lax.stop_gradient(rank_ratio)
     return TorqueSolution(tau, f, _residual(g, Q, ai, tau, f), rank_ratio, rank_ratio < rank_tol)
 
 
-def _kkt_factor(g, Q, u, reg):
-    """Factorizations of the fast path's KKT system: (H, L, h_scale, Y, Ls, s_scale)."""
+class _KKTFactors(NamedTuple):
+    """The fast path's KKT system, factorized once per evaluation.
+
+    ``Hinv`` and ``Sinv`` are the explicit inverses of the shifted ``H = Q Q^T``
+    and of its Schur complement: every later solve (the refinement steps and the
+    JVP's many right-hand sides) is then a matrix product, which batches far
+    better than repeated triangular solves on CPU and GPU. Refinement against
+    the exact system removes the inverses' rounding.
+    """
+
+    H: jax.Array  # (m, m)
+    L: jax.Array  # (m, m) Cholesky factor of the shifted H (for the rank ratio)
+    h_scale: jax.Array
+    Hinv: jax.Array | None  # (m, m); None: solves use the Cholesky factors
+    Y: jax.Array | None  # (m, n_u) H^-1 Q_u
+    Ls: jax.Array | None  # (n_u, n_u) Cholesky factor of the shifted Schur complement
+    s_scale: jax.Array | None
+    Sinv: jax.Array | None  # (n_u, n_u) or None
+
+
+def _chol_inverse(L):
+    eye = jnp.eye(L.shape[-1], dtype=L.dtype)
+    return cho_solve((L, True), eye)
+
+
+def _kkt_factor(g, Q, u, reg, inverse: bool) -> _KKTFactors:
+    """Factorizations of the fast path's KKT system (with explicit inverses when ``inverse``)."""
     ui = np.asarray(u, dtype=np.int32)
     H = Q @ Q.T
     L, h_scale = _safe_chol(H, reg)
+    Hinv = _chol_inverse(L) if inverse else None
     if not len(u):
-        return H, L, h_scale, None, None, None
+        return _KKTFactors(H, L, h_scale, Hinv, None, None, None, None)
     Qu = Q[:, ui]
-    Y = cho_solve((L, True), Qu)  # H^-1 Q_u (m, n_u)
+    Y = Hinv @ Qu if inverse else cho_solve((L, True), Qu)  # H^-1 Q_u (m, n_u)
     Ls, s_scale = _safe_chol(Qu.T @ Y, reg)
-    return H, L, h_scale, Y, Ls, s_scale
+    return _KKTFactors(H, L, h_scale, Hinv, Y, Ls, s_scale, _chol_inverse(Ls) if inverse else None)
 
 
-def _kkt_apply(fact, Qu, r1, r2):
+def _solve_with(inv, L, r):
+    return inv @ r if inv is not None else cho_solve((L, True), r)
+
+
+def _kkt_apply(fact: _KKTFactors, Qu, r1, r2):
     """Solve the regularized ``[[H + eps, Q_u], [Q_u^T, -delta]] [f; lam] = [r1; r2]`` (Schur complement)."""
-    _H, L, _hs, Y, Ls, _ss = fact
-    z = cho_solve((L, True), r1)
-    if Y is None:
+    z = _solve_with(fact.Hinv, fact.L, r1)
+    if fact.Y is None:
         return z, None
-    lam = cho_solve((Ls, True), Qu.T @ z - r2)
-    return z - Y @ lam, lam
+    lam = _solve_with(fact.Sinv, fact.Ls, Qu.T @ z - r2)
+    return z - fact.Y @ lam, lam
 
 
-def _kkt_primal(g, Q, u, reg, refine):
+def _kkt_primal(g, Q, u, reg, refine, inverse):
     ui = np.asarray(u, dtype=np.int32)
-    fact = _kkt_factor(g, Q, u, reg)
-    H, L, h_scale, Y, Ls, s_scale = fact
+    fact = _kkt_factor(g, Q, u, reg, inverse)
+    H, L, h_scale, Y, Ls, s_scale = fact.H, fact.L, fact.h_scale, fact.Y, fact.Ls, fact.s_scale
     Qu = Q[:, ui] if len(u) else None
     b1 = Q @ g
     gu = g[ui] if len(u) else None
@@ -161,15 +201,15 @@ def _kkt_primal(g, Q, u, reg, refine):
     return f, lam, ratio, fact
 
 
-def _kkt_wrench(g, Q, u, reg, refine):
+def _kkt_wrench(g, Q, u, reg, refine, inverse):
     """Wrench ``f`` (m,) of the fast path and the rank ratio, with an implicit-function JVP."""
-    return _kkt_wrench_jvp(u, reg, refine)(g, Q)
+    return _kkt_wrench_jvp(u, reg, refine, inverse)(g, Q)
 
 
 _JVP_CACHE: dict = {}
 
 
-def _kkt_wrench_jvp(u, reg, refine):
+def _kkt_wrench_jvp(u, reg, refine, inverse):
     """A custom-JVP solve for static (u, reg, refine).
 
     Differentiating the factorizations directly makes forward mode (``jacfwd``)
@@ -178,21 +218,21 @@ def _kkt_wrench_jvp(u, reg, refine):
     KKT system itself: ``K dy = db - dK y``, solved with the primal's factors as
     one multi-right-hand-side solve.
     """
-    key = (u, reg, refine)
+    key = (u, reg, refine, inverse)
     if key in _JVP_CACHE:
         return _JVP_CACHE[key]
     ui = np.asarray(u, dtype=np.int32)
 
     @jax.custom_jvp
     def core(g, Q):
-        f, _lam, ratio, _fact = _kkt_primal(g, Q, u, reg, refine)
+        f, _lam, ratio, _fact = _kkt_primal(g, Q, u, reg, refine, inverse)
         return f, ratio
 
     @core.defjvp
     def core_jvp(primals, tangents):
         g, Q = primals
         dg, dQ = tangents
-        f, lam, ratio, fact = _kkt_primal(g, Q, u, reg, refine)
+        f, lam, ratio, fact = _kkt_primal(g, Q, u, reg, refine, inverse)
         dH_f = dQ @ (Q.T @ f) + Q @ (dQ.T @ f)
         r1 = dQ @ g + Q @ dg - dH_f
         if len(u):
