@@ -114,21 +114,27 @@ def main(args) -> None:
 
         if "lifting" in registered_kinds():
             rows = []
-            grid = [(1, 1), (4, 1), (4, 8)] if quick else [(1, 1), (4, 1), (1, 8), (4, 8)]
             n = 64 if quick else 1024
-            for n_heights, n_humans in grid:
+            grid = [(1, 1, n), (4, 1, n), (4, 8, n)] if quick else [(1, 1, n), (4, 1, n), (1, 8, n), (4, 8, n)]
+            if not quick and jax.default_backend() != "cpu":
+                grid.append((4, 8, 8 * n))  # scaling with candidates on an accelerator
+            out = getattr(args, "out", "results/bench")
+            lchunk = 256 if jax.default_backend() == "cpu" else 2048  # candidates per chunk
+            for n_heights, n_humans, n in grid:
                 heights = [0.8, 1.0, 1.2, 1.5][:n_heights]
                 text = LIFTING.format(
-                    chunk=min(n, 256), out=tmp, n=n, subjects=list(range(1, n_humans + 1)), heights=heights
+                    chunk=min(n, lchunk), out=tmp, n=n, subjects=list(range(1, n_humans + 1)), heights=heights
                 )
                 make_evaluator(loads_config(text))  # fail early with the registry's message if it breaks
-                row = _sweep_rate(text, n, min(n, 256))
+                row = _sweep_rate(text, n, min(n, lchunk))
                 row.update(heights=n_heights, humans=n_humans)
                 rows.append(row)
                 print(
-                    f"lifting sweep: {n} candidates x {n_heights} heights x {n_humans} humans: {row['candidates_per_s']:,.1f} cand/s"
+                    f"lifting sweep: {n} candidates x {n_heights} heights x {n_humans} humans: {row['candidates_per_s']:,.1f} cand/s",
+                    flush=True,
                 )
-            payload["lifting"] = rows
+                payload["lifting"] = rows
+                write_json(out, "sweep", payload)  # a run cut by a time limit keeps the rows done
         else:
             payload["lifting"] = None
             payload["note"] = "no 'lifting' evaluator registered: scaling with humans and heights skipped"
