@@ -90,16 +90,22 @@ def test_worker_processes_give_the_same_models(design_space):
         mjcf.compile_models(models, workers=0)
 
 
-def test_stack_compiled_equals_put_and_stack(variants, monkeypatch):
+@pytest.mark.parametrize("x64", [True, False], ids=["float64", "float32"])
+def test_stack_compiled_equals_put_and_stack(variants, monkeypatch, x64):
     models, damping = variants
     mjs = mjcf.compile_models(models, damping=damping, workers=1)
     assert mjs[1].body_sameframe[LINK + 1] != mjs[2].body_sameframe[LINK + 1]  # the merge is exercised
-    calls = []
-    put = batch.put
-    monkeypatch.setattr(batch, "put", lambda m: calls.append(m) or put(m))
-    fast = batch.stack_compiled(mjs)
-    assert len(calls) == 1, "stack_compiled fell back to one put_model per variant"
-    monkeypatch.undo()
+    with jax.enable_x64(x64):
+        calls = []
+        put = batch.put
+        monkeypatch.setattr(batch, "put", lambda m: calls.append(m) or put(m))
+        fast = batch.stack_compiled(mjs)
+        assert len(calls) == 1, "stack_compiled fell back to one put_model per variant"
+        monkeypatch.undo()
+        _check_stacked(fast, mjs)
+
+
+def _check_stacked(fast, mjs):
     slow = batch.stack([batch.put(m) for m in mjs])
     assert jax.tree_util.tree_structure(fast) == jax.tree_util.tree_structure(slow)  # static fields included
     for (path, x), y in zip(jax.tree_util.tree_leaves_with_path(fast), jax.tree_util.tree_leaves(slow)):

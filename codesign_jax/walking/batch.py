@@ -150,7 +150,7 @@ def stack_compiled(mj_models: Sequence[mujoco.MjModel]) -> mjx.Model:
         return stack([put(m) for m in mj_models])
     first = mj_models[0]
     if not all(_same(get(first), static[k]) for k, get in get_static.items()) or not all(
-        np.array_equal(np.asarray(get(first)).reshape(x.shape), np.asarray(x))
+        np.array_equal(np.asarray(get(first)).reshape(x.shape).astype(x.dtype), np.asarray(x))
         for get, (_, x) in zip(get_traced, leaves)
     ):  # put_model derives a field differently than read here: the general path
         return stack([put(m) for m in mj_models])
