@@ -25,6 +25,12 @@ from ..statics.batch import with_load_mass
 from .lifting import LiftingWeights, PostureData, lifting_task, posture_metrics, solve_postures
 
 DEFAULT_HEIGHTS = tuple(np.round(np.arange(0.4, 1.8001, 0.05), 4))
+# Continuation offsets (grid steps): each height is re-solved from the best postures found
+# at these neighbours. The posture problem has many local minima (random restarts around
+# the nominal posture land in poor ones); a good basin found at one height is usually a
+# good basin at nearby heights, and the multi-scale offsets carry it across the grid.
+CONTINUATION_OFFSETS = (1, -1, 2, -2, 4, -4, 8, -8)
+CONTINUATION_SETTINGS = SolverSettings(outer_iterations=6, inner_iterations=8)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,6 +147,8 @@ def ergonomics_profile(
     restarts: int = 4,
     settings: SolverSettings = SolverSettings(outer_iterations=10, inner_iterations=12),
     seed: int = 0,
+    continuation_passes: int = 0,
+    continuation_settings: SolverSettings = CONTINUATION_SETTINGS,
 ) -> ErgonomicsProfile:
     """Solve the human-only posture problem for every human x height in one batched call.
 
@@ -153,6 +161,10 @@ def ergonomics_profile(
         restarts: random restarts per problem (the best converged is kept).
         settings: posture solver settings.
         seed: random seed of the restarts.
+        continuation_passes: passes in which every height is re-solved from the best
+            postures of the heights ``CONTINUATION_OFFSETS`` grid steps away (one start
+            each, kept when better); 0 = independent solves per height.
+        continuation_settings: solver settings of the warm-started continuation solves.
     """
     if not humans.batch_shape:
         humans = jax.tree_util.tree_map(lambda x: x[None], humans)
@@ -172,22 +184,67 @@ def ergonomics_profile(
 
     def one(human, h, key):
         data = PostureData(None, human, bar, h)
-        sol = solve_postures(task, data, key, restarts=restarts, settings=settings)
-        return sol, posture_metrics(task, sol.z, data)
+        return solve_postures(task, data, key, restarts=restarts, settings=settings)
 
-    run = jax.jit(jax.vmap(lambda human, ks: jax.vmap(lambda h, k: one(human, h, k))(hs, ks)))
+    if continuation_passes < 0:
+        raise CodesignError(f"continuation_passes must be >= 0, got {continuation_passes}")
+    n_h = len(heights)
+    # (O, H) source height of each continuation start; offsets that fall off the grid
+    # are dropped, clipped duplicates kept (a second start from the same posture is harmless).
+    offsets = [o for o in CONTINUATION_OFFSETS if abs(o) < n_h]
+    src = np.stack([np.clip(np.arange(n_h) - o, 0, n_h - 1) for o in offsets]) if offsets else None
+
+    def first_pass(humans, keys):
+        sol = jax.vmap(lambda human, ks: jax.vmap(lambda h, k: one(human, h, k))(hs, ks))(humans, keys)
+        return sol.z, jnp.where(sol.converged, sol.cost, jnp.inf), sol.violation
+
+    def continuation(humans, z, cost, viol, key):
+        """One pass: (N, H) problems x O neighbour starts, the best kept per problem."""
+        ks = jax.random.split(key, n * len(offsets) * n_h).reshape(n, len(offsets), n_h, -1)
+
+        def per_human(human, zh, kh):
+            def per(h, start, k):
+                data = PostureData(None, human, bar, h)
+                s = solve_postures(task, data, k, restarts=1, settings=continuation_settings, start=start)
+                return s.z, jnp.where(s.converged, s.cost, jnp.inf), s.violation
+
+            return jax.vmap(jax.vmap(per, in_axes=(0, 0, 0)), in_axes=(None, 0, 0))(hs, zh[src], kh)
+
+        z2, c2, v2 = jax.vmap(per_human)(humans, z, ks)  # (N, O, H, ...)
+        b = jnp.argmin(c2, axis=1)  # (N, H)
+
+        def take(a):  # a[i, b[i, j], j, ...]
+            ix = b[:, None, :].reshape(b.shape[:1] + (1,) + b.shape[1:] + (1,) * (a.ndim - 3))
+            return jnp.take_along_axis(a, ix, axis=1)[:, 0]
+
+        cb, zb, vb = take(c2), take(z2), take(v2)
+        better = cb < cost
+        return jnp.where(better[..., None], zb, z), jnp.where(better, cb, cost), jnp.where(better, vb, viol)
+
+    def finish(humans, z):
+        return jax.vmap(
+            lambda human, zh: jax.vmap(lambda h, zz: posture_metrics(task, zz, PostureData(None, human, bar, h)))(
+                hs, zh
+            )
+        )(humans, z)
+
     t0 = time.perf_counter()
-    sol, metrics = jax.block_until_ready(run(humans, keys))
+    z, cost, viol = jax.block_until_ready(jax.jit(first_pass)(humans, keys))
+    if offsets and continuation_passes:
+        step = jax.jit(continuation)
+        for p in range(continuation_passes):
+            z, cost, viol = jax.block_until_ready(step(humans, z, cost, viol, jax.random.PRNGKey(seed + 1 + p)))
+    metrics = jax.block_until_ready(jax.jit(finish)(humans, z))
     seconds = time.perf_counter() - t0
-    conv = np.asarray(sol.converged)
+    conv = np.isfinite(np.asarray(cost))  # every kept solve converged under its own settings
     l5 = np.where(conv, np.asarray(metrics["l5s1_torque"]), np.nan)
     return ErgonomicsProfile(
         heights=heights,
         l5s1=l5,
         converged=conv,
-        violation=np.asarray(sol.violation),
+        violation=np.asarray(viol),
         human_torque_norm=np.asarray(metrics["human_torque_norm"]),
-        postures=np.asarray(sol.z),
+        postures=np.asarray(z),
         names=names,
         load_mass=float(load_mass),
         seconds=seconds,

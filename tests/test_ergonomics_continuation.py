@@ -1,0 +1,26 @@
+"""Continuation across heights in the ergonomics profile: never worse than independent solves."""
+
+import numpy as np
+import pytest
+
+from codesign_jax.errors import CodesignError
+from codesign_jax.optim.least_squares import SolverSettings
+from codesign_jax.robots.human import generate_human
+from codesign_jax.tasks.ergonomics import ergonomics_profile
+
+SMALL = SolverSettings(outer_iterations=4, inner_iterations=6)
+
+
+def test_continuation_keeps_the_better_posture_per_height():
+    human = generate_human(1.80, 75.0, dtype=np.float64)
+    heights = (0.8, 1.0, 1.2)
+    kw = dict(restarts=1, settings=SMALL, continuation_settings=SMALL)
+    base = ergonomics_profile(human, heights, continuation_passes=0, **kw)
+    cont = ergonomics_profile(human, heights, continuation_passes=1, **kw)
+    assert np.all(cont.converged >= base.converged)  # a converged height stays converged
+    ok = base.converged
+    c0, c1 = base.human_torque_norm**2, cont.human_torque_norm**2
+    assert np.all(c1[ok] <= c0[ok] * (1 + 1e-9)), (c0, c1)
+    assert np.all(cont.violation[cont.converged] <= SMALL.tol)
+    with pytest.raises(CodesignError, match="continuation_passes"):
+        ergonomics_profile(human, heights, continuation_passes=-1, **kw)
