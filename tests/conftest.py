@@ -47,13 +47,3 @@ def design_space(robot):
 # Known failures, named: the collaboration instance (issue 9) is not finished; its end-point
 # posture plan can fail to converge with the current posture solver. Marked non-strict so a
 # passing run reports XPASS.
-_KNOWN_FAILING = {
-    "tests/test_collab.py": "collaboration instance unfinished: the two-end posture plan may not converge",
-}
-
-
-def pytest_collection_modifyitems(config, items):
-    for item in items:
-        for path, reason in _KNOWN_FAILING.items():
-            if str(item.fspath).endswith(path):
-                item.add_marker(pytest.mark.xfail(reason=reason, strict=False))

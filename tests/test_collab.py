@@ -14,7 +14,6 @@ import pytest
 
 from codesign_jax.collab import CollabError, Gains, HeightRange, motions, prepare, rollout_metrics, simulate
 from codesign_jax.collab.plan import human_configuration, plan_endpoints
-from codesign_jax.statics.batch import with_load_mass
 
 DURATION = 1.5
 
@@ -25,10 +24,16 @@ def setup(robot):
 
     human = generate_human(1.82, 72.7)
     box = box_load()
-    prep = prepare(robot, box, [human], plan_with_human=False, restarts=1, posture_heights=(0.7, 0.9, 1.1, 1.3))
+    prep = prepare(robot, box, [human], plan_with_human=False, restarts=1)
     # rollouts: slow and empty, slow with 2 kg, fast beyond the range's top starting high in the range
-    g = Gains(*(jnp.asarray(v) for v in ([5.0] * 3, [1.0] * 3, [1.0] * 3, [0.5] * 3, [0.0, 0.0, 0.8], [1.0] * 3)))
-    mo = motions([0.95, 0.95, 1.40], [0.1, 0.1, 0.3], [0.0, 2.0, 0.0], 1.0)
+    # 4th: the slow empty motion with a 3x larger following gain
+    g = Gains(
+        *(
+            jnp.asarray(v)
+            for v in ([5.0, 5.0, 5.0, 15.0], [1.0] * 4, [1.0] * 4, [0.5] * 4, [0.0, 0.0, 0.8, 0.0], [1.0] * 4)
+        )
+    )
+    mo = motions([0.95, 0.95, 1.40, 0.95], [0.1, 0.1, 0.3, 0.1], [0.0, 2.0, 0.0, 0.0], 1.0)
     out = simulate(prep, g, mo, duration=DURATION)
     out = jax.tree_util.tree_map(np.asarray, out)
     return prep, human, box, out, rollout_metrics(out)
@@ -51,8 +56,12 @@ def test_psi_in_range_and_robot_stops_above_it(setup):
 
 def test_tracking_error_small_for_slow_motion(setup):
     _, _, _, out, m = setup
-    assert float(m["tracking_max"][0]) < 0.02
-    assert float(m["tracking_mean"][0]) < 0.01
+    # first-order following lags by about v / k_psi (0.1 m/s / 5 1/s = 0.02 m) plus the joint PD's own lag
+    assert float(m["tracking_max"][0]) < 0.05
+    assert float(m["tracking_mean"][0]) < 0.02
+    # a larger following gain follows more closely
+    assert float(m["tracking_max"][3]) < 0.7 * float(m["tracking_max"][0])
+    assert float(m["tracking_mean"][3]) < float(m["tracking_mean"][0])
     # the robot really moved with the human (not a motionless start)
     assert out["z_r"][0, -1] - out["z_r"][0, 0] > 0.05
 
@@ -90,27 +99,26 @@ def _pin_l5s1_with_forces(human, q, forces):
 
 
 def test_l5s1_along_motion_matches_pinocchio(setup):
+    """Human L5-S1 with the robot (simulated hand forces) and alone (the whole moving box) vs pinocchio."""
     pytest.importorskip("pinocchio")
-    from codesign_jax.statics.reference import PinocchioScene
-
     prep, human, box, out, _ = setup
     post = jax.tree_util.tree_map(lambda x: x[0], prep.scenario.postures)
     hz = float(box.params.joint_pos[box.topology.link_index("handle_human_left"), 2])  # handle above box centre
-    every = prep.cfg.l5s1_every
+    every, dt = prep.cfg.l5s1_every, prep.cfg.dt
     for b in (1, 2):
-        for k in (3, len(out["t_l5s1"]) // 2, len(out["t_l5s1"]) - 1):
-            h = out["z_h"][b, k * every] - hz
+        for k in (3, len(out["t_l5s1"]) // 2, len(out["t_l5s1"]) - 2):
+            i = k * every
+            h = out["z_h"][b, i] - hz
             q = np.asarray(human_configuration(post, jnp.asarray(h)))
-            F = -out["force"][b, k * every]
-            ref = _pin_l5s1_with_forces(human, q, F)
+            ref = _pin_l5s1_with_forces(human, q, -out["force"][b, i])
             np.testing.assert_allclose(out["l5s1_with"][b, k], ref, rtol=1e-6, atol=1e-6)
-            # without the robot: the human alone holding the whole box (6D grasp), pinocchio N_Lambda
-            scene = prep.scenes[2]
-            full = with_load_mass(box, float(out["box_mass"][b]))
-            ps = PinocchioScene(scene, {"human": human, "load": full})
-            tau, _ = ps.solve({"human": q, "load": np.array([0, 0, h, 1, 0, 0, 0])})
-            np.testing.assert_allclose(out["l5s1_alone"][b, k], tau["human"][human.topology.dof_index("jL5S1_roty")],
-                                       rtol=1e-6, atol=1e-6)  # fmt: skip
+            # alone: the hands carry the box's weight and inertia along the same motion (acceleration by
+            # finite differences of the hand height)
+            a_z = (out["z_h"][b, i + 1] - 2 * out["z_h"][b, i] + out["z_h"][b, i - 1]) / dt**2
+            F_alone = np.zeros((2, 3))
+            F_alone[:, 2] = out["box_mass"][b] * (9.81 + a_z) / 2
+            ref = _pin_l5s1_with_forces(human, q, -F_alone)
+            np.testing.assert_allclose(out["l5s1_alone"][b, k], ref, rtol=1e-4, atol=1e-4)
 
 
 def test_feedforward_equals_coupled_statics(robot):

@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--box-mass", type=float, default=5.0, help="empty box mass (kg)")
     p.add_argument("--cycles", type=float, default=1.0, help="up/down cycles per motion")
     p.add_argument("--threshold", type=float, default=30.0, help="L5-S1 high-stress threshold (N m)")
-    p.add_argument("--k-psi", type=float, default=5.0, help="hand-height following gain (1/s)")
+    p.add_argument("--k-psi", type=float, default=10.0, help="hand-height following gain (1/s)")
     p.add_argument("--kp-scale", type=float, default=1.0)
     p.add_argument("--kd-scale", type=float, default=1.0)
     p.add_argument("--k-i", type=float, default=0.5, help="integral gain relative to the stiffness (1/s)")
@@ -41,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--population", type=int, default=8)
     p.add_argument("--generations", type=int, default=4)
     p.add_argument("--out", default="results/collab", help="output folder (JSON)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, force_x64=True)  # the posture solver and the statics run in float64
 
 
 def run(args: argparse.Namespace) -> int:
@@ -53,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
+    from ..bench._common import device_name
     from ..collab import Gains, HeightRange, motions, prepare, rollout_metrics, simulate
     from ..collab.metrics import summary
     from ..collab.sim import motion_duration
@@ -136,9 +137,55 @@ def run(args: argparse.Namespace) -> int:
                               (float(np.asarray(g)) for g in gains))),
             "sim": {k: getattr(prep.cfg, k) for k in prep.cfg.__dataclass_fields__},
             "threshold": args.threshold, "rollouts": rows, "summary": summary({k: v for k, v in m.items()}),
-            "search": search, "paper": PAPER, "plan_s": plan_s, "simulate_s": sim_s,
+            "search": search, "paper": PAPER, "plan_s": plan_s, "simulate_s": sim_s, "device": device_name(),
         }  # fmt: skip
-        name = "collab_gain_search.json" if args.optimize_gains else "collab.json"
-        (outdir / name).write_text(json.dumps(payload, indent=1))
-        console.print(f"wrote {outdir / name}")
+        name = "collab_gain_search" if args.optimize_gains else "collab"
+        (outdir / f"{name}.json").write_text(json.dumps(payload, indent=1))
+        (outdir / f"{name}.md").write_text(_markdown(payload, " ".join(["codesign collab", *_argv()])))
+        console.print(f"wrote {outdir / name}.json and .md")
     return 0
+
+
+def _argv() -> list[str]:
+    import sys
+
+    return sys.argv[2:] if len(sys.argv) > 2 else []
+
+
+def _markdown(p: dict, command: str) -> str:
+    """A results table next to the paper's figures (the paper: real ergoCub, one human, empty box 0/1/2 kg)."""
+    g = p["gains"]
+    lines = [
+        f"# Collaborative lifting: design {p['design']}, human {p['human']}",
+        "",
+        f"Reproduce: `{command}`",
+        "",
+        f"Range {p['range'][0]}-{p['range'][1]} m (planned hand heights "
+        f"{', '.join(f'{h:.3f}' for h in p['planned_hand_heights'])} m), motion to {p['top']} m, "
+        f"{p['cycles']:g} cycle(s), box {p['box_mass']} kg + payload; gains "
+        + ", ".join(f"{k} {v:.3g}" for k, v in g.items())
+        + f"; L5-S1 stress threshold {p['threshold']} N m. Simulated in MJX (float64) on {p['device']}; "
+        f"plan {p['plan_s']:.0f} s, simulation {p['simulate_s']:.0f} s (compile included).",
+        "",
+        "| speed m/s | payload kg | tracking mean m | tracking max m | L5-S1 peak alone N m | L5-S1 peak with robot N m "
+        "| L5-S1 mean alone | L5-S1 mean with | robot mean torque norm N m | paper peak alone -> with |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in p["rollouts"]:
+        ref = p["paper"]["l5s1_peak"].get(f"{r['payload']:g}")
+        lines.append(
+            f"| {r['speed']:g} | {r['payload']:g} | {r['tracking_mean']:.4f} | {r['tracking_max']:.4f} "
+            f"| {r['l5s1_peak_without']:.1f} | {r['l5s1_peak_with']:.1f} | {r['l5s1_mean_without']:.1f} "
+            f"| {r['l5s1_mean_with']:.1f} | {r['robot_torque_mean']:.1f} | {f'{ref[0]} -> {ref[1]}' if ref else ''} |"
+        )
+    s = p["summary"]
+    lines += [
+        "",
+        f"Mean tracking error {s['tracking_mean']:.4f} m (paper {p['paper']['tracking_mean']}), mean of the maxima "
+        f"{s['tracking_max']:.4f} m (paper {p['paper']['tracking_max_mean']}). Human peak L5-S1 with / without the "
+        f"robot: {s['l5s1_peak_with']:.1f} / {s['l5s1_peak_without']:.1f} N m (mean over rollouts).",
+    ]
+    if p.get("search"):
+        lines += ["", f"Gain search: best fitness {p['search']['fitness']:.4g} after {p['search']['evaluations']} "
+                  f"evaluations in {p['search']['seconds']:.0f} s."]  # fmt: skip
+    return "\n".join(lines) + "\n"

@@ -55,7 +55,7 @@ class Gains(NamedTuple):
 
     @classmethod
     def default(cls) -> Gains:
-        return cls(*(jnp.asarray(v) for v in (5.0, 1.0, 1.0, 0.5, 0.0, 1.0)))
+        return cls(*(jnp.asarray(v) for v in (10.0, 1.0, 1.0, 0.5, 0.0, 1.0)))
 
     def vector(self) -> jax.Array:
         return jnp.stack([jnp.asarray(x) for x in self], -1)

@@ -16,7 +16,7 @@ import numpy as np
 from ..kinematics import forward_kinematics, frame_jacobians
 from ..model import Model
 from ..robots.stickbot import SOLE_SIZE
-from ..statics import Scene, evaluate, lifting_scene
+from ..statics import Scene, lifting_scene
 from ..statics.evaluate import solve_assembly
 from ..statics.result import L5S1_JOINT
 from ..statics.scene import Agent, GroundContact, assemble
@@ -52,14 +52,6 @@ def human_l5s1_with_forces(scene: Scene, human: Model, q: jax.Array, forces: jax
     """Human L5-S1 flexion torque (N m) at ``q`` with forces (2, 3) on the hands (left, right)."""
     tau = torques_with_hand_wrenches(scene, human, q, HUMAN_HANDS, forces, "human")
     return tau[human.topology.dof_index(L5S1_JOINT)]
-
-
-def human_l5s1_alone(scene: Scene, human: Model, load: Model, q: jax.Array, load_height: jax.Array) -> jax.Array:
-    """Human L5-S1 torque (N m) lifting ``load`` alone at ``load_height`` (scene: ``lifting_scene(None, human,
-    load, hand_dim=6)``), the load level at (0, 0, h) as in the posture problem."""
-    one, zero = jnp.ones((), q.dtype), jnp.zeros((), q.dtype)
-    q_load = jnp.stack([zero, zero, load_height * one, one, zero, zero, zero])
-    return evaluate(scene, {"human": human, "load": load}, {"human": q, "load": q_load}).l5s1_torque
 
 
 def robot_feedforward(scene: Scene, robot: Model, q: jax.Array, hand_load: jax.Array, kin=None) -> jax.Array:

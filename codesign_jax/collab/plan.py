@@ -202,7 +202,7 @@ def human_postures(
     heights,
     *,
     key: jax.Array | None = None,
-    restarts: int = 2,
+    restarts: int = 4,
     settings: SolverSettings = SolverSettings(outer_iterations=10, inner_iterations=12),
 ) -> HumanPostures:
     """Human-only lifting postures (both hands gripping the human-side handles, 6D) at each load height.
@@ -218,7 +218,19 @@ def human_postures(
     task = _task(None, human, load, 6, LiftingWeights(robot=0.0, human=1.0, com=0.0))
     key = jax.random.PRNGKey(1) if key is None else key
     dtype = human.params.mass.dtype
-    sol = _solve_human(task, human, load, jnp.asarray(hs, dtype), jax.random.split(key, hs.size), restarts, settings)
+    keys = jax.random.split(key, hs.size)
+    sol = _solve_human(task, human, load, jnp.asarray(hs, dtype), keys, restarts, settings, None)
+    for _ in range(2):  # continuation: a height that failed restarts from its nearest converged neighbour
+        ok = np.asarray(sol.converged)
+        if ok.all() or not ok.any():
+            break
+        good = np.flatnonzero(ok)
+        nearest = good[np.argmin(np.abs(hs[:, None] - hs[good][None]), axis=1)]
+        retry = _solve_human(task, human, load, jnp.asarray(hs, dtype), keys, restarts, settings, sol.z[nearest])
+        take = jnp.asarray(~ok & np.asarray(retry.converged))
+        sol = jax.tree_util.tree_map(
+            lambda a, b, t=take: jnp.where(t.reshape((-1,) + (1,) * (a.ndim - 1)), b, a), sol, retry
+        )
     if not bool(jnp.all(sol.converged)):
         bad = hs[~np.asarray(sol.converged)]
         raise CollabError(f"human-only lifting posture did not converge at load heights {bad.tolist()} m")
@@ -226,10 +238,14 @@ def human_postures(
 
 
 @functools.partial(jax.jit, static_argnames=("task", "restarts", "settings"))
-def _solve_human(task, human, load, hs, keys, restarts, settings):
-    return jax.vmap(
-        lambda h, k: solve_postures(task, PostureData(None, human, load, h), k, restarts=restarts, settings=settings)
-    )(hs, keys)
+def _solve_human(task, human, load, hs, keys, restarts, settings, starts):
+    """All heights in one vmap; ``starts`` (G, n) warm starts or None for the nominal posture."""
+
+    def one(h, k, z0):
+        data = PostureData(None, human, load, h)
+        return solve_postures(task, data, k, restarts=restarts, settings=settings, start=z0)
+
+    return jax.vmap(one, in_axes=(0, 0, None if starts is None else 0))(hs, keys, starts)
 
 
 def human_configuration(post: HumanPostures, load_height: jax.Array) -> jax.Array:

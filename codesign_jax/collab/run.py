@@ -75,12 +75,12 @@ def prepare(
     mj, idx = sim.build_mj(robot, box, cfg)
     stack = lambda xs: jax.tree_util.tree_map(lambda *a: jnp.stack(a), *xs)  # noqa: E731
     scenario = sim.Scenario(robot, box, stack_models(list(humans)), stack(posts), stack(setups))
-    scenes = sim.make_scenes(robot, humans[0], box)
+    scenes = sim.make_scenes(robot, humans[0])
     return Prepared(scenario, sim.put_model(mj), idx, cfg, tuple(plans), heights, scenes)
 
 
-def motions(top, speed, payload, cycles=1.0, dtype=jnp.float64) -> sim.Motion:
-    """Broadcast motion parameters to one batch (validated)."""
+def motions(top, speed, payload, cycles=1.0, dtype=None) -> sim.Motion:
+    """Broadcast motion parameters to one batch (validated; default dtype: JAX's default float)."""
     arrs = np.broadcast_arrays(*(np.asarray(x, float) for x in (top, speed, payload, cycles)))
     m = sim.Motion(*(jnp.asarray(np.atleast_1d(a), dtype) for a in arrs))
     sim.check_motions(m)

@@ -3,11 +3,13 @@
 Model (built once per design from :func:`codesign_jax.walking.mjcf.build_spec`):
 the robot's soles are welded to the floor (weld equality constraints: the base
 is fixed for this instance, no contacts are simulated), the box is a free body
-welded to both robot hand frames (a rigid grasp), and the human's hands pull
+welded to both robot hands (a rigid grasp; welds on the links that carry the
+hand and sole frames, made near-hard), and the human's hands pull
 the box's human-side handles through the human arm's impedance: on each handle
 ``F = w_H + K (p_target - p) + D (v_target - v)``, with ``w_H`` the human's
 intended share of the box weight and ``p_target`` the human's hand following a
-lifting motion (up/down cosine cycles at a given peak speed). ``F`` is applied
+lifting motion (up/down cosine cycles at a given peak speed); ``K`` and ``D``
+are stiff vertically and soft horizontally. ``F`` is applied
 as an external force on the box, so the load the human carries is known
 exactly; ``-F`` acts on the human's hands for the human statics.
 
@@ -31,16 +33,14 @@ from mujoco import mjx
 from ..kinematics import forward_kinematics
 from ..model import Model
 from ..spatial import quat_to_matrix
-from ..statics import lifting_scene
-from ..statics.batch import with_load_mass
 from ..walking import batch as batch_lib
 from ..walking import mjcf
 from . import controller as ctl
-from .loads import hand_indices, human_l5s1_alone, human_l5s1_with_forces, robot_feedforward, standing_scene
+from .loads import hand_indices, human_l5s1_with_forces, robot_feedforward, standing_scene
 from .plan import SOLES, CollabError, HumanPostures, human_configuration
 
 G = 9.81
-WELDS = ("l_hand_frame", "r_hand_frame", "l_sole", "r_sole")  # body1 of each weld (body2: box, box, world, world)
+WELDS = ("l_hand", "r_hand", "l_ankle_2", "r_ankle_2")  # body1 of each weld (body2: box, box, world, world)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,7 +50,9 @@ class SimConfig:
     Attributes:
         timestep: physics step (s); substeps: physics steps per control tick.
         armature: joint rotor inertia (kg m^2).
-        human_stiffness: human arm stiffness per hand (N/m); human_damping: (N s/m).
+        human_stiffness: vertical human arm stiffness per hand (N/m); human_damping: (N s/m).
+        human_stiffness_horizontal: horizontal stiffness per hand (N/m): the human leads the
+            height and yields sideways (the robot's hands also move forward and back along its path).
         human_share: fraction of the box weight the human means to hold (the robot's
             feed-forward takes the rest).
         l5s1_every: human statics evaluated every this many control ticks.
@@ -60,8 +62,9 @@ class SimConfig:
     timestep: float = 0.002
     substeps: int = 5
     armature: float = 0.05
-    human_stiffness: float = 1500.0
-    human_damping: float = 80.0
+    human_stiffness: float = 500.0
+    human_damping: float = 50.0
+    human_stiffness_horizontal: float = 100.0
     human_share: float = 0.5
     l5s1_every: int = 5
     solver_iterations: int = 4
@@ -73,8 +76,10 @@ class SimConfig:
                 raise CollabError(f"SimConfig.{k} must be positive, got {getattr(self, k)}")
         if self.substeps < 1 or self.l5s1_every < 1:
             raise CollabError("SimConfig.substeps and l5s1_every must be >= 1")
-        if not 0.0 <= self.human_share <= 1.0 or self.human_damping < 0:
-            raise CollabError("SimConfig.human_share must be in [0, 1] and human_damping >= 0")
+        if not 0.0 <= self.human_share <= 1.0 or self.human_damping < 0 or self.human_stiffness_horizontal < 0:
+            raise CollabError(
+                "SimConfig.human_share must be in [0, 1]; human_damping and human_stiffness_horizontal >= 0"
+            )
 
     @property
     def dt(self) -> float:
@@ -138,14 +143,18 @@ def build_mj(robot: Model, box: Model, cfg: SimConfig = SimConfig()) -> tuple[mu
     g.contype = g.conaffinity = 0
     for name in WELDS:
         kw = dict(name2="box") if "hand" in name else {}
-        spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name1=name, **kw)
+        eq = spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name1=name, **kw)
+        # near-hard welds: with MuJoCo's default softness (solimp 0.9, timeconst 0.02 s) the feet and the
+        # grasp carry only a few N at first and the robot sags by centimetres under its own weight
+        eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2.0]
+        eq.solref = [2 * cfg.timestep, 1.0]
     mj = spec.compile()
     lay = mjcf.layout(robot, mj)
     bid = lambda n: int(mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, n))  # noqa: E731
     jid = int(mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_JOINT, "box_root"))
     idx = Indices(
         qpos_joint=lay.qpos_joint, qvel_joint=lay.qvel_joint, actuator_joint=lay.actuator_joint,
-        box_qpos=int(mj.jnt_qposadr[jid]), box_body=bid("box"), hand_bodies=(bid(WELDS[0]), bid(WELDS[1])),
+        box_qpos=int(mj.jnt_qposadr[jid]), box_body=bid("box"), hand_bodies=(bid("l_hand_frame"), bid("r_hand_frame")),
     )  # fmt: skip
     return mj, idx
 
@@ -172,7 +181,7 @@ class Scenario(NamedTuple):
     robot: Model
     box: Model
     humans: Model  # stacked (H,)
-    postures: HumanPostures  # stacked (H,)
+    postures: HumanPostures  # stacked (H,): the human's lifting postures on a grid of load heights
     setups: ctl.RobotSetup  # stacked (H,) plan of the robot with each human
 
 
@@ -190,7 +199,7 @@ def _rollout(sc: Scenario, mx: mjx.Model, hidx, gains: ctl.Gains, motion: Motion
     dtype = setup.s1.dtype
     qj, vj, aj = (np.asarray(x) for x in (idx.qpos_joint, idx.qvel_joint, idx.actuator_joint))
     hands = hand_indices(robot)
-    rscene, hscene, ascene = scenes
+    rscene, hscene = scenes
     ds = setup.s2 - setup.s1
     # initial state: psi at the low end of the used range, the box level in the robot's hands
     psi0 = jnp.asarray(gains.psi_lo, dtype)
@@ -224,9 +233,14 @@ def _rollout(sc: Scenario, mx: mjx.Model, hidx, gains: ctl.Gains, motion: Motion
         vz = jnp.where(on, sgn * amp * omega * jnp.sin(omega * t), 0.0)
         return dz, vz
 
+    def target_acceleration(t):
+        return jnp.where(t < t_end, sgn * amp * omega**2 * jnp.cos(omega * t), 0.0)
+
     p_h0 = p_box + off[2:]  # (2, 3) human handles at the start
     w_h = cfg.human_share * m_box * G / 2
-    K, D = cfg.human_stiffness, cfg.human_damping
+    # per-axis stiffness (x, y horizontal; z vertical) and damping (the damping scales with it)
+    K = jnp.asarray([cfg.human_stiffness_horizontal] * 2 + [cfg.human_stiffness], dtype)
+    D = cfg.human_damping * jnp.sqrt(K / cfg.human_stiffness)
 
     def human_force(d, t, prev):
         bpos, R = d.qpos[bq : bq + 3], quat_to_matrix(d.qpos[bq + 3 : bq + 7])
@@ -278,22 +292,25 @@ def _rollout(sc: Scenario, mx: mjx.Model, hidx, gains: ctl.Gains, motion: Motion
 
     state0 = ctl.ControlState(psi0, jnp.zeros_like(setup.s1))
     (_, _, _, bad), rec = jax.lax.scan(tick, (d, state0, p_h0, jnp.zeros((), bool)), jnp.arange(n_ticks, dtype=dtype))
-    # human statics along the motion (every l5s1_every ticks): posture at the human's hand height
+    # Human statics along the motion (every l5s1_every ticks), at the human's posture for the hand height:
+    # with the robot the hands carry the simulated forces; alone they carry the whole box moving along the
+    # same motion, m (g + a_z) / 2 per hand. Same posture, same contacts: only the load sharing differs.
     sub = slice(0, n_ticks, cfg.l5s1_every)
     load_h = rec["z_h"][sub] - off[2, 2]
-    full = with_load_mass(sc.box, m_box)
+    t_sub = jnp.arange(n_ticks, dtype=dtype)[sub] * cfg.dt
 
-    def l5(h, F):
+    def l5(h, F, t):
         q = human_configuration(post, h)
-        return human_l5s1_with_forces(hscene, human, q, -F), human_l5s1_alone(ascene, human, full, q, h)
+        F_alone = jnp.zeros((2, 3), dtype).at[:, 2].set(m_box * (G + target_acceleration(t)) / 2)
+        return human_l5s1_with_forces(hscene, human, q, -F), human_l5s1_with_forces(hscene, human, q, -F_alone)
 
-    with_r, alone = jax.vmap(l5)(load_h, rec["force"][sub])
+    with_r, alone = jax.vmap(l5)(load_h, rec["force"][sub], t_sub)
     return dict(**rec, l5s1_with=with_r, l5s1_alone=alone, nonfinite=bad, box_mass=m_box)
 
 
-def make_scenes(robot: Model, human: Model, box: Model) -> tuple:
-    """Static scenes (host side, concrete models): robot standing, human standing, human lifting the box alone."""
-    return standing_scene(robot, "robot"), standing_scene(human, "human"), lifting_scene(None, human, box, hand_dim=6)
+def make_scenes(robot: Model, human: Model) -> tuple:
+    """Static scenes (host side, concrete models): the robot standing, the human standing."""
+    return standing_scene(robot, "robot"), standing_scene(human, "human")
 
 
 @functools.lru_cache(maxsize=8)
