@@ -43,7 +43,3 @@ def design_space(robot):
 
     return stickbot_design_space(robot)
 
-
-# Known failures, named: the collaboration instance (issue 9) is not finished; its end-point
-# posture plan can fail to converge with the current posture solver. Marked non-strict so a
-# passing run reports XPASS.
