@@ -49,8 +49,9 @@ def test_psi_in_range_and_robot_stops_above_it(setup):
     above = out["z_h"][2] > top + 0.05
     assert above.sum() > 10, "the fast motion must leave the range"
     assert np.all(psi[2][above] == 1.0)
-    # the robot's hands stay at the range's top while the human goes higher
-    assert np.all(out["z_r"][2][above] < top + 0.02)
+    # the robot's hands stay near the range's top while the human goes higher (the reference stops; the
+    # joint PD yields a few cm to the human pulling up with up to K * 0.17 m, about 85 N per hand)
+    assert np.all(out["z_r"][2][above] < top + 0.05)
     assert np.max(out["z_h"][2] - out["z_r"][2]) > 0.08
 
 

@@ -3,9 +3,12 @@
 Both ends are solved together as one posture problem of the project's solver
 (:mod:`codesign_jax.tasks.lifting`): at each end load height the robot (and,
 when given, the human) stands with its feet flat and its hands on the box
-handles, and the weighted torque cost is minimized; an extra constraint ties
+handles, and the weighted torque cost is minimized; extra constraints tie
 the robot's soles to the same ground pose at both heights, because the feet
-stay put during the collaboration (the simulation welds them to the floor).
+stay put during the collaboration (the simulation welds them to the floor),
+and keep each robot hand's orientation the same at both heights, because the
+grasp is rigid (the simulation welds the box to the hands: a grasp that turned
+between the ends would twist the box against the arms along the path).
 
 The human's own postures along the motion come from the human-only problem
 (the human lifting the box alone, both hands gripping its handles) solved on a
@@ -76,17 +79,21 @@ def _two_end_problem(task, data_lo: PostureData, data_hi: PostureData):
     robot = data_lo.robot
     soles = np.asarray([robot.topology.link_index(f) for f in SOLES])
 
-    def sole_pose(z, height):
+    hands = np.asarray([robot.topology.link_index(h) for h in task.hands["robot"]])
+
+    def sole_and_grasp(z, height):
         kin = forward_kinematics(robot, task.configurations(z, height)["robot"])
-        return kin.p[soles, :2], kin.R[soles][:, :2, 0]  # ground position and heading of each sole
+        # ground position and heading of each sole; the hands' orientation (the load is level and unrotated
+        # at both ends, so this is the grasp relative to the load: the simulation welds it)
+        return kin.p[soles, :2], kin.R[soles][:, :2, 0], kin.R[hands][:, :, :2]
 
     def fun(zz, data):
         lo, hi = data
         r1, c1 = task.residual_and_constraint(zz[:n], lo)
         r2, c2 = task.residual_and_constraint(zz[n:], hi)
-        p1, h1 = sole_pose(zz[:n], lo.height)
-        p2, h2 = sole_pose(zz[n:], hi.height)
-        link = jnp.concatenate([(p1 - p2).reshape(-1), (h1 - h2).reshape(-1)])
+        p1, h1, g1 = sole_and_grasp(zz[:n], lo.height)
+        p2, h2, g2 = sole_and_grasp(zz[n:], hi.height)
+        link = jnp.concatenate([(p1 - p2).reshape(-1), (h1 - h2).reshape(-1), (g1 - g2).reshape(-1)])
         return jnp.concatenate([r1, r2]), jnp.concatenate([c1, c2, link])
 
     return fun
