@@ -124,6 +124,10 @@ def reference_timing(count: int, seed: int = 0) -> dict | None:
 def main(args) -> dict:
     quick = bool(getattr(args, "quick", False))
     batches = QUICK_BATCHES if quick else BATCHES
+    # e.g. CODESIGN_BENCH_DTYPES=float32 CODESIGN_BENCH_SIZES=1,4096,65536: a shorter run on a time budget
+    dtypes = tuple(os.environ.get("CODESIGN_BENCH_DTYPES", ",".join(DTYPES)).split(","))
+    if os.environ.get("CODESIGN_BENCH_SIZES"):
+        batches = tuple(int(v) for v in os.environ["CODESIGN_BENCH_SIZES"].split(","))
     max_batch = getattr(args, "max_batch", None)
     if max_batch:
         batches = tuple(b for b in batches if b <= max_batch) or (max_batch,)
@@ -133,7 +137,7 @@ def main(args) -> dict:
     accuracy = {}
     n_acc = 64
     tau_fast = {}
-    for dtype in DTYPES:
+    for dtype in dtypes:
         with precision(dtype):
             scene, models, space, designs, qs = paper_inputs(np.dtype(dtype), n_acc, seed=1)
             out = batched_function(scene, space, "fast")(designs, models["human"], models["load"], qs)[0]

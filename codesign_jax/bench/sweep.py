@@ -10,6 +10,7 @@ is skipped with a note.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import time
@@ -118,6 +119,8 @@ def main(args) -> None:
             grid = [(1, 1, n), (4, 1, n), (4, 8, n)] if quick else [(1, 1, n), (4, 1, n), (1, 8, n), (4, 8, n)]
             if not quick and jax.default_backend() != "cpu":
                 grid.append((4, 8, 8 * n))  # scaling with candidates on an accelerator
+            if os.environ.get("CODESIGN_BENCH_LIFTING"):  # e.g. "4x8x4096,1x1x256": heights x humans x candidates
+                grid = [tuple(int(v) for v in g.split("x")) for g in os.environ["CODESIGN_BENCH_LIFTING"].split(",")]
             out = getattr(args, "out", "results/bench")
             lchunk = 256 if jax.default_backend() == "cpu" else 2048  # candidates per chunk
             for n_heights, n_humans, n in grid:
