@@ -156,6 +156,12 @@ def test_bad_inputs(setup, robot):
         simulate(prep, Gains(5.0, -1.0, 1.0, 0.5, 0.0, 1.0), motions(1.0, 0.1, 0.0), duration=0.1)
     with pytest.raises(CollabError, match="speed"):
         motions(1.0, 0.0, 0.0)
+    from codesign_jax.collab.optimize import GainBounds
+
+    lo, hi = GainBounds().arrays()  # the defaults are a valid search box
+    assert np.all(lo < hi)
+    with pytest.raises(CollabError, match="psi_lo's upper bound"):
+        GainBounds(upper=(20.0, 3.0, 3.0, 2.0, 0.5, 1.0)).arrays()
     with pytest.raises(CollabError, match="human_index"):
         simulate(prep, Gains.default(), motions(1.0, 0.1, 0.0), human_index=[3], duration=0.1)
     # a range far above the robot's reach: the posture solver does not converge (same compiled solver)

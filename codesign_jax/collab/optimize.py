@@ -7,7 +7,7 @@ searched inside the planned one, so no posture problem is solved per
 candidate). Fitness: the mean over humans x motions of the weighted objective
 (:class:`~codesign_jax.collab.metrics.ObjectiveWeights`), minimized with the
 project's :func:`~codesign_jax.optim.genetic_search`. The default bounds keep
-``psi_lo <= 0.5 <= psi_hi``; a narrow range stops the robot early, which the
+``psi_lo <= 0.4 < 0.5 <= psi_hi``; a narrow range stops the robot early, which the
 tracking term penalizes.
 """
 
@@ -31,7 +31,7 @@ class GainBounds:
     """Search box of the genes, in GAIN_NAMES order."""
 
     lower: tuple[float, ...] = (0.5, 0.3, 0.3, 0.0, 0.0, 0.5)
-    upper: tuple[float, ...] = (20.0, 3.0, 3.0, 2.0, 0.5, 1.0)
+    upper: tuple[float, ...] = (20.0, 3.0, 3.0, 2.0, 0.4, 1.0)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.lower, float), np.asarray(self.upper, float)
@@ -39,7 +39,8 @@ class GainBounds:
             raise CollabError(f"gain bounds need {len(ctl.GAIN_NAMES)} values ({', '.join(ctl.GAIN_NAMES)})")
         if np.any(lo[:3] <= 0) or lo[3] < 0 or lo[4] < 0 or hi[5] > 1 or np.any(lo > hi) or hi[4] >= lo[5]:
             raise CollabError(
-                f"gain bounds must keep k_psi, kp_scale, kd_scale > 0, k_i >= 0, 0 <= psi_lo < psi_hi <= 1: {lo}, {hi}"
+                "gain bounds must keep k_psi, kp_scale, kd_scale > 0, k_i >= 0, 0 <= psi_lo and psi_hi <= 1, "
+                f"lower <= upper, and psi_lo's upper bound below psi_hi's lower bound: {lo}, {hi}"
             )
         return lo, hi
 
