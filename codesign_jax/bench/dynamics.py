@@ -378,7 +378,9 @@ def markdown(payloads: Sequence[dict]) -> str:
             )
         for name, ref in pl["pinocchio"].items():
             if "loop" not in ref:
-                lines.append(f"\npinocchio {name}: {ref.get('unavailable', 'not measured')}; see the CPU table for the reference.")
+                lines.append(
+                    f"\npinocchio {name}: {ref.get('unavailable', 'not measured')}; see the CPU table for the reference."
+                )
                 continue
             loop = ", ".join(f"{k} {_rate(v)}" for k, v in ref["loop"].items())
             par = ", ".join(f"{k} {_rate(v)}" for k, v in ref["batched"].items())
