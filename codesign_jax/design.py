@@ -83,7 +83,9 @@ class DesignSpace:
             raise DesignError(f"duplicate design parameter names: {names}")
         for g in self.groups:
             if not (0 < g.lower <= g.default <= g.upper):
-                raise DesignError(f"design parameter '{g.name}': bounds must satisfy 0 < lower <= default <= upper, got lower={g.lower}, default={g.default}, upper={g.upper}")
+                raise DesignError(
+                    f"design parameter '{g.name}': bounds must satisfy 0 < lower <= default <= upper, got lower={g.lower}, default={g.default}, upper={g.upper}"
+                )
         lo, hi = density_bounds
         if not 0 < lo <= 1.0 <= hi:
             raise DesignError(f"density bounds must satisfy 0 < low <= 1 <= high, got {density_bounds}")
@@ -102,7 +104,9 @@ class DesignSpace:
                 seen[ln] = g.name
                 i = topo.link_index(ln)
                 if topo.visual_shapes[i] not in ("box", "cylinder", "sphere"):
-                    raise DesignError(f"design parameter '{g.name}': link '{ln}' has visual '{topo.visual_shapes[i]}', but only box, cylinder or sphere links can be scaled")
+                    raise DesignError(
+                        f"design parameter '{g.name}': link '{ln}' has visual '{topo.visual_shapes[i]}', but only box, cylinder or sphere links can be scaled"
+                    )
                 scaled.append(i)
                 group_of.append(gi)
         unknown_anchor = set(anchors) - set(seen)
@@ -113,8 +117,12 @@ class DesignSpace:
         self._shape = tuple(topo.visual_shapes[i] for i in scaled)
 
         u = np.stack([p["visual_rot"][i][:, 2] for i in scaled])  # principal axis in the link frame
-        length0 = np.array([float(shapes.principal_length(s, jnp.asarray(p["visual_size"][i]))) for s, i in zip(self._shape, scaled)])
-        vol0 = np.array([float(shapes.volume(s, jnp.asarray(p["visual_size"][i]))) for s, i in zip(self._shape, scaled)])
+        length0 = np.array(
+            [float(shapes.principal_length(s, jnp.asarray(p["visual_size"][i]))) for s, i in zip(self._shape, scaled)]
+        )
+        vol0 = np.array(
+            [float(shapes.volume(s, jnp.asarray(p["visual_size"][i]))) for s, i in zip(self._shape, scaled)]
+        )
         if np.any(vol0 <= 0):
             bad = [topo.link_names[i] for i, v in zip(scaled, vol0) if v <= 0]
             raise DesignError(f"scaled links with zero-volume visuals: {bad}")
@@ -190,8 +198,12 @@ class DesignSpace:
         groups = []
         for g, a, b in zip(self.groups, lo, hi):
             if not 0 < a <= b:
-                raise DesignError(f"design parameter '{g.name}': bounds must satisfy 0 < lower <= upper, got [{a}, {b}]")
-            groups.append(dataclasses.replace(g, lower=float(a), upper=float(b), default=float(np.clip(g.default, a, b))))
+                raise DesignError(
+                    f"design parameter '{g.name}': bounds must satisfy 0 < lower <= upper, got [{a}, {b}]"
+                )
+            groups.append(
+                dataclasses.replace(g, lower=float(a), upper=float(b), default=float(np.clip(g.default, a, b)))
+            )
         new = object.__new__(DesignSpace)
         new.__dict__.update(self.__dict__)
         new.groups = tuple(groups)
@@ -216,14 +228,20 @@ class DesignSpace:
         """
         arr = np.asarray(pi, dtype=float)
         if arr.shape[-1:] != (self.size,):
-            raise DesignError(f"design vector has shape {arr.shape}, expected (..., {self.size}) for parameters {self.names}")
+            raise DesignError(
+                f"design vector has shape {arr.shape}, expected (..., {self.size}) for parameters {self.names}"
+            )
         flat = arr.reshape(-1, self.size)
         for j, name in enumerate(self.names):
             col = flat[:, j]
             if not np.all(np.isfinite(col)) or np.any(col <= 0):
-                raise DesignError(f"design parameter '{name}' must be positive and finite, got {col[~(np.isfinite(col) & (col > 0))][:3]}")
+                raise DesignError(
+                    f"design parameter '{name}' must be positive and finite, got {col[~(np.isfinite(col) & (col > 0))][:3]}"
+                )
             if check_bounds and (np.any(col < self.lower[j] - 1e-12) or np.any(col > self.upper[j] + 1e-12)):
-                raise DesignError(f"design parameter '{name}' outside its bounds [{self.lower[j]}, {self.upper[j]}]: {col[(col < self.lower[j]) | (col > self.upper[j])][:3]}")
+                raise DesignError(
+                    f"design parameter '{name}' outside its bounds [{self.lower[j]}, {self.upper[j]}]: {col[(col < self.lower[j]) | (col > self.upper[j])][:3]}"
+                )
         return arr
 
     # ---- applying a design -----------------------------------------------------

@@ -243,7 +243,9 @@ def mass_matrix(model: Model, q: jax.Array) -> jax.Array:
     return mass_matrix_from_kinematics(model, forward_kinematics(model, q))
 
 
-def inverse_dynamics_from_kinematics(model: Model, kin: Kinematics, nu: jax.Array, nu_dot: jax.Array, gravity=None) -> jax.Array:
+def inverse_dynamics_from_kinematics(
+    model: Model, kin: Kinematics, nu: jax.Array, nu_dot: jax.Array, gravity=None
+) -> jax.Array:
     """Recursive Newton-Euler inverse dynamics ``M nu_dot + h(q, nu)`` (nv,)."""
     topo = model.topology
     A = topo.ancestors

@@ -44,7 +44,7 @@ class Kinematics(NamedTuple):
     s: jax.Array
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _level_plan(topo: Topology):
     """Static index arrays for level-by-level composition."""
     levels = topo.levels

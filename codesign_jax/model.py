@@ -67,14 +67,20 @@ class Topology:
         n = len(self.link_names)
         for field in ("parents", "joint_names", "joint_types", "joint_axes", "visual_shapes"):
             if len(getattr(self, field)) != n:
-                raise ModelError(f"topology '{self.name}': {field} has {len(getattr(self, field))} entries, expected {n}")
+                raise ModelError(
+                    f"topology '{self.name}': {field} has {len(getattr(self, field))} entries, expected {n}"
+                )
         if n == 0 or self.parents[0] != -1 or self.joint_types[0] != "root":
             raise ModelError(f"topology '{self.name}': link 0 must be the base (parent -1, joint type 'root')")
         for i in range(1, n):
             if not 0 <= self.parents[i] < i:
-                raise ModelError(f"topology '{self.name}': link '{self.link_names[i]}' has parent index {self.parents[i]}; links must be in topological order")
+                raise ModelError(
+                    f"topology '{self.name}': link '{self.link_names[i]}' has parent index {self.parents[i]}; links must be in topological order"
+                )
             if self.joint_types[i] not in JOINT_TYPES[1:]:
-                raise ModelError(f"topology '{self.name}': joint '{self.joint_names[i]}' has unknown type '{self.joint_types[i]}'")
+                raise ModelError(
+                    f"topology '{self.name}': joint '{self.joint_names[i]}' has unknown type '{self.joint_types[i]}'"
+                )
         for s in self.visual_shapes:
             if s not in SHAPES:
                 raise ModelError(f"topology '{self.name}': unknown visual shape '{s}'")
@@ -266,7 +272,11 @@ class Model:
         """Raise ModelError when ``q`` does not have the model's configuration size."""
         nq = self.topology.nq
         if np.shape(q)[-1:] != (nq,):
-            raise ModelError(f"model '{self.name}': configuration has shape {np.shape(q)}, expected (..., {nq}) = 7 base + {self.topology.num_dofs} joints" if self.topology.floating_base else f"model '{self.name}': configuration has shape {np.shape(q)}, expected (..., {nq})")
+            raise ModelError(
+                f"model '{self.name}': configuration has shape {np.shape(q)}, expected (..., {nq}) = 7 base + {self.topology.num_dofs} joints"
+                if self.topology.floating_base
+                else f"model '{self.name}': configuration has shape {np.shape(q)}, expected (..., {nq})"
+            )
 
 
 def make_params(
@@ -317,7 +327,9 @@ def stack_models(models: Sequence[Model]) -> Model:
     topo = models[0].topology
     for m in models[1:]:
         if m.topology != topo:
-            diff = [f.name for f in dataclasses.fields(Topology) if getattr(m.topology, f.name) != getattr(topo, f.name)]
+            diff = [
+                f.name for f in dataclasses.fields(Topology) if getattr(m.topology, f.name) != getattr(topo, f.name)
+            ]
             raise ModelError(f"cannot stack model '{m.name}' with '{topo.name}': topologies differ in {diff}")
     params = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[m.params for m in models])
     return Model(topo, params)
@@ -354,7 +366,9 @@ def reduce_model(model: Model, joints: Sequence[str], locked: dict[str, float] |
     movable = set(topo.dof_names)
     unknown = [j for j in list(joints) + list(locked) if j not in movable]
     if unknown:
-        raise ModelError(f"model '{topo.name}': joint list names joints it does not have (or that are fixed): {unknown}")
+        raise ModelError(
+            f"model '{topo.name}': joint list names joints it does not have (or that are fixed): {unknown}"
+        )
     both = set(joints) & set(locked)
     if both:
         raise ModelError(f"model '{topo.name}': joints both kept and locked: {sorted(both)}")
@@ -432,7 +446,9 @@ def set_fixed_base(model: Model, fixed: bool = True) -> Model:
     return Model(dataclasses.replace(model.topology, floating_base=not fixed), model.params)
 
 
-def configuration(model: Model, base_pos=None, base_quat=None, joints: dict[str, float] | None = None, dtype=None) -> jax.Array:
+def configuration(
+    model: Model, base_pos=None, base_quat=None, joints: dict[str, float] | None = None, dtype=None
+) -> jax.Array:
     """Build ``q`` from a base pose and a {joint name: value} dict (others 0)."""
     topo = model.topology
     q = np.array(model.neutral(dtype), dtype=float)

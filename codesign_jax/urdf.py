@@ -95,7 +95,9 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
         if not jname:
             raise URDFError("a <joint> has no name")
         if jtype not in _SUPPORTED_JOINTS:
-            raise URDFError(f"joint '{jname}' has unsupported type '{jtype}' (supported: {', '.join(_SUPPORTED_JOINTS)})")
+            raise URDFError(
+                f"joint '{jname}' has unsupported type '{jtype}' (supported: {', '.join(_SUPPORTED_JOINTS)})"
+            )
         pe, ce = je.find("parent"), je.find("child")
         if pe is None or ce is None:
             raise URDFError(f"joint '{jname}' needs <parent> and <child>")
@@ -144,8 +146,13 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
             iel = ie.find("inertia")
             I = np.zeros((3, 3))
             if iel is not None:
-                g = {k: _attr_float(iel, k, f"link '{lname}' inertia", 0.0) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-                I = np.array([[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]])
+                g = {
+                    k: _attr_float(iel, k, f"link '{lname}' inertia", 0.0)
+                    for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+                }
+                I = np.array(
+                    [[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]]
+                )
             mass[i], com[i], inertia[i] = m, xyz, R @ I @ R.T
         shape = "none"
         ve = le.find("visual")
@@ -256,7 +263,16 @@ def write_urdf(model: Model, path: str | os.PathLike | None = None) -> str:
         ET.SubElement(ie, "origin", xyz=_fmt(p["com"][i]), rpy="0.0 0.0 0.0")
         ET.SubElement(ie, "mass", value=repr(float(p["mass"][i])))
         I = p["inertia"][i]
-        ET.SubElement(ie, "inertia", ixx=repr(float(I[0, 0])), ixy=repr(float(I[0, 1])), ixz=repr(float(I[0, 2])), iyy=repr(float(I[1, 1])), iyz=repr(float(I[1, 2])), izz=repr(float(I[2, 2])))
+        ET.SubElement(
+            ie,
+            "inertia",
+            ixx=repr(float(I[0, 0])),
+            ixy=repr(float(I[0, 1])),
+            ixz=repr(float(I[0, 2])),
+            iyy=repr(float(I[1, 1])),
+            iyz=repr(float(I[1, 2])),
+            izz=repr(float(I[2, 2])),
+        )
         shape = topo.visual_shapes[i]
         if shape != "none":
             for tag in ("visual", "collision"):

@@ -42,4 +42,3 @@ def design_space(robot):
     from codesign_jax.robots import stickbot_design_space
 
     return stickbot_design_space(robot)
-

@@ -137,8 +137,12 @@ def test_genetic_monotone_reproducible_and_improving():
 
 def test_hybrid_refinement_never_worse():
     lo, hi = -np.ones(3) * 3, np.ones(3) * 3
-    ga = genetic_search(_rastrigin_jit, lo, hi, GeneticSettings(population=16, generations=5, seed=0, crossover="blend"))
-    refined = adam_minimize(lambda x: _rastrigin(x), jnp.asarray(ga.best), lo, hi, AdamSettings(steps=100, learning_rate=0.01))
+    ga = genetic_search(
+        _rastrigin_jit, lo, hi, GeneticSettings(population=16, generations=5, seed=0, crossover="blend")
+    )
+    refined = adam_minimize(
+        lambda x: _rastrigin(x), jnp.asarray(ga.best), lo, hi, AdamSettings(steps=100, learning_rate=0.01)
+    )
     assert float(refined.value) <= ga.best_fitness + 1e-12
 
 

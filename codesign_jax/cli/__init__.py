@@ -31,7 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="codesign", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--x64", action="store_true", help="compute in float64 (default: float32 unless a command says otherwise)")
+    parser.add_argument(
+        "--x64", action="store_true", help="compute in float64 (default: float32 unless a command says otherwise)"
+    )
     sub = parser.add_subparsers(dest="command", metavar="<command>")
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
         if info.name.startswith("_"):

@@ -34,6 +34,7 @@ VELOCITY = 120.0  # rad/s
 
 # (link, parent, joint, type, axis, joint xyz, joint rpy, lower, upper, mass,
 #  visual shape, visual size, visual xyz, visual rpy); CoM = visual centre.
+# fmt: off
 _LINKS = (
     ('root_link', None, '', 'root', X, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None, None, 2.67135, 'box', (0.093, 0.095, 0.142), (0.0, 0.0, 0.0), (0.0, 0.0, -1.5707963267948966)),
     ('torso_1', 'root_link', 'torso_roll', 'revolute', (-1.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), -0.4014257279586958, 0.4014257279586958, 1.81255, 'box', (0.081, 0.124, 0.1505), (0.0, 0.0, 0.075), (0.0, 0.0, -1.5707963267948966)),
@@ -91,7 +92,8 @@ PAPER_JOINTS = (
     "r_shoulder_pitch", "r_shoulder_roll", "r_shoulder_yaw", "r_elbow", "r_wrist_prosup",
     "l_hip_pitch", "l_hip_roll", "l_hip_yaw", "l_knee", "l_ankle_pitch", "l_ankle_roll",
     "r_hip_pitch", "r_hip_roll", "r_hip_yaw", "r_knee", "r_ankle_pitch", "r_ankle_roll",
-)  # fmt: skip
+)
+# fmt: on
 
 #: The paper's 8 symmetric length multipliers, in design-vector order.
 PAPER_DESIGN_GROUPS = (
@@ -118,7 +120,7 @@ def _full_robot(dtype_name: str) -> Model:
     mass, inertia = np.zeros(L), np.zeros((L, 3, 3))
     vsize, vpos, vrot = np.zeros((L, 3)), np.zeros((L, 3)), np.zeros((L, 3, 3))
     lower, upper = [], []
-    for i, (name, parent, joint, jtype, axis, jxyz, jrpy, lo, hi, m, shape, size, vxyz, vrpy) in enumerate(_LINKS):
+    for i, (_name, parent, joint, jtype, axis, jxyz, jrpy, lo, hi, m, shape, size, vxyz, vrpy) in enumerate(_LINKS):
         parents.append(-1 if parent is None else index[parent])
         jnames.append(joint)
         jtypes.append(jtype)
