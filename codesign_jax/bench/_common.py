@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import platform
 import statistics
 import time
@@ -10,6 +11,21 @@ from collections.abc import Callable
 from pathlib import Path
 
 import jax
+
+
+def reference_dir(args=None) -> Path:
+    """``--reference-dir``, else ``$CODESIGN_REFERENCE_DIR``, else ``../shared/reference``."""
+    given = getattr(args, "reference_dir", None)
+    return Path(given or os.environ.get("CODESIGN_REFERENCE_DIR") or Path("..") / "shared" / "reference")
+
+
+def env_sizes(default):
+    """Batch sizes from ``$CODESIGN_BENCH_SIZES`` (comma-separated, e.g. "1024"), else ``default``.
+
+    For a shorter run on a time budget; the benchmark's list stays the default.
+    """
+    text = os.environ.get("CODESIGN_BENCH_SIZES")
+    return type(default)(int(v) for v in text.split(",")) if text else default
 
 
 def device_name() -> str:

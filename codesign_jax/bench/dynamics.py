@@ -47,12 +47,6 @@ def precision(dtype: str):
         jax.config.update("jax_enable_x64", old)
 
 
-def reference_dir(args=None) -> Path:
-    """``--reference-dir``, else ``$CODESIGN_REFERENCE_DIR``, else ``../shared/reference``."""
-    given = getattr(args, "reference_dir", None)
-    return Path(given or os.environ.get("CODESIGN_REFERENCE_DIR") or Path("..") / "shared" / "reference")
-
-
 # ---- models and inputs ------------------------------------------------------------------
 
 
@@ -252,7 +246,7 @@ def run(
 
     ``points`` restricts the run to these (case, quantity, dtype) triples.
     """
-    ref = reference_dir() if ref is None else Path(ref)
+    ref = _common.reference_dir() if ref is None else Path(ref)
     rng = np.random.default_rng(0)
     records, reference, skipped_cases = [], {}, {}
     for case in cases:
@@ -411,7 +405,7 @@ def main(args) -> None:
         batches = tuple(b for b in batches if b <= args.max_batch) or (args.max_batch,)
     kw = {"repeats": 3, "min_time": 0.05} if args.quick else {}
     load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    payload = run(batches=batches, ref=reference_dir(args), **kw)
+    payload = run(batches=batches, ref=_common.reference_dir(args), **kw)
     # Other processes on the machine slow both sides; record how busy it was.
     payload["load_average_1min"] = {
         "before": load_before,

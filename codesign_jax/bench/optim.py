@@ -88,12 +88,6 @@ def _clock() -> _CompileClock:
     return _CLOCK
 
 
-def reference_dir(args=None) -> Path:
-    """``--reference-dir``, else ``$CODESIGN_REFERENCE_DIR``, else ``../shared/reference``."""
-    given = getattr(args, "reference_dir", None)
-    return Path(given or os.environ.get("CODESIGN_REFERENCE_DIR") or Path("..") / "shared" / "reference")
-
-
 def humans_for(ref: Path):
     """(stacked humans, names, source, subject-04 model): reference subjects or generated equivalents."""
     from ..model import index_model
@@ -358,7 +352,7 @@ def main(args) -> dict:
     kind = "cpu" if jax.devices()[0].platform == "cpu" else "gpu"
     load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     t_start = time.perf_counter()
-    humans, names, source, subject = humans_for(reference_dir(args))
+    humans, names, source, subject = humans_for(_common.reference_dir(args))
     ref_heights = QUICK_REFERENCE_HEIGHTS if quick else REFERENCE_HEIGHTS
     heights = ref_heights if quick else DEFAULT_HEIGHTS
     payload: dict = {"quick": quick, "humans_source": source, "restarts": RESTARTS, "hardware": None, "genetic": None}

@@ -126,8 +126,7 @@ def main(args) -> dict:
     batches = QUICK_BATCHES if quick else BATCHES
     # e.g. CODESIGN_BENCH_DTYPES=float32 CODESIGN_BENCH_SIZES=1,4096,65536: a shorter run on a time budget
     dtypes = tuple(os.environ.get("CODESIGN_BENCH_DTYPES", ",".join(DTYPES)).split(","))
-    if os.environ.get("CODESIGN_BENCH_SIZES"):
-        batches = tuple(int(v) for v in os.environ["CODESIGN_BENCH_SIZES"].split(","))
+    batches = _common.env_sizes(batches)
     max_batch = getattr(args, "max_batch", None)
     if max_batch:
         batches = tuple(b for b in batches if b <= max_batch) or (max_batch,)

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._common import block, time_compile_and_run, write_json
+from ._common import block, env_sizes, time_compile_and_run, write_json
 
 
 def _designs(ds, n: int, seed: int = 0) -> np.ndarray:
@@ -49,8 +49,7 @@ def main(args) -> None:
     cfg = rollout.WalkConfig()
     sim_time = 2.0 if args.quick else 10.0
     sizes = [2, 8] if args.quick else [64, 256, 1024, 4096]
-    if os.environ.get("CODESIGN_BENCH_SIZES"):  # e.g. "1024": time only these batch sizes
-        sizes = [int(v) for v in os.environ["CODESIGN_BENCH_SIZES"].split(",")]
+    sizes = env_sizes(sizes)  # e.g. CODESIGN_BENCH_SIZES=1024: time only these batch sizes
     if args.max_batch:
         sizes = [n for n in sizes if n <= args.max_batch] or [args.max_batch]
     dt_phys = cfg.sim.timestep
