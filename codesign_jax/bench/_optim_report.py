@@ -63,20 +63,23 @@ def markdown(payloads: Sequence[dict]) -> str:
                 "",
                 f"(c) **extrapolated** to P={ex['population']} x G={ex['generations']}: {_s(ex['run_s'])} s ({ex['basis']}).",
             ]
-        L += [
-            "",
-            f"(d) subject {ref['subject']:02d}, per height: cost / violation (IPOPT status, solve s).",
-            "",
-            "| height m | JAX (batched) | " + " | ".join(f"IPOPT {n}" for n in ref["ipopt"]) + " |",
-            "|---|---|" + "---|" * len(ref["ipopt"]),
-        ]
-        for k, j in enumerate(ref["jax"]):
-            cells = [f"{j['cost']:.4g} / {j['violation']:.1e}{'' if j['converged'] else ' (not converged)'}"]
-            for v in ref["ipopt"].values():
-                s = v["solves"][k]
-                cells.append(f"{s['cost']:.4g} / {s['violation']:.1e} ({s['status']}, {s['solve_s']:.3g} s)")
-            L.append(f"| {j['height']:.2f} | " + " | ".join(cells) + " |")
-        L.append("")
+        if ref is None:
+            L += ["", "(d) not run here: CasADi is not installed on this machine (the reference is a CPU solver).", ""]
+        else:
+            L += [
+                "",
+                f"(d) subject {ref['subject']:02d}, per height: cost / violation (IPOPT status, solve s).",
+                "",
+                "| height m | JAX (batched) | " + " | ".join(f"IPOPT {n}" for n in ref["ipopt"]) + " |",
+                "|---|---|" + "---|" * len(ref["ipopt"]),
+            ]
+            for k, j in enumerate(ref["jax"]):
+                cells = [f"{j['cost']:.4g} / {j['violation']:.1e}{'' if j['converged'] else ' (not converged)'}"]
+                for v in ref["ipopt"].values():
+                    s = v["solves"][k]
+                    cells.append(f"{s['cost']:.4g} / {s['violation']:.1e} ({s['status']}, {s['solve_s']:.3g} s)")
+                L.append(f"| {j['height']:.2f} | " + " | ".join(cells) + " |")
+            L.append("")
         for name, c in pl["comparison"].items():
             L.append(
                 f"- vs IPOPT {name}: median solve {c['ipopt_median_solve_s']:.3g} s (success {c['ipopt_success']}/{c['problems']}, "

@@ -23,6 +23,7 @@ otherwise generated humans of the same (height, mass) pairs.
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import json
 import os
 import time
@@ -378,14 +379,19 @@ def main(args) -> dict:
         flush=True,
     )
 
-    print(f"(d) CasADi + IPOPT reference, subject {SUBJECT:02d}, heights {list(ref_heights)}", flush=True)
-    variants = {"paper": ("quaternion", "limited-memory"), "exact_hessian": ("quaternion", "exact")}
-    reference = bench_reference(subject, ref_heights, 20.0 if quick else 60.0, variants)
-    jax_rows = jax_on_reference(
-        prof, ref_heights, list(REFERENCE_SUBJECTS).index(SUBJECT), profile["per_problem_run_s"]
-    )
-    payload["reference"] = {"subject": SUBJECT, "heights": list(ref_heights), "ipopt": reference, "jax": jax_rows}
-    payload["comparison"] = compare(jax_rows, reference)
+    if importlib.util.find_spec("casadi") is None:
+        # The reference is a CPU solver; an accelerator machine without CasADi times the JAX side only.
+        print("(d) CasADi not installed: the IPOPT reference is skipped", flush=True)
+        payload["reference"], payload["comparison"] = None, {}
+    else:
+        print(f"(d) CasADi + IPOPT reference, subject {SUBJECT:02d}, heights {list(ref_heights)}", flush=True)
+        variants = {"paper": ("quaternion", "limited-memory"), "exact_hessian": ("quaternion", "exact")}
+        reference = bench_reference(subject, ref_heights, 20.0 if quick else 60.0, variants)
+        jax_rows = jax_on_reference(
+            prof, ref_heights, list(REFERENCE_SUBJECTS).index(SUBJECT), profile["per_problem_run_s"]
+        )
+        payload["reference"] = {"subject": SUBJECT, "heights": list(ref_heights), "ipopt": reference, "jax": jax_rows}
+        payload["comparison"] = compare(jax_rows, reference)
     out = save()
     if quick:
         # Each of (b) and (c) compiles the coupled robot + human posture solver: minutes on a 2-core CPU.
