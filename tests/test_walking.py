@@ -119,9 +119,22 @@ def rollouts(design_space):
     wide = design_space.with_bounds(0.1, 4.0)
     absurd = wide.vector({"shin": 0.2, "thigh": 0.2, "chest": 4.0, "torso_1": 4.0, "torso_2": 4.0, "root_link": 3.0})
     b = rollout.prepare(wide.apply_model(np.stack([wide.default, absurd])), SHORT)
-    # (design, L, T): stand still, a short conservative walk, the absurd design standing
-    out = rollout.simulate(b, [0, 0, 1], [0.0, 0.1, 0.0], [0.8, 0.8, 0.8], SHORT)
-    return metrics.summarize(out)
+    # (design, L, T): stand still, a short conservative walk, the absurd design standing;
+    # in chunks of 2 (the last one padded), so one compiled shape serves every rollout here
+    out = rollout.simulate(b, [0, 0, 1], [0.0, 0.1, 0.0], [0.8, 0.8, 0.8], SHORT, chunk=2)
+    res = metrics.summarize(out)
+    res["_batch"] = b
+    return res
+
+
+def test_chunked_rollouts_keep_order(rollouts):
+    # the same rollouts called in one piece of the chunk's shape: equal rows, in the same order
+    b = rollouts["_batch"]
+    whole = metrics.summarize(rollout.simulate(b, [1, 0], [0.0, 0.1], [0.8, 0.8], SHORT))
+    for key in ("distance", "com_rms", "torque_mean", "min_base_height"):
+        np.testing.assert_allclose(whole[key], rollouts[key][[2, 1]], rtol=1e-9, atol=1e-12, err_msg=key)
+    with pytest.raises(ValueError, match="one length"):
+        rollout.simulate(b, [0, 1], [0.0], [0.8, 0.8], SHORT)
 
 
 def test_standing_robot_stays_up(rollouts):

@@ -29,6 +29,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--lower", type=float, default=0.6, help="lower bound of the multipliers (design C's root_link is 0.58)"
     )
     p.add_argument("--upper", type=float, default=1.8, help="upper bound of the multipliers")
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=None,
+        help="rollouts per compiled call (default: all at once; smaller bounds memory)",
+    )
     p.add_argument("--out", default=None, help="write the results as JSON here")
     p.set_defaults(func=run)
 
@@ -87,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     if args.search:
         lengths = np.array([float(v) for v in args.lengths.split(",")])
         durations = np.array([float(v) for v in args.durations.split(",")])
-        res = gait_search(ds, designs, lengths, durations, cfg)
+        res = gait_search(ds, designs, lengths, durations, cfg, chunk=args.chunk)
         table = Table(title=f"gait limits ({args.steps} steps)")
         table.add_column("design")
         table.add_column(f"max step length (m) at T = {res['durations'][0]:.2f} s")
@@ -96,7 +102,9 @@ def run(args: argparse.Namespace) -> int:
             table.add_row(label, f"{res['max_step_length'][i, 0]:.2f}", f"{res['min_step_duration'][i, 0]:.2f}")
         console.print(table)
     else:
-        res = walk_candidates(ds, designs, {"step_length": args.step_length, "step_duration": args.step_duration}, cfg)
+        res = walk_candidates(
+            ds, designs, {"step_length": args.step_length, "step_duration": args.step_duration}, cfg, chunk=args.chunk
+        )
         table = Table(title=f"walking L = {args.step_length} m, T = {args.step_duration} s, {args.steps} steps")
         for c in (
             "design",

@@ -87,7 +87,9 @@ def summarize(out: dict) -> dict:
     return res
 
 
-def walk_candidates(design_space: DesignSpace, designs, gait: dict, cfg: rollout.WalkConfig | None = None) -> dict:
+def walk_candidates(
+    design_space: DesignSpace, designs, gait: dict, cfg: rollout.WalkConfig | None = None, chunk: int | None = None
+) -> dict:
     """Walk every design with one gait; returns a dict of (N,) arrays (see the module docstring).
 
     Args:
@@ -95,6 +97,7 @@ def walk_candidates(design_space: DesignSpace, designs, gait: dict, cfg: rollout
         designs: (N, n) design vectors.
         gait: ``{"step_length": m, "step_duration": s}`` (optional ``"n_steps"``).
         cfg: walking settings (default :class:`~codesign_jax.walking.rollout.WalkConfig`).
+        chunk: rollouts per compiled call (see :func:`~codesign_jax.walking.rollout.simulate`).
     """
     import dataclasses
 
@@ -105,7 +108,7 @@ def walk_candidates(design_space: DesignSpace, designs, gait: dict, cfg: rollout
     designs = check_inputs(design_space, designs, L, T, cfg)
     batch = rollout.prepare(design_space.apply_model(designs), cfg)
     n = len(designs)
-    out = summarize(rollout.simulate(batch, np.arange(n), np.full(n, L), np.full(n, T), cfg))
+    out = summarize(rollout.simulate(batch, np.arange(n), np.full(n, L), np.full(n, T), cfg, chunk=chunk))
     out["designs"] = designs
     return out
 
@@ -121,7 +124,14 @@ def _monotone_best(ok: np.ndarray, values: np.ndarray, largest: bool) -> np.ndar
     return best
 
 
-def gait_search(design_space: DesignSpace, designs, lengths, durations, cfg: rollout.WalkConfig | None = None) -> dict:
+def gait_search(
+    design_space: DesignSpace,
+    designs,
+    lengths,
+    durations,
+    cfg: rollout.WalkConfig | None = None,
+    chunk: int | None = None,
+) -> dict:
     """Walk every design on a grid of gaits in one batch; derive max step length and min step duration.
 
     Args:
@@ -133,7 +143,8 @@ def gait_search(design_space: DesignSpace, designs, lengths, durations, cfg: rol
     design ``max_step_length`` (N, G_T): per duration the largest length walked
     with all shorter lengths walking, and ``min_step_duration`` (N, G_L): per
     length the shortest duration walked with all longer durations walking
-    (NaN where even the easiest gait fails).
+    (NaN where even the easiest gait fails). ``chunk`` bounds the rollouts
+    per compiled call (memory; see :func:`~codesign_jax.walking.rollout.simulate`).
     """
     cfg = cfg or rollout.WalkConfig()
     lengths = np.sort(np.asarray(lengths, dtype=float))
@@ -142,7 +153,7 @@ def gait_search(design_space: DesignSpace, designs, lengths, durations, cfg: rol
     batch = rollout.prepare(design_space.apply_model(designs), cfg)
     N, GL, GT = len(designs), len(lengths), len(durations)
     di, li, ti = np.meshgrid(np.arange(N), np.arange(GL), np.arange(GT), indexing="ij")
-    out = summarize(rollout.simulate(batch, di.ravel(), lengths[li.ravel()], durations[ti.ravel()], cfg))
+    out = summarize(rollout.simulate(batch, di.ravel(), lengths[li.ravel()], durations[ti.ravel()], cfg, chunk=chunk))
     res = {k: v.reshape(N, GL, GT) for k, v in out.items()}
     walks = res["walks"]
     res["max_step_length"] = np.stack([_monotone_best(walks[:, :, t], lengths, True) for t in range(GT)], -1)

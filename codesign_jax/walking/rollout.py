@@ -222,6 +222,7 @@ def simulate(
     cfg: WalkConfig = WalkConfig(),
     duration: float | None = None,
     record: bool = False,
+    chunk: int | None = None,
 ) -> dict:
     """Roll out every (design_index[i], step_length[i], step_duration[i]) triple.
 
@@ -230,19 +231,37 @@ def simulate(
         design_index: (B,) int design of each rollout.
         step_length, step_duration: (B,) gait of each rollout (m, s).
         duration: simulated time (s); default covers the slowest gait's plan.
+        chunk: rollouts per compiled call (None: all at once). The last chunk is
+            padded with copies of the last rollout, so one compilation serves
+            every chunk; results come back as host arrays.
 
     Returns:
         dict of (B,) arrays (see :mod:`codesign_jax.walking.metrics`).
     """
     T = np.asarray(step_duration, dtype=float)
+    idx = np.asarray(design_index, dtype=np.int32)
+    L = np.asarray(step_length, dtype=float)
+    if not (idx.shape == L.shape == T.shape and idx.ndim == 1):
+        raise ValueError(
+            f"design_index, step_length and step_duration must be 1-D of one length, got {idx.shape}, {L.shape}, {T.shape}"
+        )
     duration = float(cfg.gait.duration(T.max())) if duration is None else duration
     fn = _simulator(cfg, batch.layout, n_ticks_for(cfg, duration), record)
     dtype = batch.ref.com_height.dtype
-    return fn(
-        batch.model,
-        batch.ref,
-        batch.mx,
-        jnp.asarray(design_index, jnp.int32),
-        jnp.asarray(step_length, dtype),
-        jnp.asarray(T, dtype),
-    )
+
+    def call(i, length, period):
+        return fn(
+            batch.model, batch.ref, batch.mx, jnp.asarray(i), jnp.asarray(length, dtype), jnp.asarray(period, dtype)
+        )
+
+    B = len(idx)
+    if chunk is None or B <= chunk:
+        return call(idx, L, T)
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    pad = -B % chunk
+    idx, L, T = (np.concatenate([a, np.repeat(a[-1:], pad)]) for a in (idx, L, T))
+    parts = [
+        jax.device_get(call(idx[k : k + chunk], L[k : k + chunk], T[k : k + chunk])) for k in range(0, B + pad, chunk)
+    ]
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:B], *parts)
