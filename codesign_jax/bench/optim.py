@@ -343,7 +343,7 @@ def compare(jax_rows: list[dict], reference: dict, tol: float = 1e-4) -> dict:
 
 
 def main(args) -> dict:
-    """Entry point of ``codesign bench optim``: (a), (d), (c), (b), the JSON rewritten after each part."""
+    """Entry point of ``codesign bench optim``: (a), (d), (b), (c), the JSON rewritten after each part."""
     from ..robots.human import REFERENCE_SUBJECTS
     from ..tasks.ergonomics import DEFAULT_HEIGHTS
     from ._optim_report import markdown
@@ -398,20 +398,21 @@ def main(args) -> dict:
         print("(b), (c) skipped with --quick", flush=True)
         return out
 
+    print("(b) hardware problem", flush=True)
+    payload["hardware"] = bench_hardware(subject, HARDWARE_HEIGHTS)
+    print(f"  {payload['hardware']['total_s']:.1f} s (compile {payload['hardware']['compile_s']:.1f} s)", flush=True)
+    save()
+
     ga_p, ga_g = (GA_TARGET["population"], GA_TARGET["generations"]) if kind == "gpu" else (2, 1)
     if getattr(args, "max_batch", None):
         ga_p = min(ga_p, int(args.max_batch))
     print(f"(c) genetic search P={ga_p} x G={ga_g} x {len(names)} humans x 4 heights", flush=True)
-    genetic = bench_genetic(humans, ga_p, ga_g, GA_BUDGET_S[kind], chunk=256, warm_passes=2 if kind == "gpu" else 1)
+    budget = float(os.environ.get("CODESIGN_BENCH_GA_BUDGET_S", GA_BUDGET_S[kind]))  # a shorter run on a time limit
+    genetic = bench_genetic(humans, ga_p, ga_g, budget, chunk=256, warm_passes=2 if kind == "gpu" else 1)
     done = (genetic["population"], genetic["generations_run"]) == tuple(GA_TARGET.values())
     genetic["extrapolated_to_target"] = None if done else extrapolate_ga(genetic, **GA_TARGET)
     payload["genetic"] = genetic
     print(f"  {genetic['per_generation_s']:.2f} s per generation (compile {genetic['compile_s']:.1f} s)", flush=True)
-    save()
-
-    print("(b) hardware problem", flush=True)
-    payload["hardware"] = bench_hardware(subject, HARDWARE_HEIGHTS)
-    print(f"  {payload['hardware']['total_s']:.1f} s (compile {payload['hardware']['compile_s']:.1f} s)", flush=True)
     out = save()
     print(f"updated {Path(args.out) / 'README.md'} ({payload['wall_s']:.0f} s)")
     return out
