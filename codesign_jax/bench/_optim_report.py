@@ -77,7 +77,10 @@ def markdown(payloads: Sequence[dict]) -> str:
                 cells = [f"{j['cost']:.4g} / {j['violation']:.1e}{'' if j['converged'] else ' (not converged)'}"]
                 for v in ref["ipopt"].values():
                     s = v["solves"][k]
-                    cells.append(f"{s['cost']:.4g} / {s['violation']:.1e} ({s['status']}, {s['solve_s']:.3g} s)")
+                    out_of_bounds = "" if s.get("within_jax_bounds", True) else ", outside the JAX bounds"
+                    cells.append(
+                        f"{s['cost']:.4g} / {s['violation']:.1e} ({s['status']}, {s['solve_s']:.3g} s{out_of_bounds})"
+                    )
                 L.append(f"| {j['height']:.2f} | " + " | ".join(cells) + " |")
             L.append("")
         for name, c in pl["comparison"].items():
@@ -85,6 +88,12 @@ def markdown(payloads: Sequence[dict]) -> str:
                 f"- vs IPOPT {name}: median solve {c['ipopt_median_solve_s']:.3g} s (success {c['ipopt_success']}/{c['problems']}, "
                 f"feasible {c['ipopt_feasible']}/{c['problems']}); JAX {c['jax_per_problem_s'] * 1e3:.3g} ms per problem in the batch of (a): "
                 f"**{c['speedup']:.0f}x**; JAX cost equal or lower on {c['jax_cost_equal_or_lower']}/{c['problems']}"
+                + (
+                    f" (IPOPT's answer within the JAX bounds on {c['ipopt_within_jax_bounds']}/{c['problems']}; "
+                    f"JAX equal or lower on {c['jax_cost_equal_or_lower_where_ipopt_within_bounds']} of those)"
+                    if "ipopt_within_jax_bounds" in c
+                    else ""
+                )
             )
         for name, t in pl["targets"].items():
             bound = f"<= {t['limit']:g}" if "limit" in t else f">= {t['min']:g}"

@@ -276,6 +276,7 @@ def bench_reference(human, heights, max_cpu_time: float, variants) -> dict:
             task.residual_and_constraint(z, PostureData(None, human, bar, h))[1],
         )
     )
+    lower, upper = np.asarray(task.lower), np.asarray(task.upper)
     out = {}
     for name, (base, hessian) in variants.items():
         t0 = time.perf_counter()
@@ -287,7 +288,15 @@ def bench_reference(human, heights, max_cpu_time: float, variants) -> dict:
             r = oc.solve_ipopt(solver, problem, h)
             z = problem.to_posture(r.pop("x"))
             cost, c = check(jnp.asarray(z), jnp.asarray(h))
-            r.update(height=float(h), cost=float(cost), violation=float(np.max(np.abs(np.asarray(c)))))
+            # IPOPT's quaternion base is unbounded; the JAX solver bounds the base rotation vector
+            # (the human faces the load). An answer outside those bounds is not one JAX could reach.
+            inside = bool(np.all((z >= lower - 1e-6) & (z <= upper + 1e-6)))
+            r.update(
+                height=float(h),
+                cost=float(cost),
+                violation=float(np.max(np.abs(np.asarray(c)))),
+                within_jax_bounds=inside,
+            )
             solves.append(r)
             print(
                 f"  ipopt {name} h={h:.2f}: {r['solve_s']:.2f} s {r['status']} cost {r['cost']:.4g} viol {r['violation']:.1e}",
@@ -327,7 +336,12 @@ def compare(jax_rows: list[dict], reference: dict, tol: float = 1e-4) -> dict:
         equal_or_lower = [
             j["converged"] and (s["violation"] > tol or j["cost"] <= s["cost"] * (1 + 1e-6)) for j, s in pairs
         ]
+        inside = [s.get("within_jax_bounds", True) for s in solves]
         out[name] = {
+            "ipopt_within_jax_bounds": int(sum(inside)),
+            "jax_cost_equal_or_lower_where_ipopt_within_bounds": int(
+                sum(e for e, i in zip(equal_or_lower, inside) if i)
+            ),
             "ipopt_median_solve_s": t_ipopt,
             "ipopt_success": sum(s["success"] for s in solves),
             "ipopt_feasible": sum(s["violation"] <= tol for s in solves),
