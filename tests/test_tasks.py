@@ -176,3 +176,22 @@ def test_block_jacobian_of_joint_problem_equals_dense(human):
     np.testing.assert_allclose(c, c_d, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(Jr, Jr_d, rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(Jc, Jc_d, rtol=1e-8, atol=1e-10)
+
+
+def test_candidate_key_in_float32_and_float64():
+    # the design hash must stay inside int32 with x64 off (float32 sweeps on accelerators)
+    from codesign_jax.tasks.keys import candidate_key
+
+    designs = (np.full(8, 1.8), np.full(8, 1.7))
+    with jax.enable_x64(False):
+        k32 = [
+            np.asarray(jax.random.key_data(jax.jit(candidate_key)(jax.random.PRNGKey(0), jnp.asarray(d, jnp.float32))))
+            for d in designs
+        ]
+    k64 = [np.asarray(jax.random.key_data(candidate_key(jax.random.PRNGKey(0), jnp.asarray(d)))) for d in designs]
+    assert not np.array_equal(k32[0], k32[1]) and not np.array_equal(k64[0], k64[1])
+    # float64: the same key as the integer modulus the sweeps used before (reproducible rows)
+    old = jax.random.fold_in(
+        jax.random.PRNGKey(0), jnp.asarray(jnp.sum(jnp.asarray(designs[0]) * 1e6) % 2**31, jnp.int32)
+    )
+    np.testing.assert_array_equal(k64[0], np.asarray(jax.random.key_data(old)))

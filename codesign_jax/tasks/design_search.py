@@ -45,6 +45,7 @@ from ..optim.least_squares import SolverSettings
 from ..robots.box import box_load
 from ..statics.batch import with_load_mass
 from .hardware import HardwareTask, com_height_zero, design_fitness, hardware_task, standing_height
+from .keys import candidate_key
 from .lifting import LiftingWeights, PostureData, nominal_posture
 
 METHODS = ("gradient", "genetic", "hybrid")
@@ -175,7 +176,7 @@ def make_scorer(problem: DesignProblem) -> Callable:
     task, seed = problem.task, problem.config.run.seed
 
     def one(pi, starts, salt):
-        key = jax.random.fold_in(jax.random.PRNGKey(seed), jnp.asarray(jnp.sum(pi * 1e6) % 2**31, jnp.int32))
+        key = candidate_key(jax.random.PRNGKey(seed), pi)
         key = jax.random.fold_in(key, salt)
         N, L, _ = problem.shape
         keys = jax.random.split(key, N * L).reshape(N, L, -1)

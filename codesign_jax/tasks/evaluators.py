@@ -23,6 +23,7 @@ from ..robots.box import box_load
 from ..statics.batch import with_load_mass
 from ..sweep.evaluators import Evaluator, build_humans, design_space, register_evaluator
 from .hardware import com_height_zero, hardware_task, standing_height
+from .keys import candidate_key
 from .lifting import LiftingWeights, PostureData, posture_metrics, solve_postures
 
 LIFTING_METRICS = (
@@ -91,8 +92,7 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
         robot = space.apply_model(pi)
         # Candidate-specific randomness comes from its design vector, so a row never
         # depends on its chunk, padding or device.
-        key = jax.random.PRNGKey(config.run.seed)
-        key = jax.random.fold_in(key, jnp.asarray(jnp.sum(pi * 1e6) % 2**31, jnp.int32))
+        key = candidate_key(jax.random.PRNGKey(config.run.seed), pi)
         sol, met = problems(robot, key, starts, restarts)
         conv_hn = jnp.all(sol.converged, axis=-1)  # (H, N): every load mass converged
         l5 = jnp.max(jnp.abs(met["l5s1_torque"]), axis=-1)  # worst over load masses
