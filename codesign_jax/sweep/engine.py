@@ -201,9 +201,11 @@ class _Runner:
             # Size the batch to device memory: halve it until it compiles and runs.
             try:
                 self.batch, self.compiled = size, self._compile(size)
-                # One warm-up call at the full batch: the first execution pays one-off set-up,
-                # and an out-of-memory shows here rather than mid-sweep.
-                jax.block_until_ready(self.submit(np.ones((size, len(evaluator.design_names))))[0][1])
+                # On accelerators, one warm-up call at the full batch: the first execution pays
+                # one-off set-up, and an out-of-memory shows here rather than mid-sweep. The host
+                # has neither problem, and there a warm-up would cost a whole chunk's evaluation.
+                if devices[0].platform != "cpu":
+                    jax.block_until_ready(self.submit(np.ones((size, len(evaluator.design_names))))[0][1])
                 break
             except Exception as e:  # XLA raises its own runtime error types
                 if size <= nd or not _out_of_memory(e):
