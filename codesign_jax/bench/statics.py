@@ -132,6 +132,7 @@ def main(args) -> dict:
         batches = tuple(b for b in batches if b <= max_batch) or (max_batch,)
     # on a GPU the SVD-based N_Lambda path runs at a flat ~3 ms per evaluation whatever the batch: cap it
     accelerator = jax.default_backend() != "cpu"
+    out_dir = getattr(args, "out", "results/bench")
     rows = []
     accuracy = {}
     n_acc = 64
@@ -163,6 +164,8 @@ def main(args) -> dict:
                         "evals_per_s": b / t["run_s"],
                     }
                     rows.append(row)
+                    # a run cut by a time limit keeps the rows done (the final write replaces this)
+                    _common.write_json(out_dir, "statics", {"benchmark": "statics", "partial": True, "rows": rows})
                     print(
                         f"{method:8s} {dtype} batch {b:6d}: compile {t['compile_s']:6.2f} s, {row['per_eval_s'] * 1e6:9.2f} us/eval, {row['evals_per_s']:12.0f} evals/s",
                         flush=True,
@@ -224,5 +227,5 @@ def main(args) -> dict:
         print(
             f"best {key}: batch {b['batch']}, {b['per_eval_s'] * 1e6:.2f} us/eval, {b['evals_per_s']:.0f} evals/s{ratio}"
         )
-    _common.write_json(getattr(args, "out", "results/bench"), "statics", payload)
+    _common.write_json(out_dir, "statics", payload)
     return payload

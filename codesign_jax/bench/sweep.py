@@ -122,7 +122,8 @@ def main(args) -> None:
             if os.environ.get("CODESIGN_BENCH_LIFTING"):  # e.g. "4x8x4096,1x1x256": heights x humans x candidates
                 grid = [tuple(int(v) for v in g.split("x")) for g in os.environ["CODESIGN_BENCH_LIFTING"].split(",")]
             out = getattr(args, "out", "results/bench")
-            lchunk = 256 if jax.default_backend() == "cpu" else 2048  # candidates per chunk
+            # candidates per chunk; on an H100 a chunk of 2048 needed about 60 GiB, so stay well below
+            lchunk = 256 if jax.default_backend() == "cpu" else 512
             for n_heights, n_humans, n in grid:
                 heights = [0.8, 1.0, 1.2, 1.5][:n_heights]
                 text = LIFTING.format(
