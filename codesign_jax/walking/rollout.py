@@ -138,7 +138,8 @@ def _rollout(
     dtype = d.qpos.dtype
     zero = jnp.zeros((), dtype)
     acc0 = dict(fell=jnp.zeros((), bool), bad=jnp.zeros((), bool), t_fall=jnp.asarray(jnp.inf, dtype), com_sq=zero, n=zero,
-                tau_sum=zero, tau_max=zero, energy=zero, foot_err=zero, min_base=jnp.asarray(jnp.inf, dtype))  # fmt: skip
+                tau_sum=zero, tau_max=zero, energy=zero, foot_err=zero, min_base=jnp.asarray(jnp.inf, dtype),
+                com_alive=com_start)  # fmt: skip
 
     def physics(carry, _, s_des, sd_des, tau_ff):
         d, energy, tau_peak = carry
@@ -178,12 +179,14 @@ def _rollout(
             tau_sum=acc["tau_sum"] + w * jnp.mean(tau_norms), tau_max=jnp.maximum(acc["tau_max"], w * tau_peak),
             energy=acc["energy"] + w * energy, foot_err=jnp.maximum(acc["foot_err"], w * foot_err),
             min_base=jnp.minimum(acc["min_base"], base_z),
+            com_alive=jnp.where(alive, com, acc["com_alive"]),
         )  # fmt: skip
         out = (com, base_z) if record else None
         return (d, state, acc), out
 
     (d, state, acc), traj = jax.lax.scan(tick, (d, state, acc0), jnp.arange(n_ticks, dtype=dtype))
-    com_end = d.subtree_com[lay.root_body]
+    # distance up to the fall: after it the body tumbles (or the frozen state is meaningless)
+    com_end = acc["com_alive"]
     n = jnp.maximum(acc["n"], 1.0)
     result = dict(
         fell=acc["fell"], nonfinite=acc["bad"], t_fall=acc["t_fall"],
