@@ -336,7 +336,7 @@ def compare(jax_rows: list[dict], reference: dict, tol: float = 1e-4) -> dict:
         equal_or_lower = [
             j["converged"] and (s["violation"] > tol or j["cost"] <= s["cost"] * (1 + 1e-6)) for j, s in pairs
         ]
-        inside = [s.get("within_jax_bounds", True) for s in solves]
+        inside = [s["within_jax_bounds"] for s in solves]
         out[name] = {
             "ipopt_within_jax_bounds": int(sum(inside)),
             "jax_cost_equal_or_lower_where_ipopt_within_bounds": int(

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ..batching import fixed_batches
 from ..config import SweepConfig
 from .evaluators import Evaluator, make_evaluator
 from .results import CANDIDATES, CHUNKS, FORMAT, METADATA, ResultsError, read_metadata
@@ -223,14 +224,10 @@ class _Runner:
         """Start evaluating designs (m, n) asynchronously, in batches; padding repeats the last row."""
         import jax
 
-        handles = []
-        for a in range(0, designs.shape[0], self.batch):
-            part = designs[a : a + self.batch]
-            m = part.shape[0]
-            if m < self.batch:
-                part = np.concatenate([part, np.repeat(part[-1:], self.batch - m, axis=0)])
-            handles.append((m, self.compiled(jax.device_put(part.astype(self.dtype), self.sharding))))
-        return handles
+        return [
+            (m, self.compiled(jax.device_put(part.astype(self.dtype), self.sharding)))
+            for m, (part,) in fixed_batches((designs,), self.batch)
+        ]
 
     @staticmethod
     def fetch(handles: list) -> dict[str, np.ndarray]:

@@ -38,6 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..batching import fixed_batches
 from ..config import SweepConfig
 from ..errors import ConfigError
 from ..model import Model, stack_models
@@ -240,13 +241,10 @@ class Scorer:
             starts = np.broadcast_to(starts, (k, *starts.shape))
         salts = np.zeros(k, np.int32) if salts is None else np.asarray(salts, np.int32)
         out = []
-        for a in range(0, k, self.batch):
-            sl = slice(a, min(a + self.batch, k))
-            pad = self.batch - (sl.stop - sl.start)
-            d, s, t = (np.concatenate([x[sl], np.repeat(x[sl][-1:], pad, 0)]) for x in (designs, starts, salts))
+        for m, (d, s, t) in fixed_batches((designs, starts, salts), self.batch):
             res = self.fn(jnp.asarray(d, self.problem.dtype), jnp.asarray(s, self.problem.dtype), jnp.asarray(t))
             self.calls += 1
-            out.append({kk: np.asarray(v)[: sl.stop - sl.start] for kk, v in res.items()})
+            out.append({kk: np.asarray(v)[:m] for kk, v in res.items()})
         merged = {kk: np.concatenate([o[kk] for o in out]) for kk in out[0]}
         merged["design"] = designs
         return merged

@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
+from ..batching import fixed_batches
 from ..model import Model, index_model, stack_models
 from . import batch as batch_lib
 from . import gait as gait_lib
@@ -257,14 +258,12 @@ def simulate(
             batch.model, batch.ref, batch.mx, jnp.asarray(i), jnp.asarray(length, dtype), jnp.asarray(period, dtype)
         )
 
-    B = len(idx)
-    if chunk is None or B <= chunk:
-        return call(idx, L, T)
-    if chunk < 1:
+    if chunk is not None and chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
-    pad = -B % chunk
-    idx, L, T = (np.concatenate([a, np.repeat(a[-1:], pad)]) for a in (idx, L, T))
+    if chunk is None or len(idx) <= chunk:
+        return call(idx, L, T)
     parts = [
-        jax.device_get(call(idx[k : k + chunk], L[k : k + chunk], T[k : k + chunk])) for k in range(0, B + pad, chunk)
+        jax.tree_util.tree_map(lambda x, m=m: x[:m], jax.device_get(call(*p)))
+        for m, p in fixed_batches((idx, L, T), chunk)
     ]
-    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:B], *parts)
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *parts)
