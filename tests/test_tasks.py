@@ -178,6 +178,38 @@ def test_block_jacobian_of_joint_problem_equals_dense(human):
     np.testing.assert_allclose(Jc, Jc_d, rtol=1e-8, atol=1e-10)
 
 
+@pytest.mark.parametrize("agents", ["robot+human", "human", "robot"])
+def test_structured_posture_jacobian_equals_forward_mode(human, agents):
+    """The posture solver's Jacobian (per-agent tangents, implicit KKT tangent) is jax.jacfwd's."""
+    robot = stickbot() if "robot" in agents else None
+    hum = human if "human" in agents else None
+    box = box_load()
+    task = lifting_task(robot, hum, box)
+    data = PostureData(robot, hum, box, jnp.asarray(1.05))
+    rng = np.random.default_rng(11)
+    zs = jnp.asarray(rng.normal(scale=0.15, size=(3, task.size)))
+    r, c, Jr, Jc = jax.jit(jax.vmap(lambda z: task.residual_jacobian(z, data)))(zs)
+    r_d, c_d = jax.vmap(lambda z: task.residual_and_constraint(z, data))(zs)
+    Jr_d, Jc_d = jax.jit(jax.vmap(jax.jacfwd(lambda z: task.residual_and_constraint(z, data))))(zs)
+    # The fast path's shift (1e-9 relative) meets rounding differences of the two programs
+    # amplified by the human-only scene's conditioning: agreement to 1e-6, not 1e-12.
+    np.testing.assert_allclose(r, r_d, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(c, c_d, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Jr, Jr_d, rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d))))
+    np.testing.assert_allclose(Jc, Jc_d, rtol=1e-9, atol=1e-12)
+    if agents != "robot+human":
+        return
+    # Against central finite differences where the statics are well posed (four hands hold
+    # the box; with two point grasps the box's roll about the handle line is unbalanced and
+    # both Jacobians are those of the regularized answer).
+    eps, k = 1e-6, 7
+    e = jnp.zeros(task.size).at[k].set(eps)
+    fd = (task.residual_and_constraint(zs[0] + e, data)[0] - task.residual_and_constraint(zs[0] - e, data)[0]) / (
+        2 * eps
+    )
+    np.testing.assert_allclose(Jr[0, :, k], fd, rtol=1e-5, atol=1e-7)
+
+
 def test_candidate_key_in_float32_and_float64():
     # the design hash must stay inside int32 with x64 off (float32 sweeps on accelerators)
     from codesign_jax.tasks.keys import candidate_key

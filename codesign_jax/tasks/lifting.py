@@ -28,7 +28,9 @@ from ..kinematics import forward_kinematics
 from ..model import Model
 from ..optim.least_squares import SolveResult, SolverSettings, best_of, solve
 from ..statics import StaticsResult, evaluate, lifting_scene
+from ..statics.scene import assemble
 from ..statics.scenes import HUMAN_FEET, HUMAN_HANDLES, HUMAN_HANDS, ROBOT_FEET, ROBOT_HANDLES, ROBOT_HANDS
+from ..statics.tangents import agent_products, fast_primal, posture_jacobian
 from .posture import (
     feet_flat_residual,
     frame_positions,
@@ -142,14 +144,56 @@ class LiftingTask:
             r.append(jnp.sqrt(w.robot / s) * res.torques("robot"))
         if "human" in self.agents:
             r.append(jnp.sqrt(w.human / s) * res.torques("human"))
-        c = []
-        for name in self.agents:
-            kin = kins[name]
-            c.append(feet_flat_residual(models[name], kin, self.feet[name], self.scene.ground_height))
-            hand = frame_positions(models[name], kin, self.hands[name])
-            handle = frame_positions(data.load, kins["load"], self.handles[name])
-            c.append((hand - handle).reshape(-1))
+        c = [self._agent_constraints(name, models[name], kins[name], data.load, kins["load"]) for name in self.agents]
         return jnp.concatenate(r), jnp.concatenate(c)
+
+    def _agent_constraints(self, name: str, model: Model, kin, load: Model, load_kin) -> jax.Array:
+        """One agent's constraint residuals: soles flat on the ground, hands on their handles."""
+        flat = feet_flat_residual(model, kin, self.feet[name], self.scene.ground_height)
+        hand = frame_positions(model, kin, self.hands[name])
+        handle = frame_positions(load, load_kin, self.handles[name])
+        return jnp.concatenate([flat, (hand - handle).reshape(-1)])
+
+    def residual_jacobian(self, z: jax.Array, data: PostureData):
+        """``(r, c, J_r, J_c)`` of :meth:`residual_and_constraint`, structured (the solver's ``jacobian``).
+
+        Each agent's kinematics is differentiated w.r.t. its own posture only, and the
+        torques' tangents come from the KKT system with ``Q``'s tangent applied to fixed
+        vectors (:mod:`codesign_jax.statics.tangents`) instead of forward mode through the
+        whole statics: the same numbers as ``jax.jacfwd`` (test), several times cheaper.
+        """
+        qs = self.configurations(z, data.height)
+        models = self.models(data)
+        kins = {name: forward_kinematics(models[name], qs[name]) for name in models}
+        asm = assemble(self.scene, models, qs, kinematics=kins)
+        primal = fast_primal(self.scene, asm.g, asm.Q, refine=0)
+
+        def terms(name, quat0):
+            model = models[name]
+
+            def fn(z_agent):
+                kin = forward_kinematics(model, posture_to_q(z_agent, jnp.asarray(quat0, z.dtype)))
+                products = agent_products(self.scene, name, model, kin, primal.V, primal.f)
+                return products, self._agent_constraints(name, model, kin, data.load, kins["load"])
+
+            return fn
+
+        fns = {name: terms(name, q0) for name, q0 in zip(self.agents, self.quat0)}
+        dtau, extras = posture_jacobian(self.scene, asm.Q, primal, fns, self.split(z))
+        w, s = self.weights, self.weights.scale
+        tsl = self.scene.layout.torque_slices
+        r, Jr = [], []
+        for name in self.agents:
+            k = jnp.sqrt((w.robot if name == "robot" else w.human) / s)
+            r.append(k * primal.tau[tsl[name]])
+            Jr.append(k * dtau[tsl[name]])
+        c, Jc, off = [], [], 0
+        for name, size in zip(self.agents, self.sizes):
+            ci, Ji = extras[name]
+            c.append(ci)
+            Jc.append(jnp.zeros((ci.shape[0], self.size), z.dtype).at[:, off : off + size].set(Ji))
+            off += size
+        return jnp.concatenate(r), jnp.concatenate(c), jnp.concatenate(Jr, 0), jnp.concatenate(Jc, 0)
 
     def cost(self, z: jax.Array, data: PostureData) -> jax.Array:
         """The weighted torque cost ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` (unscaled)."""
@@ -255,7 +299,9 @@ def solve_postures(
     noise = jax.random.uniform(key, (restarts, z0.shape[0]), z0.dtype, -1.0, 1.0)
     width = jnp.where(jnp.isfinite(hi - lo), hi - lo, 2.0)
     starts = jnp.clip(z0[None] + noise * spread * width / 2, lo, hi).at[0].set(jnp.clip(z0, lo, hi))
-    R: SolveResult = jax.vmap(lambda s: solve(task.residual_and_constraint, None, s, lo, hi, data, settings))(starts)
+    R: SolveResult = jax.vmap(
+        lambda s: solve(task.residual_and_constraint, None, s, lo, hi, data, settings, jacobian=task.residual_jacobian)
+    )(starts)
     best = best_of(R)
     return PostureSolution(
         z=best.x,
