@@ -201,7 +201,7 @@ def bench_genetic(humans, population: int, generations: int, budget_s: float, ch
     task = hardware_task(space, index_model(humans, 0), load, HARDWARE_HEIGHTS)
     pi0 = jnp.asarray(space.default, jnp.float64)
     n_h = humans.batch_shape[0]
-    settings = SolverSettings(outer_iterations=8, inner_iterations=10)
+    settings = SolverSettings(outer_iterations=10, inner_iterations=3)  # warm-started: see bench/sweep.py
     program = ga_program(task, humans, load, settings, chunk)
     lo, hi = np.full(space.size, 0.6), np.full(space.size, 1.8)
     starts = nominal_starts(task, humans, load, pi0)
@@ -220,7 +220,13 @@ def bench_genetic(humans, population: int, generations: int, budget_s: float, ch
         lambda p: compiled(p, starts)[0],
         lo,
         hi,
-        GeneticSettings(population=population, generations=run_gens, tournament=min(3, population), seed=0),
+        GeneticSettings(
+            population=population,
+            generations=run_gens,
+            tournament=min(3, population),
+            elite=min(2, population - 1),
+            seed=0,
+        ),
         initial=np.asarray(space.default)[None],
     )
     per_gen_measured = res.seconds / (run_gens + 1)

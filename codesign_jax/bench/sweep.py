@@ -46,7 +46,19 @@ subjects = {subjects}
 [task]
 kind = "lifting"
 heights = {heights}
+[solver]
+outer_iterations = {outer}
+inner_iterations = {inner}
+restarts = 1
+tol = 1e-4
 """
+# Posture solver of the timed lifting sweeps, warm-started from the nominal design's
+# solutions. Measured on the 2-core CPU (float64; 8 designs within +-15 % x 4 humans x
+# 4 heights, one restart, tol 1e-4): 20 x 50 steps converge 96 of 128 problems in
+# 1000 ms each; 8 x 10 steps also 96 (79 ms, median cost 14 % above 20 x 50's); 10 x 3
+# steps 95 (30 ms, median cost equal to 8 x 10's). The problems left are heights that
+# the human or the design cannot reach. Frequent multiplier updates pay off here.
+LIFTING_SOLVER = {"outer": 10, "inner": 3}
 
 
 def _sweep_rate(text: str, n: int, chunk: int) -> dict:
@@ -57,7 +69,7 @@ def _sweep_rate(text: str, n: int, chunk: int) -> dict:
     t0 = time.perf_counter()
     s = run_sweep(cfg, overwrite=True, max_candidates=n, chunk_size=chunk, progress=False)
     wall = time.perf_counter() - t0
-    return {
+    row = {
         "candidates": n,
         "chunk_size": chunk,
         "compile_s": s.compile_s,
@@ -65,6 +77,18 @@ def _sweep_rate(text: str, n: int, chunk: int) -> dict:
         "wall_s": wall,
         "candidates_per_s": s.candidates_per_s,
     }
+    if cfg.task.kind == "lifting":
+        # Solve quality beside the speed: the share of (height, human) problems that converged.
+        from ..sweep.results import load_results
+
+        df = load_results(s.path)
+        conv = df[[c for c in df.columns if c.startswith("converged")]].to_numpy(bool)
+        row.update(
+            problems_converged_fraction=float(conv.mean()),
+            feasible_candidates_fraction=float(df["feasible"].to_numpy(bool).mean()),
+            posture_solver={**LIFTING_SOLVER, "restarts": 1, "tol": 1e-4, "warm_start": "nominal design's solutions"},
+        )
+    return row
 
 
 def main(args) -> None:
@@ -115,7 +139,9 @@ def main(args) -> None:
 
         if "lifting" in registered_kinds():
             rows = []
-            n = 64 if quick else 1024
+            # Each candidate solves heights x humans posture problems: on the 2-core CPU 128
+            # candidates of the full 4 x 8 grid already take minutes.
+            n = 64 if quick else (1024 if jax.default_backend() != "cpu" else 128)
             grid = [(1, 1, n), (4, 1, n), (4, 8, n)] if quick else [(1, 1, n), (4, 1, n), (1, 8, n), (4, 8, n)]
             if not quick and jax.default_backend() != "cpu":
                 grid.append((4, 8, 8 * n))  # scaling with candidates on an accelerator
@@ -127,7 +153,12 @@ def main(args) -> None:
             for n_heights, n_humans, n in grid:
                 heights = [0.8, 1.0, 1.2, 1.5][:n_heights]
                 text = LIFTING.format(
-                    chunk=min(n, lchunk), out=tmp, n=n, subjects=list(range(1, n_humans + 1)), heights=heights
+                    chunk=min(n, lchunk),
+                    out=tmp,
+                    n=n,
+                    subjects=list(range(1, n_humans + 1)),
+                    heights=heights,
+                    **LIFTING_SOLVER,
                 )
                 make_evaluator(loads_config(text))  # fail early with the registry's message if it breaks
                 row = _sweep_rate(text, n, min(n, lchunk))
