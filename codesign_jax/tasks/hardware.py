@@ -32,7 +32,15 @@ from ..errors import CodesignError
 from ..kinematics import center_of_mass, forward_kinematics
 from ..model import Model
 from ..optim.least_squares import SolverSettings, best_of, solve
-from .lifting import LiftingTask, LiftingWeights, PostureData, lifting_task, posture_metrics, solve_postures
+from .lifting import (
+    LiftingTask,
+    LiftingWeights,
+    PostureData,
+    lifting_task,
+    nominal_posture,
+    posture_metrics,
+    solve_postures,
+)
 
 
 def com_height_zero(model: Model, sole: str = "l_sole") -> jax.Array:
@@ -109,13 +117,10 @@ class HardwareTask:
         hs = jnp.asarray(self.heights, x.dtype)
 
         def per_height(z, h):
-            def f(v):
-                robot = Model(topo, self.space.apply(v[:n]))
-                rc = self.posture.residual_and_constraint(v[n:], PostureData(robot, human, load, h))
-                return rc, rc
-
-            (Jr, Jc), (r, c) = jax.jacfwd(f, has_aux=True)(jnp.concatenate([pi, z]))
-            return r, c, Jr, Jc
+            # Columns [pi, z]: the robot's kinematics sees the design and its own posture,
+            # the human's only its posture (LiftingTask.residual_jacobian).
+            build = lambda p: Model(topo, self.space.apply(p))  # noqa: E731
+            return self.posture.residual_jacobian(z, PostureData(None, human, load, h), design=(pi, build))
 
         r, c, Jr, Jc = jax.vmap(per_height)(zs, hs)  # (H, m), (H, m, n + P)
 
@@ -277,8 +282,9 @@ def optimize_hardware(
     the space's default, the original robot); where a height is out of reach the
     best-effort posture still seeds the joint problem, whose design variables
     can then grow the robot until it reaches. The final design is re-scored
-    with :func:`evaluate_design`'s per-height solve, warm-started from the joint
-    solution, so the reported numbers use the same formulation as any other design.
+    with :func:`evaluate_design`'s per-height solve (``restarts`` around the joint
+    solution, the first start being that solution itself), so the reported numbers
+    use the same formulation as any other design.
     """
     t0 = time.perf_counter()
     space = task.space
@@ -287,10 +293,16 @@ def optimize_hardware(
     )
     key = jax.random.PRNGKey(seed)
     k1, k2, k3 = jax.random.split(key, 3)
-    seed_run = jax.jit(
-        lambda p, k: design_fitness(task, p, human, load, k, restarts=restarts, settings=posture_settings)
+    # One compiled per-height solve serves the seeding (from the nominal postures) and the
+    # re-scoring (from the joint solution): a second program would double its compile time.
+    fit = jax.jit(
+        lambda p, k, s: design_fitness(task, p, human, load, k, restarts=restarts, settings=posture_settings, starts=s)
     )
-    _, sol0, _ = seed_run(pi0, k1)
+    hs = jnp.asarray(task.heights, pi0.dtype)
+    nominal = jax.jit(
+        lambda p: jax.vmap(lambda h: nominal_posture(task.posture, PostureData(task.robot(p), human, load, h)))(hs)
+    )
+    _, sol0, _ = fit(pi0, k1, nominal(pi0))
     x0 = jnp.concatenate([pi0, sol0.z.reshape(-1)])
     lo, hi = task.bounds()
     joint = jax.jit(
@@ -307,10 +319,7 @@ def optimize_hardware(
     )
     res = joint(x0)
     pi, zs = task.split(res.x)
-    rescore = jax.jit(
-        lambda p, k, s: design_fitness(task, p, human, load, k, restarts=1, settings=posture_settings, starts=s)
-    )
-    _, sol, metrics = rescore(pi, k3, zs)
+    _, sol, metrics = fit(pi, k3, zs)
     return HardwareResult(
         evaluation=_evaluation(task, pi, sol, metrics),
         joint_converged=bool(res.converged),

@@ -154,24 +154,36 @@ class LiftingTask:
         handle = frame_positions(load, load_kin, self.handles[name])
         return jnp.concatenate([flat, (hand - handle).reshape(-1)])
 
-    def residual_jacobian(self, z: jax.Array, data: PostureData):
+    def residual_jacobian(self, z: jax.Array, data: PostureData, design=None):
         """``(r, c, J_r, J_c)`` of :meth:`residual_and_constraint`, structured (the solver's ``jacobian``).
 
         Each agent's kinematics is differentiated w.r.t. its own posture only, and the
         torques' tangents come from the KKT system with ``Q``'s tangent applied to fixed
         vectors (:mod:`codesign_jax.statics.tangents`) instead of forward mode through the
         whole statics: the same numbers as ``jax.jacfwd`` (test), several times cheaper.
+
+        ``design = (pi, build)`` also differentiates w.r.t. the robot's design vector ``pi``
+        (``build(pi)`` is the robot model; ``data.robot`` is then not used): the Jacobians'
+        columns are ``[pi, z]``.
         """
         qs = self.configurations(z, data.height)
         models = self.models(data)
+        if design is not None:
+            pi, build = design
+            models["robot"] = build(pi)
         kins = {name: forward_kinematics(models[name], qs[name]) for name in models}
         asm = assemble(self.scene, models, qs, kinematics=kins)
         primal = fast_primal(self.scene, asm.g, asm.Q, refine=0)
+        variables = self.split(z)
+        if design is not None:
+            variables["robot"] = jnp.concatenate([pi, variables["robot"]])
 
         def terms(name, quat0):
-            model = models[name]
-
-            def fn(z_agent):
+            def fn(v):
+                if design is not None and name == "robot":
+                    model, z_agent = build(v[: pi.shape[0]]), v[pi.shape[0] :]
+                else:
+                    model, z_agent = models[name], v
                 kin = forward_kinematics(model, posture_to_q(z_agent, jnp.asarray(quat0, z.dtype)))
                 products = agent_products(self.scene, name, model, kin, primal.V, primal.f)
                 return products, self._agent_constraints(name, model, kin, data.load, kins["load"])
@@ -179,7 +191,7 @@ class LiftingTask:
             return fn
 
         fns = {name: terms(name, q0) for name, q0 in zip(self.agents, self.quat0)}
-        dtau, extras = posture_jacobian(self.scene, asm.Q, primal, fns, self.split(z))
+        dtau, extras = posture_jacobian(self.scene, asm.Q, primal, fns, variables)
         w, s = self.weights, self.weights.scale
         tsl = self.scene.layout.torque_slices
         r, Jr = [], []
@@ -188,10 +200,12 @@ class LiftingTask:
             r.append(k * primal.tau[tsl[name]])
             Jr.append(k * dtau[tsl[name]])
         c, Jc, off = [], [], 0
-        for name, size in zip(self.agents, self.sizes):
+        total = sum(int(v.shape[0]) for v in variables.values())
+        for name in self.agents:
             ci, Ji = extras[name]
+            size = int(variables[name].shape[0])
             c.append(ci)
-            Jc.append(jnp.zeros((ci.shape[0], self.size), z.dtype).at[:, off : off + size].set(Ji))
+            Jc.append(jnp.zeros((ci.shape[0], total), z.dtype).at[:, off : off + size].set(Ji))
             off += size
         return jnp.concatenate(r), jnp.concatenate(c), jnp.concatenate(Jr, 0), jnp.concatenate(Jc, 0)
 
