@@ -180,12 +180,7 @@ def ga_program(task, humans, load, settings, chunk: int):
 
 def nominal_starts(task, humans, load, pi0):
     """(N, H, n_z) nominal postures of the original design with every human at every height."""
-    from ..tasks.lifting import PostureData, nominal_posture
-
-    robot = task.robot(pi0)
-    hs = jnp.asarray(task.heights, pi0.dtype)
-    f = jax.vmap(lambda hm: jax.vmap(lambda h: nominal_posture(task.posture, PostureData(robot, hm, load, h)))(hs))
-    return jax.jit(f)(humans)
+    return jax.jit(jax.vmap(lambda hm: task.nominal_postures(pi0, hm, load)))(humans)
 
 
 def bench_genetic(humans, population: int, generations: int, budget_s: float, chunk: int, warm_passes: int = 2) -> dict:

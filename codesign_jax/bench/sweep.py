@@ -49,8 +49,8 @@ heights = {heights}
 [solver]
 outer_iterations = {outer}
 inner_iterations = {inner}
-restarts = 1
-tol = 1e-4
+restarts = {restarts}
+tol = {tol}
 """
 # Posture solver of the timed lifting sweeps, warm-started from the nominal design's
 # solutions. Measured on the 2-core CPU (float64; 8 designs within +-15 % x 4 humans x
@@ -58,7 +58,7 @@ tol = 1e-4
 # 1000 ms each; 8 x 10 steps also 96 (79 ms, median cost 14 % above 20 x 50's); 10 x 3
 # steps 95 (30 ms, median cost equal to 8 x 10's). The problems left are heights that
 # the human or the design cannot reach. Frequent multiplier updates pay off here.
-LIFTING_SOLVER = {"outer": 10, "inner": 3}
+LIFTING_SOLVER = {"outer": 10, "inner": 3, "restarts": 1, "tol": 1e-4}
 
 
 def _sweep_rate(text: str, n: int, chunk: int) -> dict:
@@ -86,7 +86,7 @@ def _sweep_rate(text: str, n: int, chunk: int) -> dict:
         row.update(
             problems_converged_fraction=float(conv.mean()),
             feasible_candidates_fraction=float(df["feasible"].to_numpy(bool).mean()),
-            posture_solver={**LIFTING_SOLVER, "restarts": 1, "tol": 1e-4, "warm_start": "nominal design's solutions"},
+            posture_solver={**LIFTING_SOLVER, "warm_start": "nominal design's solutions"},
         )
     return row
 

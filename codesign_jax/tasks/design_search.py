@@ -47,7 +47,7 @@ from ..robots.box import box_load
 from ..statics.batch import with_load_mass
 from .hardware import HardwareTask, com_height_zero, design_fitness, hardware_task, standing_height
 from .keys import candidate_key
-from .lifting import LiftingWeights, PostureData, nominal_posture
+from .lifting import LiftingWeights
 
 METHODS = ("gradient", "genetic", "hybrid")
 INFEASIBLE_PENALTY = 1e6
@@ -214,14 +214,10 @@ def make_scorer(problem: DesignProblem) -> Callable:
 
 def nominal_starts(problem: DesignProblem, pi) -> np.ndarray:
     """Upright starting postures (N, L, H, nz) of design ``pi`` (no solve)."""
-    robot = problem.task.robot(jnp.asarray(pi, problem.dtype))
-    hs = jnp.asarray(problem.heights, problem.dtype)
-
-    def one(human, load, h):
-        return nominal_posture(problem.task.posture, PostureData(robot, human, load, h))
-
-    f = jax.vmap(jax.vmap(jax.vmap(one, (None, None, 0)), (None, 0, None)), (0, None, None))
-    return np.asarray(jax.jit(f)(problem.humans, problem.loads, hs))
+    pi = jnp.asarray(pi, problem.dtype)
+    # (H, n_z) per (human, load), then moved to the (N, L, H, nz) layout.
+    f = jax.vmap(jax.vmap(lambda human, load: problem.task.nominal_postures(pi, human, load), (None, 0)), (0, None))
+    return np.asarray(jax.jit(f)(problem.humans, problem.loads))
 
 
 class Scorer:

@@ -90,6 +90,12 @@ class HardwareTask:
     def robot(self, pi: jax.Array) -> Model:
         return Model(self.space.model.topology, self.space.apply(pi))
 
+    def nominal_postures(self, pi: jax.Array, human: Model, load: Model) -> jax.Array:
+        """(H, n_z) upright starting postures of design ``pi`` at every height (no solve; traced)."""
+        robot = self.robot(pi)
+        hs = jnp.asarray(self.heights, pi.dtype)
+        return jax.vmap(lambda h: nominal_posture(self.posture, PostureData(robot, human, load, h)))(hs)
+
     def residual_and_constraint(self, x: jax.Array, data: tuple[Model, Model]):
         """Scaled residual and constraints of the joint problem; ``data = (human, load)``."""
         human, load = data
@@ -298,11 +304,7 @@ def optimize_hardware(
     fit = jax.jit(
         lambda p, k, s: design_fitness(task, p, human, load, k, restarts=restarts, settings=posture_settings, starts=s)
     )
-    hs = jnp.asarray(task.heights, pi0.dtype)
-    nominal = jax.jit(
-        lambda p: jax.vmap(lambda h: nominal_posture(task.posture, PostureData(task.robot(p), human, load, h)))(hs)
-    )
-    _, sol0, _ = fit(pi0, k1, nominal(pi0))
+    _, sol0, _ = fit(pi0, k1, jax.jit(task.nominal_postures)(pi0, human, load))
     x0 = jnp.concatenate([pi0, sol0.z.reshape(-1)])
     lo, hi = task.bounds()
     joint = jax.jit(

@@ -138,14 +138,14 @@ class LiftingTask:
         # No iterative refinement inside the optimizer: its regularization bias
         # (1e-12 relative in float64) is far below the solver tolerance.
         res = evaluate(self.scene, models, qs, kinematics=kins, refine=0)
-        w, s = self.weights, self.weights.scale
-        r = []
-        if "robot" in self.agents:
-            r.append(jnp.sqrt(w.robot / s) * res.torques("robot"))
-        if "human" in self.agents:
-            r.append(jnp.sqrt(w.human / s) * res.torques("human"))
+        r = [self._torque_weight(name) * res.torques(name) for name in self.agents]
         c = [self._agent_constraints(name, models[name], kins[name], data.load, kins["load"]) for name in self.agents]
         return jnp.concatenate(r), jnp.concatenate(c)
+
+    def _torque_weight(self, name: str) -> float:
+        """Factor of an agent's torques in the scaled cost residual: ``sqrt(W / scale)``."""
+        w = self.weights
+        return float(np.sqrt((w.robot if name == "robot" else w.human) / w.scale))
 
     def _agent_constraints(self, name: str, model: Model, kin, load: Model, load_kin) -> jax.Array:
         """One agent's constraint residuals: soles flat on the ground, hands on their handles."""
@@ -192,13 +192,9 @@ class LiftingTask:
 
         fns = {name: terms(name, q0) for name, q0 in zip(self.agents, self.quat0)}
         dtau, extras = posture_jacobian(self.scene, asm.Q, primal, fns, variables)
-        w, s = self.weights, self.weights.scale
         tsl = self.scene.layout.torque_slices
-        r, Jr = [], []
-        for name in self.agents:
-            k = jnp.sqrt((w.robot if name == "robot" else w.human) / s)
-            r.append(k * primal.tau[tsl[name]])
-            Jr.append(k * dtau[tsl[name]])
+        r = [self._torque_weight(name) * primal.tau[tsl[name]] for name in self.agents]
+        Jr = [self._torque_weight(name) * dtau[tsl[name]] for name in self.agents]
         c, Jc, off = [], [], 0
         total = sum(int(v.shape[0]) for v in variables.values())
         for name in self.agents:
