@@ -53,7 +53,7 @@ restarts = {restarts}
 tol = {tol}
 """
 # Posture solver of the timed lifting sweeps, warm-started from the nominal design's
-# solutions. Measured on the 2-core CPU (float64; 8 designs within +-15 % x 4 humans x
+# solutions. Chosen from a one-off measurement on the 2-core CPU (float64; 8 designs within +-15 % x 4 humans x
 # 4 heights, one restart, tol 1e-4): 20 x 50 steps converge 96 of 128 problems in
 # 1000 ms each; 8 x 10 steps also 96 (79 ms, median cost 14 % above 20 x 50's); 10 x 3
 # steps 95 (30 ms, median cost equal to 8 x 10's). The problems left are heights that
