@@ -103,6 +103,7 @@ class SolverConfig:
     inner_iterations: int
     restarts: int
     tol: float
+    broyden: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -362,8 +363,9 @@ def _solver(r: _Reader, ctx: _Context) -> SolverConfig:
     tol = r.get("tol", "float", 1e-6)
     if tol <= 0:
         ctx.fail(r.key("tol"), f"must be > 0, got {tol}")
+    broyden = r.get("broyden", "bool", False)
     r.finish()
-    return SolverConfig(tol=tol, **vals)
+    return SolverConfig(tol=tol, broyden=broyden, **vals)
 
 
 def _run(r: _Reader, ctx: _Context) -> RunConfig:

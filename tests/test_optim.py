@@ -86,6 +86,22 @@ def test_planar_chain_matches_slsqp():
     np.testing.assert_allclose(r.cost, ref.fun, rtol=1e-6)
 
 
+def test_broyden_inner_steps_reach_the_same_optimum():
+    """Quasi-Newton inner steps (exact Jacobian once per multiplier update) find SLSQP's answer too."""
+    target = jnp.array([0.6, 0.7])
+    lo, hi = np.full(3, -2.5), np.full(3, 2.5)
+    settings = SolverSettings(outer_iterations=12, inner_iterations=15, broyden=True)
+    r = jax.jit(lambda x0: solve(_chain_residual, _chain_constraint, x0, lo, hi, target, settings))(jnp.zeros(3))
+    exact = jax.jit(lambda x0: solve(_chain_residual, _chain_constraint, x0, lo, hi, target))(jnp.zeros(3))
+    assert bool(r.converged)
+    np.testing.assert_allclose(r.x, exact.x, atol=1e-5)
+    np.testing.assert_allclose(r.cost, exact.cost, rtol=1e-6)
+    a = jnp.array([3.0, 4.0, 1.0])
+    s = solve(_sphere_residual, _sphere_constraint, jnp.full(3, 0.1), jnp.full(3, -INF), jnp.full(3, INF), a, settings)
+    assert bool(s.converged)
+    np.testing.assert_allclose(s.x, a / jnp.linalg.norm(a), atol=1e-7)
+
+
 def test_envelope_gradient_matches_finite_differences():
     """d(optimal cost)/d(target) from the Lagrangian equals finite differences of re-solves."""
     lo, hi = np.full(3, -2.5), np.full(3, 2.5)

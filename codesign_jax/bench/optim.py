@@ -196,7 +196,13 @@ def bench_genetic(humans, population: int, generations: int, budget_s: float, ch
     task = hardware_task(space, index_model(humans, 0), load, HARDWARE_HEIGHTS)
     pi0 = jnp.asarray(space.default, jnp.float64)
     n_h = humans.batch_shape[0]
-    settings = SolverSettings(outer_iterations=10, inner_iterations=3)  # warm-started: see bench/sweep.py
+    from .sweep import LIFTING_SOLVER  # warm-started as in the lifting sweeps
+
+    settings = SolverSettings(
+        outer_iterations=LIFTING_SOLVER["outer"],
+        inner_iterations=LIFTING_SOLVER["inner"],
+        broyden=LIFTING_SOLVER["broyden"],
+    )
     program = ga_program(task, humans, load, settings, chunk)
     lo, hi = np.full(space.size, 0.6), np.full(space.size, 1.8)
     starts = nominal_starts(task, humans, load, pi0)
@@ -233,7 +239,12 @@ def bench_genetic(humans, population: int, generations: int, budget_s: float, ch
         "humans": n_h,
         "heights": len(HARDWARE_HEIGHTS),
         "chunk": min(chunk, population),
-        "posture_settings": {"outer": settings.outer_iterations, "inner": settings.inner_iterations, "restarts": 1},
+        "posture_settings": {
+            "outer": settings.outer_iterations,
+            "inner": settings.inner_iterations,
+            "broyden": settings.broyden,
+            "restarts": 1,
+        },
         "warm_start_s": warm_passes * per_gen,
         "warm_start_passes": warm_passes,
         "original_design_fitness": float(fit0[0]),

@@ -51,14 +51,21 @@ outer_iterations = {outer}
 inner_iterations = {inner}
 restarts = {restarts}
 tol = {tol}
+broyden = {broyden_toml}
 """
 # Posture solver of the timed lifting sweeps, warm-started from the nominal design's
-# solutions. Chosen from a one-off measurement on the 2-core CPU (float64; 8 designs within +-15 % x 4 humans x
-# 4 heights, one restart, tol 1e-4): 20 x 50 steps converge 96 of 128 problems in
-# 1000 ms each; 8 x 10 steps also 96 (79 ms, median cost 14 % above 20 x 50's); 10 x 3
-# steps 95 (30 ms, median cost equal to 8 x 10's). The problems left are heights that
-# the human or the design cannot reach. Frequent multiplier updates pay off here.
-LIFTING_SOLVER = {"outer": 10, "inner": 3, "restarts": 1, "tol": 1e-4}
+# solutions: 10 multiplier updates x 6 quasi-Newton steps (one exact Jacobian per update).
+# Chosen from one-off measurements on the 2-core CPU (docs/sweeps.md, "Posture solver
+# settings"): frequent multiplier updates pay off, and Broyden steps converge more of the
+# problems than exact ones at less than half the time.
+LIFTING_SOLVER = {"outer": 10, "inner": 6, "restarts": 1, "tol": 1e-4, "broyden": True}
+
+
+def lifting_template(**values) -> str:
+    """The LIFTING sweep text with ``values`` and the solver settings of ``LIFTING_SOLVER``."""
+    solver = {**LIFTING_SOLVER, **{k: v for k, v in values.items() if k in LIFTING_SOLVER}}
+    rest = {k: v for k, v in values.items() if k not in LIFTING_SOLVER}
+    return LIFTING.format(**rest, **solver, broyden_toml=str(bool(solver["broyden"])).lower())
 
 
 def _sweep_rate(text: str, n: int, chunk: int) -> dict:
@@ -152,13 +159,8 @@ def main(args) -> None:
             lchunk = 256 if jax.default_backend() == "cpu" else 512
             for n_heights, n_humans, n in grid:
                 heights = [0.8, 1.0, 1.2, 1.5][:n_heights]
-                text = LIFTING.format(
-                    chunk=min(n, lchunk),
-                    out=tmp,
-                    n=n,
-                    subjects=list(range(1, n_humans + 1)),
-                    heights=heights,
-                    **LIFTING_SOLVER,
+                text = lifting_template(
+                    chunk=min(n, lchunk), out=tmp, n=n, subjects=list(range(1, n_humans + 1)), heights=heights
                 )
                 make_evaluator(loads_config(text))  # fail early with the registry's message if it breaks
                 row = _sweep_rate(text, n, min(n, lchunk))

@@ -143,7 +143,9 @@ def run(args: argparse.Namespace) -> int:
     built = build_humans(humans_cfg, reference_dir=args.reference_dir, dtype=np.dtype(config.run.precision))
     names = tuple(label for label, _ in built)
     s = config.solver
-    settings = SolverSettings(outer_iterations=s.outer_iterations, inner_iterations=s.inner_iterations, tol=s.tol)
+    settings = SolverSettings(
+        outer_iterations=s.outer_iterations, inner_iterations=s.inner_iterations, tol=s.tol, broyden=s.broyden
+    )
     log(
         f"solving {len(names)} humans x {len(heights)} heights x {s.restarts} restarts in one batched call "
         f"(load {load_mass:g} kg; compile + solve, no intermediate progress)"

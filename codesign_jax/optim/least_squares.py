@@ -42,6 +42,11 @@ class SolverSettings:
         rho_max: penalty cap.
         damping0: initial Levenberg-Marquardt damping (relative to diag(J^T J)).
         tol: constraint tolerance (max |c|) for ``converged``, in the constraints' units.
+        broyden: quasi-Newton inner steps. The exact Jacobian is evaluated once per
+            multiplier update, at the current iterate; each inner step then evaluates
+            only the residuals at its trial point and corrects the Jacobian with
+            Broyden's rank-one secant update. Worth it when a Jacobian costs many
+            residual evaluations (the posture problems: about 15).
     """
 
     outer_iterations: int = 12
@@ -51,6 +56,7 @@ class SolverSettings:
     rho_max: float = 1e9
     damping0: float = 1e-3
     tol: float = 1e-5
+    broyden: bool = False
 
     def __post_init__(self) -> None:
         from ..errors import CodesignError
@@ -158,9 +164,22 @@ def solve(
         step = -jnp.linalg.solve(A, Jf.T @ F)
         step = jnp.where(free & jnp.isfinite(step), step, 0.0)
         x_new = jnp.clip(x + step, lower, upper)
-        r_new, c_new, Jr_new, Jc_new = evaluate(x_new)
-        f_new = merit(r_new, c_new, lam, rho)
-        finite = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(Jr_new)) & jnp.all(jnp.isfinite(Jc_new))
+        if settings.broyden:
+            r_new, c_new = both(x_new, args)
+            f_new = merit(r_new, c_new, lam, rho)
+            finite = jnp.isfinite(f_new)
+            # Secant correction of the Jacobian at x from the trial step (accepted or not).
+            s_ = x_new - x
+            ss = jnp.sum(s_ * s_)
+            upd = finite & (ss > 0)
+            inv_ss = jnp.where(upd, 1.0 / jnp.where(ss > 0, ss, 1.0), 0.0)
+            Jr_new = Jr + jnp.outer(jnp.where(upd, r_new - r - Jr @ s_, 0.0) * inv_ss, s_)
+            Jc_new = Jc + jnp.outer(jnp.where(upd, c_new - c - Jc @ s_, 0.0) * inv_ss, s_)
+            Jr, Jc = Jr_new, Jc_new
+        else:
+            r_new, c_new, Jr_new, Jc_new = evaluate(x_new)
+            f_new = merit(r_new, c_new, lam, rho)
+            finite = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(Jr_new)) & jnp.all(jnp.isfinite(Jc_new))
         ok = finite & (f_new < f_cur)
         keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
         mu = jnp.clip(jnp.where(ok, mu * 0.3, mu * 5.0), 1e-12, 1e12)
@@ -177,6 +196,12 @@ def solve(
 
     def outer(carry, _unused):
         state, lam, rho, viol_prev = carry
+        if settings.broyden:
+            # A fresh exact Jacobian at the current iterate (the first outer iteration
+            # evaluates x0 here: its state holds zero placeholders).
+            r0, c0, Jr0, Jc0 = evaluate(state[0])
+            f0 = merit(r0, c0, lam, rho)
+            state = (state[0], r0, c0, Jr0, Jc0, state[5], jnp.where(jnp.isfinite(f0), f0, jnp.inf))
         state, _ = lax.scan(lambda st, u: lm_step(st, u, lam, rho), state, None, length=settings.inner_iterations)
         c = state[2]
         viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)

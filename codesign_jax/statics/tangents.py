@@ -44,12 +44,25 @@ class Primal(NamedTuple):
     V: jax.Array  # (n, 3) fixed vectors [g, Q^T f, lam scattered onto the unactuated rows]
 
 
-def fast_primal(scene: Scene, g: jax.Array, Q: jax.Array, *, reg: float | None = None, refine: int = 0) -> Primal:
-    """The fast path's torques and wrenches (as :func:`fast_torques` with ``refine``) and the KKT factors."""
+def fast_primal(
+    scene: Scene,
+    g: jax.Array,
+    Q: jax.Array,
+    *,
+    reg: float | None = None,
+    refine: int = 0,
+    inverse: bool = True,
+) -> Primal:
+    """The fast path's torques and wrenches (as :func:`fast_torques` with ``refine``) and the KKT factors.
+
+    ``inverse`` defaults to True on every backend: the tangents solve with one
+    right-hand side per posture variable, where products with the explicit
+    inverses beat triangular solves on the CPU too.
+    """
     lay = scene.layout
     reg = default_tolerances(g.dtype)[0] if reg is None else reg
     u = tuple(int(i) for i in lay.unactuated)
-    f, lam, _ratio, fact = _kkt_primal(g, Q, u, float(reg), int(refine), True)
+    f, lam, _ratio, fact = _kkt_primal(g, Q, u, float(reg), int(refine), bool(inverse))
     tau = g[lay.actuated] - Q[:, lay.actuated].T @ f
     lam_full = jnp.zeros_like(g) if lam is None else jnp.zeros_like(g).at[lay.unactuated].set(lam)
     V = jnp.stack([g, Q.T @ f, lam_full], 1)

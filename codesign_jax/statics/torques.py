@@ -71,6 +71,16 @@ def default_rcond(dtype) -> float:
     return 1e-10 if jnp.finfo(dtype).bits >= 64 else 1e-5
 
 
+def default_inverse() -> bool:
+    """Whether the fast path forms explicit inverses of its Cholesky factors on the default backend.
+
+    On GPUs batched triangular solves are slow and matrix products fast; on the
+    CPU the triangular solves of these small (36 x 36) systems are cheaper than
+    forming the inverses (``codesign bench statics``, breakdown rows).
+    """
+    return jax.default_backend() != "cpu"
+
+
 def _residual(g, Q, a, tau, f) -> jax.Array:
     r = Q.T @ f - g
     return jnp.linalg.norm(r.at[a].add(tau))
@@ -95,7 +105,7 @@ def fast_torques(
     reg: float | None = None,
     rank_tol: float | None = None,
     refine: int = 3,
-    inverse: bool = True,
+    inverse: bool | None = None,
 ) -> TorqueSolution:
     """Minimum-norm static torques without the mass matrix (see module docstring).
 
@@ -110,7 +120,8 @@ def fast_torques(
         refine: iterative-refinement steps.
         inverse: form the explicit inverses of the two Cholesky-factorized
             blocks once, so that every later solve is a matrix product (faster
-            in batch); False solves with the triangular factors each time.
+            in batch on GPUs); False solves with the triangular factors each
+            time (faster on the CPU). Default: :func:`default_inverse`.
 
     Returns:
         TorqueSolution; with dependent contact rows ``f`` is the minimum-norm
@@ -119,6 +130,7 @@ def fast_torques(
     dreg, dtol = default_tolerances(g.dtype)
     reg = dreg if reg is None else reg
     rank_tol = dtol if rank_tol is None else rank_tol
+    inverse = default_inverse() if inverse is None else inverse
     u, a = tuple(int(i) for i in unactuated), tuple(int(i) for i in actuated)
     f, rank_ratio = _kkt_wrench(g, Q, u, float(reg), int(refine), bool(inverse))
     ai = np.asarray(a, dtype=np.int32)

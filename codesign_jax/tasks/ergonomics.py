@@ -30,7 +30,11 @@ DEFAULT_HEIGHTS = tuple(np.round(np.arange(0.4, 1.8001, 0.05), 4))
 # the nominal posture land in poor ones); a good basin found at one height is usually a
 # good basin at nearby heights, and the multi-scale offsets carry it across the grid.
 CONTINUATION_OFFSETS = (1, -1, 2, -2, 4, -4, 8, -8)
-CONTINUATION_SETTINGS = SolverSettings(outer_iterations=6, inner_iterations=8)
+CONTINUATION_SETTINGS = SolverSettings(outer_iterations=6, inner_iterations=8, broyden=True)
+# Cold starts from the nominal posture: quasi-Newton inner steps converge more of the
+# problems than exact ones at a third of the time (one Jacobian per multiplier update;
+# the Jacobian costs about 15 residual evaluations). Measured: docs/optimization.md.
+PROFILE_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=12, broyden=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,7 +149,7 @@ def ergonomics_profile(
     load_mass: float = 0.0,
     hand_separation: float = 0.4,
     restarts: int = 4,
-    settings: SolverSettings = SolverSettings(outer_iterations=10, inner_iterations=12),
+    settings: SolverSettings = PROFILE_SETTINGS,
     seed: int = 0,
     continuation_passes: int = 0,
     continuation_settings: SolverSettings = CONTINUATION_SETTINGS,
