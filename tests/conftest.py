@@ -6,6 +6,8 @@ import os
 from pathlib import Path
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=4")
+# CLI tests run in this process: keep compiled programs in memory (no persistent cache on disk).
+os.environ["CODESIGN_COMPILE_CACHE"] = "off"
 
 import jax
 import pytest

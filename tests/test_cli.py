@@ -235,3 +235,19 @@ def test_sweep_accepts_a_folder_holding_only_an_optimize_report(tmp_path):
     (out / "chunks").rmdir()
     with pytest.raises(ResultsError, match="not a results folder"):
         _prepare_folder(out, cfg, overwrite=False)
+
+
+def test_compile_cache_choice(monkeypatch, tmp_path):
+    from codesign_jax.compile_cache import default_cache_dir, resolve_cache_dir
+
+    monkeypatch.delenv("CODESIGN_COMPILE_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert default_cache_dir() == tmp_path / "codesign_jax" / "xla"
+    assert resolve_cache_dir(None) == tmp_path / "codesign_jax" / "xla"
+    assert resolve_cache_dir("off") is None
+    assert resolve_cache_dir(str(tmp_path / "c")) == tmp_path / "c"
+    monkeypatch.setenv("CODESIGN_COMPILE_CACHE", "off")
+    assert resolve_cache_dir(None) is None
+    monkeypatch.setenv("CODESIGN_COMPILE_CACHE", str(tmp_path / "env"))
+    assert resolve_cache_dir(None) == tmp_path / "env"
+    assert resolve_cache_dir("off") is None  # the flag wins over the environment

@@ -86,6 +86,29 @@ def test_fast_equals_nlambda_random_postures_and_designs(setup):
     np.testing.assert_allclose(hands[:, 2], -float(box.total_mass()) * 9.81, rtol=1e-10)
 
 
+def test_explicit_inverses_and_triangular_solves_agree(setup):
+    """Both ways of applying the KKT factors (GPU and CPU defaults) give the same torques and tangents."""
+    from codesign_jax.statics.scene import assemble
+    from codesign_jax.statics.torques import fast_torques
+
+    robot, human, box, space, scene, _fn = setup
+    pis, qs = _samples(robot, human, box, space, 1, 3)
+    models = {"robot": Model(robot.topology, space.apply(pis[0])), "human": human, "load": box}
+    q = {k: v[0] for k, v in qs.items()}
+    asm = assemble(scene, models, q)
+    u, a = scene.layout.unactuated, scene.layout.actuated
+
+    def tau(g, Q, inverse):
+        return fast_torques(g, Q, u, a, inverse=inverse).tau
+
+    rng = np.random.default_rng(4)
+    dg, dQ = jnp.asarray(rng.normal(size=asm.g.shape)), jnp.asarray(rng.normal(size=asm.Q.shape))
+    t1, d1 = jax.jvp(lambda g, Q: tau(g, Q, True), (asm.g, asm.Q), (dg, dQ))
+    t2, d2 = jax.jvp(lambda g, Q: tau(g, Q, False), (asm.g, asm.Q), (dg, dQ))
+    assert _rel(t1, t2) < 1e-10
+    assert _rel(d1, d2) < 1e-8
+
+
 def test_matches_pinocchio_numpy_reference(setup):
     pytest.importorskip("pinocchio")
     from codesign_jax.statics.reference import PinocchioScene

@@ -343,3 +343,30 @@ def test_batch_halves_until_it_fits_memory(tmp_path, monkeypatch):
     res = run_sweep(cfg, evaluator=ev, chunk_size=32, max_candidates=40, progress=False)
     assert json.loads((res.path / "metadata.json").read_text())["batch"] == 8
     pd.testing.assert_frame_equal(load_results(res.path), ref, check_exact=True)
+
+
+def test_host_batch_shrinks_to_the_available_memory(tmp_path, monkeypatch):
+    """On the CPU the batch is sized from the compiled program's memory figures (no OOM error to catch)."""
+    from codesign_jax.sweep import engine
+
+    cfg = _config(tmp_path, name="host_mem")
+    ev = _toy_evaluator(cfg.design.names)
+    ref = load_results(
+        run_sweep(cfg.replace_run(name="host_ref"), evaluator=ev, chunk_size=32, max_candidates=40, progress=False).path
+    )
+    sizes = []
+    real = engine._Runner._compile
+
+    def recording(self, size):
+        sizes.append(size)
+        return real(self, size)
+
+    monkeypatch.setattr(engine._Runner, "_compile", recording)
+    monkeypatch.setattr(engine, "_available_host_memory", lambda: 1)  # nothing fits: the smallest batch
+    for key in [k for k, (e, _) in engine._RUNNERS.items() if e is ev]:
+        del engine._RUNNERS[key]
+    res = run_sweep(cfg, evaluator=ev, chunk_size=32, max_candidates=40, progress=False)
+    nd = len(jax.local_devices())
+    assert sizes == [32, nd]  # one recompile at the scaled size, not a halving cascade
+    assert json.loads((res.path / "metadata.json").read_text())["batch"] == nd
+    pd.testing.assert_frame_equal(load_results(res.path), ref, check_exact=True)

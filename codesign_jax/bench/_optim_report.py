@@ -40,6 +40,12 @@ def markdown(payloads: Sequence[dict]) -> str:
             f"| (a) profile | {pr['humans']} x {pr['heights']} x K={pr['restarts']} | {_s(pr['compile_s'])} | {_s(pr['run_s'])} "
             f"| {_s(pr['total_s'])} | {_s(pr.get('process_cpu_s'))} | {pr['converged']}/{pr['problems']} converged, {pr['per_problem_run_s'] * 1e3:.3g} ms/problem |",
         ]
+        pc = pl.get("profile_continuation")
+        if pc:
+            L.append(
+                f"| (a) + {pc['continuation_passes']} continuation passes | same | {_s(pc['compile_s'])} | {_s(pc['run_s'])} "
+                f"| {_s(pc['total_s'])} | {_s(pc.get('process_cpu_s'))} | {pc['converged']}/{pc['problems']} converged, {pc['per_problem_run_s'] * 1e3:.3g} ms/problem |"
+            )
         if hw:
             conv = f"{sum(hw['converged'])}/{len(hw['converged'])}"
             L.append(
@@ -73,8 +79,17 @@ def markdown(payloads: Sequence[dict]) -> str:
                 "| height m | JAX (batched) | " + " | ".join(f"IPOPT {n}" for n in ref["ipopt"]) + " |",
                 "|---|---|" + "---|" * len(ref["ipopt"]),
             ]
+            jc = ref.get("jax_with_continuation")
+            if jc:
+                L[-2] = L[-2].replace("| JAX (batched) |", "| JAX (batched) | JAX + continuation |")
+                L[-1] += "---|"
             for k, j in enumerate(ref["jax"]):
                 cells = [f"{j['cost']:.4g} / {j['violation']:.1e}{'' if j['converged'] else ' (not converged)'}"]
+                if jc:
+                    c = jc[k]
+                    cells.append(
+                        f"{c['cost']:.4g} / {c['violation']:.1e}{'' if c['converged'] else ' (not converged)'}"
+                    )
                 for v in ref["ipopt"].values():
                     s = v["solves"][k]
                     out_of_bounds = "" if s.get("within_jax_bounds", True) else ", outside the JAX bounds"
@@ -94,6 +109,11 @@ def markdown(payloads: Sequence[dict]) -> str:
                     if "ipopt_within_jax_bounds" in c
                     else ""
                 )
+            )
+        for name, c in (pl.get("comparison_continuation") or {}).items():
+            L.append(
+                f"- with continuation, vs IPOPT {name}: JAX {c['jax_per_problem_s'] * 1e3:.3g} ms per problem: "
+                f"**{c['speedup']:.0f}x**; JAX cost equal or lower on {c['jax_cost_equal_or_lower']}/{c['problems']}"
             )
         for name, t in pl["targets"].items():
             bound = f"<= {t['limit']:g}" if "limit" in t else f">= {t['min']:g}"

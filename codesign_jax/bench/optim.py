@@ -39,6 +39,7 @@ from ._optim_report import MARK_END, MARK_START, write_readme_section  # noqa: F
 HARDWARE_HEIGHTS = (0.8, 1.0, 1.2, 1.5)
 REFERENCE_HEIGHTS, QUICK_REFERENCE_HEIGHTS = (0.6, 0.8, 1.0, 1.2, 1.4), (0.8, 1.2)
 RESTARTS = 4
+CONTINUATION_PASSES = 2  # the quality variant of (a)
 SUBJECT = 4  # the paper's human (182 cm, 72.7 kg)
 GA_TARGET = {"population": 1024, "generations": 100}
 GA_BUDGET_S = {"cpu": 60.0, "gpu": 150.0}  # generations are cut (and extrapolated) beyond this
@@ -106,17 +107,20 @@ def humans_for(ref: Path):
 # ---- (a) ergonomics profile --------------------------------------------------------------
 
 
-def bench_profile(humans, names, heights, restarts: int) -> tuple[dict, object]:
+def bench_profile(humans, names, heights, restarts: int, continuation_passes: int = 0) -> tuple[dict, object]:
     from ..tasks.ergonomics import ergonomics_profile
 
     rec: dict = {}
     with _clock().measure(rec):
-        prof = ergonomics_profile(humans, heights, names=names, restarts=restarts)
+        prof = ergonomics_profile(
+            humans, heights, names=names, restarts=restarts, continuation_passes=continuation_passes
+        )
     n = prof.converged.size
     rec.update(
         humans=len(names),
         heights=len(prof.heights),
         restarts=restarts,
+        continuation_passes=continuation_passes,
         problems=int(n),
         converged=int(prof.converged.sum()),
         max_violation=float(np.max(prof.violation)),
@@ -382,12 +386,26 @@ def main(args) -> dict:
     humans, names, source, subject = humans_for(_common.reference_dir(args))
     ref_heights = QUICK_REFERENCE_HEIGHTS if quick else REFERENCE_HEIGHTS
     heights = ref_heights if quick else DEFAULT_HEIGHTS
-    payload: dict = {"quick": quick, "humans_source": source, "restarts": RESTARTS, "hardware": None, "genetic": None}
+    payload: dict = {
+        "quick": quick,
+        "humans_source": source,
+        "restarts": RESTARTS,
+        "profile_continuation": None,
+        "comparison_continuation": {},
+        "hardware": None,
+        "genetic": None,
+    }
 
     def save() -> dict:
         payload["targets"] = targets(
             None if quick else payload["profile"], payload["hardware"], payload["genetic"], payload["comparison"], kind
         )
+        for name, c in payload["comparison_continuation"].items():
+            payload["targets"][f"cost_equal_or_lower_vs_{name}_with_continuation"] = {
+                "value": c["jax_cost_equal_or_lower"],
+                "min": c["problems"],
+                "pass": c["jax_cost_equal_or_lower"] >= c["problems"],
+            }
         payload["wall_s"] = time.perf_counter() - t_start
         after = os.getloadavg()[0] if load_before is not None else None
         # Other processes on the machine slow both sides; record how busy it was.
@@ -404,6 +422,15 @@ def main(args) -> dict:
         f"  {profile['total_s']:.1f} s (compile {profile['compile_s']:.1f} s), {profile['converged']} converged",
         flush=True,
     )
+    # Quality beside speed: the same profile with continuation passes (each height re-solved
+    # from its neighbours' best postures), the run time these local minima cost.
+    prof_c = None
+    if not quick:
+        print(f"(a) again with {CONTINUATION_PASSES} continuation passes", flush=True)
+        payload["profile_continuation"], prof_c = bench_profile(
+            humans, names, heights, RESTARTS, continuation_passes=CONTINUATION_PASSES
+        )
+        print(f"  {payload['profile_continuation']['total_s']:.1f} s", flush=True)
 
     if importlib.util.find_spec("casadi") is None:
         # The reference is a CPU solver; an accelerator machine without CasADi times the JAX side only.
@@ -418,6 +445,15 @@ def main(args) -> dict:
         )
         payload["reference"] = {"subject": SUBJECT, "heights": list(ref_heights), "ipopt": reference, "jax": jax_rows}
         payload["comparison"] = compare(jax_rows, reference)
+        if prof_c is not None:
+            rows_c = jax_on_reference(
+                prof_c,
+                ref_heights,
+                list(REFERENCE_SUBJECTS).index(SUBJECT),
+                payload["profile_continuation"]["per_problem_run_s"],
+            )
+            payload["reference"]["jax_with_continuation"] = rows_c
+            payload["comparison_continuation"] = compare(rows_c, reference)
     out = save()
     if quick:
         # Each of (b) and (c) compiles the coupled robot + human posture solver: minutes on a 2-core CPU.

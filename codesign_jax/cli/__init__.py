@@ -12,6 +12,7 @@ import importlib
 import pkgutil
 import sys
 
+from ..compile_cache import enable_compile_cache, resolve_cache_dir
 from ..errors import CodesignError
 
 DESCRIPTION = """\
@@ -34,6 +35,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--x64", action="store_true", help="compute in float64 (default: float32 unless a command says otherwise)"
     )
+    parser.add_argument(
+        "--compile-cache",
+        metavar="DIR|off",
+        default=None,
+        help="persistent cache of compiled programs, so that a second run skips most of the compile "
+        "(default: $CODESIGN_COMPILE_CACHE or ~/.cache/codesign_jax/xla; 'bench' leaves it off unless given)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="<command>")
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
         if info.name.startswith("_"):
@@ -54,6 +62,13 @@ def main(argv: list[str] | None = None) -> int:
         import jax
 
         jax.config.update("jax_enable_x64", True)
+    # Benchmarks time cold compiles: the cache only when asked for explicitly.
+    cache = None if args.command == "bench" and args.compile_cache is None else resolve_cache_dir(args.compile_cache)
+    if cache is not None:
+        try:
+            enable_compile_cache(cache)
+        except OSError as e:  # a read-only home must not stop the run
+            print(f"codesign: compile cache disabled ({cache}: {e})", file=sys.stderr)
     try:
         return int(args.func(args) or 0)
     except CodesignError as e:

@@ -197,11 +197,21 @@ class _Runner:
         self.dtype = np.dtype(evaluator.dtype)
         self.sharding = NamedSharding(Mesh(np.asarray(devices), ("candidates",)), PartitionSpec("candidates"))
         t0 = time.perf_counter()
+        if devices[0].platform == "cpu" and evaluator.host_batch:
+            # The evaluator's own bound: also saves compiling a huge batch only to shrink it below.
+            batch = min(batch, evaluator.host_batch * nd)
         size = -(-batch // nd) * nd  # a multiple of the device count
         while True:
             # Size the batch to device memory: halve it until it compiles and runs.
             try:
                 self.batch, self.compiled = size, self._compile(size)
+                if devices[0].platform == "cpu":
+                    # The host has no out-of-memory error to catch: the OS kills the process.
+                    # Shrink the batch from the compiled program's own memory figures instead.
+                    fit = _host_batch_that_fits(self.compiled, size, nd)
+                    if fit < size:
+                        size = fit
+                        continue
                 # On accelerators, one warm-up call at the full batch: the first execution pays
                 # one-off set-up, and an out-of-memory shows here rather than mid-sweep. The host
                 # has neither problem, and there a warm-up would cost a whole chunk's evaluation.
@@ -235,6 +245,42 @@ class _Runner:
 
         parts = [{k: np.asarray(v)[:m] for k, v in jax.device_get(dict(out)).items()} for m, out in handles]
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+#: Share of the host's available memory one compiled batch may use on the CPU.
+HOST_MEMORY_SHARE = 0.6
+
+
+def _available_host_memory() -> int | None:
+    """Bytes of memory available to new allocations (Linux ``MemAvailable``), None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def _host_batch_that_fits(compiled, size: int, nd: int) -> int:
+    """The largest batch (multiple of ``nd``, at most ``size``) whose buffers fit the host's memory share.
+
+    Memory grows linearly with the batch, so one recompile at the scaled size is enough.
+    """
+    available = _available_host_memory()
+    try:
+        stats = compiled.memory_analysis()
+        need = stats.temp_size_in_bytes + stats.argument_size_in_bytes + stats.output_size_in_bytes
+    except Exception:  # no memory figures on this backend
+        return size
+    if available is None or need <= HOST_MEMORY_SHARE * available:
+        return size
+    fit = int(size * HOST_MEMORY_SHARE * available / need) // nd * nd
+    return max(nd, min(size // 2, fit))
 
 
 def _out_of_memory(e: Exception) -> bool:

@@ -38,6 +38,9 @@ class Evaluator:
             Missing labels are the axis indices.
         dtype: float dtype of the designs fed to ``fn`` (``"float32"`` or ``"float64"``).
         description: one line for metadata and summaries.
+        host_batch: largest compiled batch per CPU device (None: the chunk size). Heavy
+            evaluators set it: on the CPU their throughput is flat beyond a few hundred
+            rows, while compile time and memory keep growing with the batch.
     """
 
     design_names: tuple[str, ...]
@@ -46,6 +49,7 @@ class Evaluator:
     labels: Mapping[str, tuple[tuple[str, ...], ...]] = dataclasses.field(default_factory=dict)
     dtype: str = "float32"
     description: str = ""
+    host_batch: int | None = None
 
     def columns(self, name: str, extra_shape: tuple[int, ...]) -> list[str]:
         """Flat column names of metric ``name`` with per-candidate shape ``extra_shape``."""

@@ -127,6 +127,9 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
         labels={"l5s1_torque": (hl, labels), "robot_torque": (hl, labels), "converged": (hl, labels)},
         dtype=dtype,
         description=f"lifting postures solved at {len(heights)} heights x {len(labels)} humans x {masses.shape[0]} load masses",
+        # Each row solves heights x humans x masses posture problems: 256 rows already keep
+        # the CPU busy (sweep_cpu.json), and 1000 rows of the 4 x 8 grid needed 13 GB.
+        host_batch=256,
     )
 
 
