@@ -174,6 +174,11 @@ class SweepConfig:
         """
         d = self.to_dict()
         d["run"] = {k: v for k, v in d["run"].items() if k not in ("name", "output", "chunk_size")}
+        # Keys added to the format later count only when set away from their default, so that
+        # results written before they existed keep their hash (and stay resumable).
+        for table, key, default in _LATER_KEYS:
+            if d[table].get(key) == default:
+                del d[table][key]
         text = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -183,6 +188,10 @@ class SweepConfig:
     @property
     def output_dir(self) -> Path:
         return Path(self.run.output) / self.run.name
+
+
+#: (table, key, default) of configuration keys added after results were first written.
+_LATER_KEYS = (("solver", "broyden", False),)
 
 
 def _design(r: _Reader, ctx: _Context) -> DesignConfig:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -64,6 +65,7 @@ def _error(text: str) -> str:
         ("[task]\nkind = 'lifting'\n[humans]\nsubjects = [9]\n", "humans.subjects[0]", None),
         ("[humans.population]\ncount = 3\nheight = [1.9, 1.6]\nmass = [60, 80]\n", "humans.population.height", 10),
         ("[solver]\nrestarts = 0\n", "solver.restarts", 9),
+        ("[solver]\nbroyden = 'yes'\n", "solver.broyden", 9),
         ("[task]\nobjectives = ['a', 'b']\nmaximize = ['c']\n", "task.maximize", 10),
         ("[bogus]\nx = 3\n", "bogus", None),
     ],
@@ -83,6 +85,12 @@ def test_type_errors_and_missing():
         '[run]\nname = "t"\n[sampler]\nkind = "grid"\nn = 4\n'
     )
     assert "design.fixed.thigh: 'thigh' is both varying" in _error(BASE + "[design.fixed]\nthigh = 1.0\n")
+
+
+def test_solver_broyden_flag():
+    assert loads_config(BASE).solver.broyden is False
+    assert loads_config(BASE + "[solver]\nbroyden = true\n").solver.broyden is True
+    assert load_config(SWEEPS / "random_large.toml").solver.broyden is True
 
 
 def test_toml_syntax_error_gives_the_line():
@@ -110,3 +118,11 @@ def test_grid_points_and_population():
     assert cfg.sampler.n == 12 and cfg.sampler.points == (3, 4) and cfg.sampler.seed == 5
     assert cfg.humans.subjects == (4, 1) and cfg.humans.count == 4 and cfg.humans.population.seed == 5
     assert dict(cfg.design.fixed) == {n: 1.0 for n in cfg.design.names if n not in ("thigh", "shin")}
+
+
+def test_committed_results_keep_their_config_hash():
+    """The shipped reference results still match their configs (a re-run resumes, not refuses)."""
+    root = Path(__file__).resolve().parents[1]
+    for name in ("screen_small", "quickstart"):
+        meta = json.loads((root / "results" / name / "metadata.json").read_text())
+        assert load_config(root / "sweeps" / f"{name}.toml").hash() == meta["config_hash"], name

@@ -193,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
             "inner_iterations": s.inner_iterations,
             "restarts": s.restarts,
             "tol": s.tol,
+            "broyden": s.broyden,
         },
     }
     (dest / "profile.json").write_text(json.dumps(payload, indent=1))
