@@ -398,14 +398,13 @@ def main(args) -> dict:
 
     def save() -> dict:
         payload["targets"] = targets(
-            None if quick else payload["profile"], payload["hardware"], payload["genetic"], payload["comparison"], kind
+            None if quick else payload["profile"],
+            payload["hardware"],
+            payload["genetic"],
+            payload["comparison"],
+            kind,
+            payload["comparison_continuation"],
         )
-        for name, c in payload["comparison_continuation"].items():
-            payload["targets"][f"cost_equal_or_lower_vs_{name}_with_continuation"] = {
-                "value": c["jax_cost_equal_or_lower"],
-                "min": c["problems"],
-                "pass": c["jax_cost_equal_or_lower"] >= c["problems"],
-            }
         payload["wall_s"] = time.perf_counter() - t_start
         after = os.getloadavg()[0] if load_before is not None else None
         # Other processes on the machine slow both sides; record how busy it was.
@@ -480,7 +479,14 @@ def main(args) -> dict:
     return out
 
 
-def targets(profile: dict, hardware: dict, genetic: dict, comparison: dict, kind: str) -> dict:
+def targets(
+    profile: dict,
+    hardware: dict,
+    genetic: dict,
+    comparison: dict,
+    kind: str,
+    comparison_continuation: dict | None = None,
+) -> dict:
     """The issue's targets, PASS/FAIL with the measured value (GA: extrapolated where scaled down)."""
     out = {}
     if kind == "cpu" and profile is not None:
@@ -494,6 +500,11 @@ def targets(profile: dict, hardware: dict, genetic: dict, comparison: dict, kind
     for name, c in comparison.items():
         out[f"speedup_vs_ipopt_{name}"] = {"value": c["speedup"], "min": 100.0}
         out[f"cost_equal_or_lower_vs_{name}"] = {"value": c["jax_cost_equal_or_lower"], "min": c["problems"]}
+    for name, c in (comparison_continuation or {}).items():
+        out[f"cost_equal_or_lower_vs_{name}_with_continuation"] = {
+            "value": c["jax_cost_equal_or_lower"],
+            "min": c["problems"],
+        }
     for t in out.values():
         t["pass"] = bool(t["value"] <= t["limit"]) if "limit" in t else bool(t["value"] >= t["min"])
     return out

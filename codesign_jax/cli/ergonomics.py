@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 EPILOG = """\
 examples:
@@ -143,9 +144,7 @@ def run(args: argparse.Namespace) -> int:
     built = build_humans(humans_cfg, reference_dir=args.reference_dir, dtype=np.dtype(config.run.precision))
     names = tuple(label for label, _ in built)
     s = config.solver
-    settings = SolverSettings(
-        outer_iterations=s.outer_iterations, inner_iterations=s.inner_iterations, tol=s.tol, broyden=s.broyden
-    )
+    settings = SolverSettings.from_config(s)
     log(
         f"solving {len(names)} humans x {len(heights)} heights x {s.restarts} restarts in one batched call "
         f"(load {load_mass:g} kg; compile + solve, no intermediate progress)"
@@ -188,13 +187,7 @@ def run(args: argparse.Namespace) -> int:
         "violation": prof.violation.tolist(),
         "seconds_solve": prof.seconds,
         "seconds_total": time.perf_counter() - t0,
-        "solver": {
-            "outer_iterations": s.outer_iterations,
-            "inner_iterations": s.inner_iterations,
-            "restarts": s.restarts,
-            "tol": s.tol,
-            "broyden": s.broyden,
-        },
+        "solver": dataclasses.asdict(s),
     }
     (dest / "profile.json").write_text(json.dumps(payload, indent=1))
     k = int(np.nanargmax(summ["mean"])) if np.isfinite(summ["mean"]).any() else None

@@ -58,6 +58,16 @@ class SolverSettings:
     tol: float = 1e-5
     broyden: bool = False
 
+    @classmethod
+    def from_config(cls, solver) -> SolverSettings:
+        """The settings of a sweep configuration's ``[solver]`` table (a ``config.SolverConfig``)."""
+        return cls(
+            outer_iterations=solver.outer_iterations,
+            inner_iterations=solver.inner_iterations,
+            tol=solver.tol,
+            broyden=solver.broyden,
+        )
+
     def __post_init__(self) -> None:
         from ..errors import CodesignError
 
@@ -168,14 +178,15 @@ def solve(
             r_new, c_new = both(x_new, args)
             f_new = merit(r_new, c_new, lam, rho)
             finite = jnp.isfinite(f_new)
-            # Secant correction of the Jacobian at x from the trial step (accepted or not).
+            # Secant correction of the Jacobian at x from the trial step, accepted or not:
+            # a rejected step still tells how the residuals change along it.
             s_ = x_new - x
             ss = jnp.sum(s_ * s_)
             upd = finite & (ss > 0)
-            inv_ss = jnp.where(upd, 1.0 / jnp.where(ss > 0, ss, 1.0), 0.0)
-            Jr_new = Jr + jnp.outer(jnp.where(upd, r_new - r - Jr @ s_, 0.0) * inv_ss, s_)
-            Jc_new = Jc + jnp.outer(jnp.where(upd, c_new - c - Jc @ s_, 0.0) * inv_ss, s_)
-            Jr, Jc = Jr_new, Jc_new
+            inv_ss = 1.0 / jnp.where(ss > 0, ss, 1.0)
+            Jr = Jr + jnp.outer(jnp.where(upd, r_new - r - Jr @ s_, 0.0) * inv_ss, s_)
+            Jc = Jc + jnp.outer(jnp.where(upd, c_new - c - Jc @ s_, 0.0) * inv_ss, s_)
+            Jr_new, Jc_new = Jr, Jc  # the corrected Jacobian is kept whether the step is or not
         else:
             r_new, c_new, Jr_new, Jc_new = evaluate(x_new)
             f_new = merit(r_new, c_new, lam, rho)

@@ -135,9 +135,7 @@ def design_problem(config: SweepConfig, reference_dir=None) -> DesignProblem:
     first = jax.tree_util.tree_map(lambda x: x[0], human)
     task = hardware_task(space, first, box, config.task.heights, LiftingWeights(robot=w1, human=w2, com=w3))
     s = config.solver
-    settings = SolverSettings(
-        outer_iterations=s.outer_iterations, inner_iterations=s.inner_iterations, tol=s.tol, broyden=s.broyden
-    )
+    settings = SolverSettings.from_config(s)
     return DesignProblem(
         config=config,
         task=task,

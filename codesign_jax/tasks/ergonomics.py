@@ -33,7 +33,7 @@ CONTINUATION_OFFSETS = (1, -1, 2, -2, 4, -4, 8, -8)
 CONTINUATION_SETTINGS = SolverSettings(outer_iterations=6, inner_iterations=8, broyden=True)
 # Cold starts from the nominal posture: quasi-Newton inner steps converge more of the
 # problems than exact ones at a third of the time (one Jacobian per multiplier update;
-# the Jacobian costs about 15 residual evaluations). Measured: docs/optimization.md.
+# the Jacobian costs about 15 residual evaluations). Measured: results/bench/README.md, optim (a).
 PROFILE_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=12, broyden=True)
 
 

@@ -61,9 +61,7 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
     task = hardware_task(space, first_human, base_load, heights, weights)
     posture = task.posture
     s = config.solver
-    settings = SolverSettings(
-        outer_iterations=s.outer_iterations, inner_iterations=s.inner_iterations, tol=s.tol, broyden=s.broyden
-    )
+    settings = SolverSettings.from_config(s)
     restarts = max(int(s.restarts), 1)
     hs = jnp.asarray(heights, dtype)
     agg_h, agg_t = config.task.aggregation_humans, config.task.aggregation_heights
