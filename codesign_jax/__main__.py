@@ -1,4 +1,4 @@
-"""``python -m codesign_jax`` runs the command line."""
+"""``python -m codesign_jax``: the ``codesign`` command without the console script."""
 
 import sys
 

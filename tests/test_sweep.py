@@ -370,3 +370,22 @@ def test_host_batch_shrinks_to_the_available_memory(tmp_path, monkeypatch):
     assert sizes == [32, nd]  # one recompile at the scaled size, not a halving cascade
     assert json.loads((res.path / "metadata.json").read_text())["batch"] == nd
     pd.testing.assert_frame_equal(load_results(res.path), ref, check_exact=True)
+
+
+def test_accelerator_batch_fits_its_free_memory():
+    """On an accelerator the batch shrinks to the free memory the compiled program's figures ask for."""
+    from types import SimpleNamespace
+
+    from codesign_jax.sweep import engine
+
+    def compiled(need):
+        stats = SimpleNamespace(temp_size_in_bytes=need, argument_size_in_bytes=0, output_size_in_bytes=0)
+        return SimpleNamespace(memory_analysis=lambda: stats)
+
+    gpu = SimpleNamespace(platform="gpu", memory_stats=lambda: {"bytes_limit": 1000, "bytes_in_use": 200})
+    share = engine.DEVICE_MEMORY_SHARE
+    assert engine._batch_that_fits(compiled(int(800 * share)), 2048, [gpu]) == 2048  # fits as it is
+    fit = engine._batch_that_fits(compiled(4 * 800), 2048, [gpu, gpu])  # four times too large
+    assert fit == int(2048 * share / 4) // 2 * 2 and fit % 2 == 0
+    nostats = SimpleNamespace(platform="gpu", memory_stats=lambda: None)
+    assert engine._batch_that_fits(compiled(10**12), 2048, [nostats]) == 2048  # unknown: unchanged

@@ -205,13 +205,13 @@ class _Runner:
             # Size the batch to device memory: halve it until it compiles and runs.
             try:
                 self.batch, self.compiled = size, self._compile(size)
-                if devices[0].platform == "cpu":
-                    # The host has no out-of-memory error to catch: the OS kills the process.
-                    # Shrink the batch from the compiled program's own memory figures instead.
-                    fit = _host_batch_that_fits(self.compiled, size, nd)
-                    if fit < size:
-                        size = fit
-                        continue
+                # The host has no out-of-memory error to catch (the OS kills the process), and on a
+                # GPU a batch over the memory limit still compiles, with XLA rematerializing at a
+                # large cost in time: shrink the batch from the compiled program's own memory figures.
+                fit = _batch_that_fits(self.compiled, size, devices)
+                if fit < size:
+                    size = fit
+                    continue
                 # On accelerators, one warm-up call at the full batch: the first execution pays
                 # one-off set-up, and an out-of-memory shows here rather than mid-sweep. The host
                 # has neither problem, and there a warm-up would cost a whole chunk's evaluation.
@@ -249,6 +249,8 @@ class _Runner:
 
 #: Share of the host's available memory one compiled batch may use on the CPU.
 HOST_MEMORY_SHARE = 0.6
+#: Share of an accelerator's free memory (its allocator's limit less what is in use) one batch may use.
+DEVICE_MEMORY_SHARE = 0.85
 
 
 def _available_host_memory() -> int | None:
@@ -266,20 +268,36 @@ def _available_host_memory() -> int | None:
         return None
 
 
-def _host_batch_that_fits(compiled, size: int, nd: int) -> int:
-    """The largest batch (multiple of ``nd``, at most ``size``) whose buffers fit the host's memory share.
-
-    Memory grows linearly with the batch, so one recompile at the scaled size is enough.
-    """
-    available = _available_host_memory()
+def _available_device_memory(devices: Sequence[Any]) -> int | None:
+    """Free bytes of the fullest accelerator (allocator limit less bytes in use), None where unknown."""
     try:
-        stats = compiled.memory_analysis()
+        stats = [d.memory_stats() for d in devices]
+        return min(int(s["bytes_limit"]) - int(s.get("bytes_in_use", 0)) for s in stats)
+    except Exception:  # a backend without memory statistics
+        return None
+
+
+def _batch_that_fits(compiled, size: int, devices: Sequence[Any]) -> int:
+    """The largest batch (multiple of the device count, at most ``size``) whose buffers fit memory.
+
+    On the CPU the devices share the host, so their buffers count together against
+    ``HOST_MEMORY_SHARE`` of the available memory; an accelerator's own buffers count against
+    ``DEVICE_MEMORY_SHARE`` of its free memory. Memory grows linearly with the batch, so one
+    recompile at the scaled size is enough.
+    """
+    nd = len(devices)
+    try:
+        stats = compiled.memory_analysis()  # per device
         need = stats.temp_size_in_bytes + stats.argument_size_in_bytes + stats.output_size_in_bytes
     except Exception:  # no memory figures on this backend
         return size
-    if available is None or need <= HOST_MEMORY_SHARE * available:
+    if devices[0].platform == "cpu":
+        available, share, need = _available_host_memory(), HOST_MEMORY_SHARE, need * nd
+    else:
+        available, share = _available_device_memory(devices), DEVICE_MEMORY_SHARE
+    if available is None or need <= 0 or need <= share * available:
         return size
-    fit = int(size * HOST_MEMORY_SHARE * available / need) // nd * nd
+    fit = int(size * share * available / need) // nd * nd
     return max(nd, min(size // 2, fit))
 
 
