@@ -227,3 +227,52 @@ def test_candidate_key_in_float32_and_float64():
         jax.random.PRNGKey(0), jnp.asarray(jnp.sum(jnp.asarray(designs[0]) * 1e6) % 2**31, jnp.int32)
     )
     np.testing.assert_array_equal(k64[0], np.asarray(jax.random.key_data(old)))
+
+
+def test_l5s1_requirement_rows_equal_forward_mode(human):
+    """The L5-S1 requirement's penalty row and its structured gradient are jax.jacfwd's (hardware problem too)."""
+    space = stickbot_design_space()
+    box = box_load()
+    rng = np.random.default_rng(12)
+    task = lifting_task(stickbot(), human, box, l5s1_weight=1e14)
+    data = PostureData(stickbot(), human, box, jnp.asarray(1.05), jnp.asarray(0.0))  # limit 0: always active
+    z = jnp.asarray(rng.normal(scale=0.15, size=task.size))
+    r, _, Jr, _ = jax.jit(lambda z: task.residual_jacobian(z, data))(z)
+    r_d, _ = task.residual_and_constraint(z, data)
+    Jr_d, _ = jax.jit(jax.jacfwd(lambda z: task.residual_and_constraint(z, data)))(z)
+    assert r.shape[0] == 25 + 33 + 1 and float(r[-1]) > 0
+    np.testing.assert_allclose(r, r_d, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(Jr[-1], Jr_d[-1], rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d[-1]))))
+    # an inactive bound adds a zero row with a zero gradient
+    free = data._replace(l5s1_limit=jnp.asarray(jnp.inf))
+    r_f, _, Jr_f, _ = jax.jit(lambda z: task.residual_jacobian(z, free))(z)
+    assert float(r_f[-1]) == 0.0 and float(jnp.max(jnp.abs(Jr_f[-1]))) == 0.0
+    # the joint design + postures problem: one row per height, limits per height
+    hw = hardware_task(space, human, box, (0.9, 1.1), l5s1_limits=(0.0, np.inf))
+    x = jnp.asarray(
+        np.concatenate([rng.uniform(0.8, 1.2, space.size), rng.normal(scale=0.1, size=2 * hw.posture.size)])
+    )
+    r, _, Jr, _ = jax.jit(lambda x: hw.residual_jacobian(x, (human, box)))(x)
+    Jr_d, _ = jax.jit(jax.jacfwd(lambda x: hw.residual_and_constraint(x, (human, box))))(x)
+    np.testing.assert_allclose(Jr, Jr_d, rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d))))
+    m = hw.posture.size and (25 + 33 + 1)
+    assert float(r[m - 1]) > 0 and float(r[2 * m - 1]) == 0.0
+    with pytest.raises(Exception, match="one bound per load height"):
+        hardware_task(space, human, box, (0.9, 1.1), l5s1_limits=(1.0,))
+    with pytest.raises(Exception, match=">= 0"):
+        hardware_task(space, human, box, (0.9, 1.1), l5s1_limits=(1.0, -1.0))
+
+
+def test_l5s1_requirement_bounds_the_solved_torque(human, human_task):
+    """A posture solved under |L5-S1| <= limit meets the limit; the unconstrained solve does not."""
+    _task, bar, run = human_task
+    h = jnp.asarray([1.0])
+    sol, metrics = run(h, jax.random.PRNGKey(3))
+    free = abs(float(metrics["l5s1_torque"][0]))
+    assert bool(sol.converged[0]) and free > 0.05
+    limited = lifting_task(None, human, bar, weights=LiftingWeights(robot=0.0, human=1.0, com=0.0), l5s1_weight=1e4)
+    limit = 0.5 * free
+    data = PostureData(None, human, bar, h[0], jnp.asarray(limit))
+    sol2 = jax.jit(lambda k: solve_postures(limited, data, k, restarts=3, settings=SETTINGS))(jax.random.PRNGKey(3))
+    tau = float(posture_metrics(limited, sol2.z, data)["l5s1_torque"])
+    assert bool(sol2.converged) and abs(tau) <= limit * 1.02, (free, tau)

@@ -15,6 +15,10 @@ configuration. Two ways to get a design:
 * :func:`evaluate_design` — the postures solved height by height for a fixed
   design (what a genetic search evaluates per candidate, and how a given
   design such as the paper's design C is scored).
+
+An ergonomic requirement can join the formulation: ``l5s1_limits`` bounds the
+human's |L5-S1 torque| at each height (e.g. "no worse than today's robot"),
+as the lifting task's exact penalty (:mod:`codesign_jax.tasks.lifting`).
 """
 
 from __future__ import annotations
@@ -78,6 +82,13 @@ class HardwareTask:
     space: DesignSpace
     posture: LiftingTask
     heights: tuple[float, ...]
+    #: Bound on the human's |L5-S1 torque| (N m) per height, +inf where free; None: no requirement.
+    l5s1_limits: tuple[float, ...] | None = None
+
+    def height_inputs(self, dtype):
+        """(heights (H,), limits (H,) or None): the traced per-height inputs of :class:`PostureData`."""
+        hs = jnp.asarray(self.heights, dtype)
+        return hs, None if self.l5s1_limits is None else jnp.asarray(self.l5s1_limits, dtype)
 
     @property
     def size(self) -> int:
@@ -102,10 +113,10 @@ class HardwareTask:
         pi, zs = self.split(x)
         robot = self.robot(pi)
         w = self.posture.weights
-        hs = jnp.asarray(self.heights, x.dtype)
-        r, c = jax.vmap(lambda z, h: self.posture.residual_and_constraint(z, PostureData(robot, human, load, h)))(
-            zs, hs
-        )
+        hs, limits = self.height_inputs(x.dtype)
+        r, c = jax.vmap(
+            lambda z, h, lim: self.posture.residual_and_constraint(z, PostureData(robot, human, load, h, lim))
+        )(zs, hs, limits)
         com = jnp.sqrt(w.com / w.scale) / com_height_zero(robot)
         return jnp.concatenate([r.reshape(-1), com[None]]), c.reshape(-1)
 
@@ -120,15 +131,15 @@ class HardwareTask:
         n, P, H = self.space.size, self.posture.size, len(self.heights)
         pi, zs = self.split(x)
         topo = self.space.model.topology
-        hs = jnp.asarray(self.heights, x.dtype)
+        hs, limits = self.height_inputs(x.dtype)
 
-        def per_height(z, h):
+        def per_height(z, h, lim):
             # Columns [pi, z]: the robot's kinematics sees the design and its own posture,
             # the human's only its posture (LiftingTask.residual_jacobian).
             build = lambda p: Model(topo, self.space.apply(p))  # noqa: E731
-            return self.posture.residual_jacobian(z, PostureData(None, human, load, h), design=(pi, build))
+            return self.posture.residual_jacobian(z, PostureData(None, human, load, h, lim), design=(pi, build))
 
-        r, c, Jr, Jc = jax.vmap(per_height)(zs, hs)  # (H, m), (H, m, n + P)
+        r, c, Jr, Jc = jax.vmap(per_height)(zs, hs, limits)  # (H, m), (H, m, n + P)
 
         def place(J):
             m = J.shape[1]
@@ -150,14 +161,38 @@ class HardwareTask:
         return lo, hi
 
 
+#: Default weight of the L5-S1 requirement's penalty, relative to W2: all but exact.
+L5S1_WEIGHT_FACTOR = 1e4
+
+
 def hardware_task(
-    space: DesignSpace, human: Model, load: Model, heights, weights: LiftingWeights = LiftingWeights()
+    space: DesignSpace,
+    human: Model,
+    load: Model,
+    heights,
+    weights: LiftingWeights = LiftingWeights(),
+    *,
+    l5s1_limits=None,
+    l5s1_weight: float | None = None,
 ) -> HardwareTask:
-    """The joint problem of ``space`` (the robot's design space) with a human, a load and heights."""
+    """The joint problem of ``space`` (the robot's design space) with a human, a load and heights.
+
+    ``l5s1_limits``: (H,) bounds on the human's |L5-S1 torque| (N m) per height (+inf: none),
+    enforced by a penalty of weight ``l5s1_weight`` (default ``L5S1_WEIGHT_FACTOR * W2``).
+    """
     heights = tuple(float(h) for h in np.atleast_1d(heights))
     if not heights or any(not np.isfinite(h) or h <= 0 for h in heights):
         raise CodesignError(f"load heights must be positive numbers, got {heights}")
-    return HardwareTask(space, lifting_task(space.model, human, load, weights=weights), heights)
+    if l5s1_limits is None:
+        return HardwareTask(space, lifting_task(space.model, human, load, weights=weights), heights)
+    limits = tuple(float(v) for v in np.atleast_1d(l5s1_limits))
+    if len(limits) != len(heights):
+        raise CodesignError(f"l5s1_limits: one bound per load height ({len(heights)}), got {len(limits)}")
+    if any(np.isnan(v) or v < 0 for v in limits):
+        raise CodesignError(f"l5s1_limits must be >= 0 (N m; inf for none), got {limits}")
+    wl = L5S1_WEIGHT_FACTOR * max(weights.human, 1.0) if l5s1_weight is None else float(l5s1_weight)
+    posture = lifting_task(space.model, human, load, weights=weights, l5s1_weight=wl)
+    return HardwareTask(space, posture, heights, limits)
 
 
 class DesignEvaluation(NamedTuple):
@@ -192,16 +227,16 @@ class DesignEvaluation(NamedTuple):
 
 def _solve_heights(task: HardwareTask, pi, human, load, keys, restarts, settings, starts=None):
     robot = task.robot(pi)
-    hs = jnp.asarray(task.heights, pi.dtype)
+    hs, limits = task.height_inputs(pi.dtype)
 
-    def one(h, k, s):
-        data = PostureData(robot, human, load, h)
+    def one(h, lim, k, s):
+        data = PostureData(robot, human, load, h, lim)
         sol = solve_postures(task.posture, data, k, restarts=restarts, settings=settings, start=s)
         return sol, posture_metrics(task.posture, sol.z, data)
 
     if starts is None:
-        return jax.vmap(lambda h, k: one(h, k, None))(hs, keys)
-    return jax.vmap(one)(hs, keys, starts)
+        return jax.vmap(lambda h, lim, k: one(h, lim, k, None))(hs, limits, keys)
+    return jax.vmap(one)(hs, limits, keys, starts)
 
 
 def design_fitness(
@@ -229,13 +264,20 @@ def design_fitness(
     return jnp.sum(sol.cost + penalty) + com, sol, metrics
 
 
+#: One compiled program per (task, restarts, settings) serves every design and every start
+#: set: scoring several designs, and optimize_hardware's seeding and re-scoring, compile once.
+_fitness = jax.jit(design_fitness, static_argnames=("task", "restarts", "settings", "infeasible_penalty"))
+
+
 def evaluate_design(
     task: HardwareTask, pi, human: Model, load: Model, *, restarts=4, settings=SolverSettings(), seed=0
 ) -> DesignEvaluation:
     """Score a fixed design: postures solved per height, cost, L5-S1, feasibility."""
     pi = jnp.asarray(task.space.validate(pi, check_bounds=False), human.params.mass.dtype)
-    run = jax.jit(lambda p, k: design_fitness(task, p, human, load, k, restarts=restarts, settings=settings))
-    _, sol, metrics = run(pi, jax.random.PRNGKey(seed))
+    starts = jax.jit(task.nominal_postures)(pi, human, load)
+    _, sol, metrics = _fitness(
+        task, pi, human, load, jax.random.PRNGKey(seed), restarts=restarts, settings=settings, starts=starts
+    )
     return _evaluation(task, pi, sol, metrics)
 
 
@@ -299,11 +341,12 @@ def optimize_hardware(
     )
     key = jax.random.PRNGKey(seed)
     k1, k2, k3 = jax.random.split(key, 3)
+
     # One compiled per-height solve serves the seeding (from the nominal postures) and the
-    # re-scoring (from the joint solution): a second program would double its compile time.
-    fit = jax.jit(
-        lambda p, k, s: design_fitness(task, p, human, load, k, restarts=restarts, settings=posture_settings, starts=s)
-    )
+    # re-scoring (from the joint solution), and evaluate_design's scoring of other designs.
+    def fit(p, k, s):
+        return _fitness(task, p, human, load, k, restarts=restarts, settings=posture_settings, starts=s)
+
     _, sol0, _ = fit(pi0, k1, jax.jit(task.nominal_postures)(pi0, human, load))
     x0 = jnp.concatenate([pi0, sol0.z.reshape(-1)])
     lo, hi = task.bounds()

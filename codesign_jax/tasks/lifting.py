@@ -7,7 +7,10 @@ The posture problem at one load height ``h`` (DESIGN.md §4):
   position and heading, which the physics does not care about);
 * constraints: each sole flat on the ground, each hand on its handle;
   joint limits as bounds (switchable);
-* cost: ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` from the coupled statics.
+* cost: ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` from the coupled statics;
+* optionally an ergonomic requirement ``|tau_L5S1| <= limit`` on the human's
+  lumbosacral torque, as an exact penalty ``W_L (max(0, |tau_L5S1| - limit))^2``
+  (zero wherever the requirement holds, so it leaves such postures' cost alone).
 
 The robot stands on the +x side of the load facing -x, the human on the -x
 side facing +x. Every function here is pure JAX: postures for designs x
@@ -28,6 +31,7 @@ from ..kinematics import forward_kinematics
 from ..model import Model
 from ..optim.least_squares import SolveResult, SolverSettings, best_of, solve
 from ..statics import StaticsResult, evaluate, lifting_scene
+from ..statics.result import L5S1_JOINT
 from ..statics.scene import assemble
 from ..statics.scenes import HUMAN_FEET, HUMAN_HANDLES, HUMAN_HANDS, ROBOT_FEET, ROBOT_HANDLES, ROBOT_HANDS
 from ..statics.tangents import agent_products, fast_primal, posture_jacobian
@@ -67,12 +71,17 @@ class LiftingWeights:
 
 
 class PostureData(NamedTuple):
-    """Traced inputs of one posture problem (any field may carry batch axes under vmap)."""
+    """Traced inputs of one posture problem (any field may carry batch axes under vmap).
+
+    ``l5s1_limit`` (N m) bounds the human's |L5-S1 torque| where the task has an
+    ``l5s1_weight``; None or +inf: no bound.
+    """
 
     robot: Model | None
     human: Model | None
     load: Model
     height: jax.Array
+    l5s1_limit: jax.Array | None = None
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -94,10 +103,27 @@ class LiftingTask:
     feet: dict
     hands: dict
     handles: dict
+    #: Weight W_L (same units as W1, W2) of the L5-S1 requirement's penalty; 0: no requirement
+    #: (the residual then has no extra row).
+    l5s1_weight: float = 0.0
 
     @property
     def size(self) -> int:
         return int(sum(self.sizes))
+
+    @property
+    def limits_l5s1(self) -> bool:
+        return self.l5s1_weight > 0 and "human" in self.agents
+
+    def _l5s1_row(self, tau_l5s1, dtau_l5s1, data: PostureData):
+        """The requirement's scaled residual row ``sqrt(W_L / scale) max(0, |t| - limit)`` and its gradient."""
+        limit = jnp.inf if data.l5s1_limit is None else data.l5s1_limit
+        k = float(np.sqrt(self.l5s1_weight / self.weights.scale))
+        excess = jnp.abs(tau_l5s1) - limit
+        active = excess > 0
+        row = k * jnp.where(active, excess, 0.0)
+        grad = None if dtau_l5s1 is None else k * jnp.where(active, jnp.sign(tau_l5s1), 0.0) * dtau_l5s1
+        return row[None], grad
 
     def split(self, z: jax.Array) -> dict[str, jax.Array]:
         """Per-agent posture blocks of ``z``."""
@@ -139,6 +165,8 @@ class LiftingTask:
         # (1e-12 relative in float64) is far below the solver tolerance.
         res = evaluate(self.scene, models, qs, kinematics=kins, refine=0)
         r = [self._torque_weight(name) * res.torques(name) for name in self.agents]
+        if self.limits_l5s1:
+            r.append(self._l5s1_row(res.l5s1_torque, None, data)[0])
         c = [self._agent_constraints(name, models[name], kins[name], data.load, kins["load"]) for name in self.agents]
         return jnp.concatenate(r), jnp.concatenate(c)
 
@@ -195,6 +223,11 @@ class LiftingTask:
         tsl = self.scene.layout.torque_slices
         r = [self._torque_weight(name) * primal.tau[tsl[name]] for name in self.agents]
         Jr = [self._torque_weight(name) * dtau[tsl[name]] for name in self.agents]
+        if self.limits_l5s1:
+            i = tsl["human"].start + models["human"].topology.dof_index(L5S1_JOINT)
+            row, grad = self._l5s1_row(primal.tau[i], dtau[i], data)
+            r.append(row)
+            Jr.append(grad[None])
         c, Jc, off = [], [], 0
         total = sum(int(v.shape[0]) for v in variables.values())
         for name in self.agents:
@@ -206,7 +239,8 @@ class LiftingTask:
         return jnp.concatenate(r), jnp.concatenate(c), jnp.concatenate(Jr, 0), jnp.concatenate(Jc, 0)
 
     def cost(self, z: jax.Array, data: PostureData) -> jax.Array:
-        """The weighted torque cost ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` (unscaled)."""
+        """The weighted torque cost ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` (unscaled), plus the L5-S1
+        requirement's penalty where the task has one."""
         r, _ = self.residual_and_constraint(z, data)
         return self.weights.scale * jnp.sum(r * r)
 
@@ -219,11 +253,20 @@ def lifting_task(
     weights: LiftingWeights = LiftingWeights(),
     joint_limits: bool = True,
     hand_dim: int = 3,
+    l5s1_weight: float = 0.0,
 ) -> LiftingTask:
     """The lifting posture task of a robot and/or a human holding ``load``.
 
     Models are used for their topologies and joint limits (batched models: the first member).
+    ``l5s1_weight`` > 0 adds the requirement ``|tau_L5S1| <= PostureData.l5s1_limit`` as a
+    penalty of that weight (N^-2 m^-2, like W1 and W2; 1e4 x W2 makes it all but exact).
     """
+    from ..errors import CodesignError
+
+    if not l5s1_weight >= 0:
+        raise CodesignError(f"l5s1_weight must be >= 0, got {l5s1_weight}")
+    if l5s1_weight > 0 and human is None:
+        raise CodesignError("l5s1_weight needs a human in the task")
     scene = lifting_scene(robot, human, load, hand_dim=hand_dim)
     agents, sizes, quat0, lows, highs = [], [], [], [], []
     for name, model, yaw in (("robot", robot, np.pi), ("human", human, 0.0)):
@@ -250,6 +293,7 @@ def lifting_task(
         feet={"robot": ROBOT_FEET, "human": HUMAN_FEET},
         hands={"robot": ROBOT_HANDS, "human": HUMAN_HANDS},
         handles={"robot": ROBOT_HANDLES, "human": HUMAN_HANDLES},
+        l5s1_weight=float(l5s1_weight),
     )
 
 

@@ -1,0 +1,56 @@
+"""``codesign hardware``: the paper's hardware problem, original vs design C vs optimized, in two formulations."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "hardware",
+        help="the paper's hardware problem: original robot, design C and the optimized design compared",
+        description="Solve the paper's hardware problem (subject 04, 5 kg box, load heights 0.8-1.5 m) with the "
+        "joint design + postures optimization, and score the original robot, the paper's design C and the "
+        "optimized design: first with the paper's cost, then with the ergonomic requirement that the human's "
+        "|L5-S1 torque| stays below the original robot's at every height it reaches. Writes "
+        "paper_problem.json and README.md (float64; minutes on a laptop CPU).",
+    )
+    p.add_argument(
+        "--reference-dir",
+        default=None,
+        help="folder with robot/model_C.urdf and human/ (default: $CODESIGN_REFERENCE_DIR, else ../shared/reference)",
+    )
+    p.add_argument(
+        "--margin", type=float, default=0.1, help="the requirement's bound is (1 - margin) x the original's |L5-S1|"
+    )
+    p.add_argument("--restarts", type=int, default=4, help="posture restarts per height when scoring a design")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="results/hardware", help="output folder (default: results/hardware)")
+    p.set_defaults(func=run, force_x64=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from rich.console import Console
+
+    from ..bench._common import device_name, reference_dir
+    from ..tasks.paper_hardware import compare_designs, markdown
+
+    console = Console(stderr=True)
+    result = compare_designs(
+        reference_dir(args),
+        margin=args.margin,
+        restarts=args.restarts,
+        seed=args.seed,
+        log=lambda msg: console.log(msg, markup=False),
+    )
+    result["device"] = device_name()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "paper_problem.json").write_text(json.dumps(result, indent=1) + "\n")
+    text = markdown(result, result["device"])
+    (out / "README.md").write_text(text)
+    print(text)
+    return 0
