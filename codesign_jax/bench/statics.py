@@ -95,11 +95,11 @@ def batched_function(scene, space, method: str, **options):
     return jax.jit(jax.vmap(one, in_axes=(0, None, None, 0)))
 
 
-#: Parts of the fast path timed at the largest batch (float32): assembly alone and fewer refinement steps.
+#: Parts of the fast path timed at the largest batch (float32): assembly alone and other refinement steps.
 BREAKDOWN = (
     ("assembly", {}),
     ("fast", {"refine": 0}),
-    ("fast", {"refine": 1}),
+    ("fast", {"refine": 3}),  # float64's default steps, at float32 (default there: 1)
     ("fast", {"inverse": False}),  # triangular solves instead of the explicit inverses
 )
 

@@ -66,6 +66,16 @@ def default_tolerances(dtype) -> tuple[float, float]:
     return 1e-5, 1e-4
 
 
+def default_refine(dtype) -> int:
+    """Iterative-refinement steps of the fast path: as many as reach the dtype's rounding floor.
+
+    Against the float64 N_Lambda formula on the paper's scene, float32 torques reach a
+    median relative error of 2e-6 after one step (3e-4 with none) and gain nothing from
+    more; float64 keeps three (the 1e-8 agreement the tests ask for, with margin).
+    """
+    return 3 if jnp.finfo(dtype).bits >= 64 else 1
+
+
 def default_rcond(dtype) -> float:
     """Relative singular-value cut-off of the N_Lambda pseudo-inverses (DESIGN: ``N_Lambda B`` is rank-deficient)."""
     return 1e-10 if jnp.finfo(dtype).bits >= 64 else 1e-5
@@ -104,7 +114,7 @@ def fast_torques(
     *,
     reg: float | None = None,
     rank_tol: float | None = None,
-    refine: int = 3,
+    refine: int | None = None,
     inverse: bool | None = None,
 ) -> TorqueSolution:
     """Minimum-norm static torques without the mass matrix (see module docstring).
@@ -117,7 +127,7 @@ def fast_torques(
         reg: relative Tikhonov shift of both Cholesky factorizations (default
             by dtype); iterative refinement on the exact system removes its bias.
         rank_tol: relative pivot below which the rows count as dependent.
-        refine: iterative-refinement steps.
+        refine: iterative-refinement steps (default by dtype: :func:`default_refine`).
         inverse: form the explicit inverses of the two Cholesky-factorized
             blocks once, so that every later solve is a matrix product (faster
             in batch on GPUs); False solves with the triangular factors each
@@ -131,6 +141,7 @@ def fast_torques(
     reg = dreg if reg is None else reg
     rank_tol = dtol if rank_tol is None else rank_tol
     inverse = default_inverse() if inverse is None else inverse
+    refine = default_refine(g.dtype) if refine is None else refine
     u, a = tuple(int(i) for i in unactuated), tuple(int(i) for i in actuated)
     f, rank_ratio = _kkt_wrench(g, Q, u, float(reg), int(refine), bool(inverse))
     ai = np.asarray(a, dtype=np.int32)
