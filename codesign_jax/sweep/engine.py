@@ -197,9 +197,10 @@ class _Runner:
         self.dtype = np.dtype(evaluator.dtype)
         self.sharding = NamedSharding(Mesh(np.asarray(devices), ("candidates",)), PartitionSpec("candidates"))
         t0 = time.perf_counter()
-        if devices[0].platform == "cpu" and evaluator.host_batch:
+        cap = evaluator.host_batch if devices[0].platform == "cpu" else evaluator.device_batch
+        if cap:
             # The evaluator's own bound: also saves compiling a huge batch only to shrink it below.
-            batch = min(batch, evaluator.host_batch * nd)
+            batch = min(batch, cap * nd)
         size = -(-batch // nd) * nd  # a multiple of the device count
         while True:
             # Size the batch to device memory: halve it until it compiles and runs.

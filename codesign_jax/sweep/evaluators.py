@@ -41,6 +41,9 @@ class Evaluator:
         host_batch: largest compiled batch per CPU device (None: the chunk size). Heavy
             evaluators set it: on the CPU their throughput is flat beyond a few hundred
             rows, while compile time and memory keep growing with the batch.
+        device_batch: the same bound per accelerator (None: the chunk size). The runner
+            also shrinks a batch that does not fit the device's memory, but only after
+            compiling it once: a known bound saves that compile.
     """
 
     design_names: tuple[str, ...]
@@ -50,6 +53,7 @@ class Evaluator:
     dtype: str = "float32"
     description: str = ""
     host_batch: int | None = None
+    device_batch: int | None = None
 
     def columns(self, name: str, extra_shape: tuple[int, ...]) -> list[str]:
         """Flat column names of metric ``name`` with per-candidate shape ``extra_shape``."""

@@ -128,6 +128,9 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
         # Each row solves heights x humans x masses posture problems: 256 rows already keep
         # the CPU busy (sweep_cpu.json), and 1000 rows of the 4 x 8 grid needed 13 GB.
         host_batch=256,
+        # On an H200, 512 rows of the 4 x 8 grid ran at 307 candidates/s; on an H100 a batch
+        # of 2048 compiled to about 60 GiB with XLA rematerializing (results/bench/README.md).
+        device_batch=512,
     )
 
 
