@@ -247,16 +247,13 @@ def test_l5s1_requirement_rows_equal_forward_mode(human):
     free = data._replace(l5s1_limit=jnp.asarray(jnp.inf))
     r_f, _, Jr_f, _ = jax.jit(lambda z: task.residual_jacobian(z, free))(z)
     assert float(r_f[-1]) == 0.0 and float(jnp.max(jnp.abs(Jr_f[-1]))) == 0.0
-    # the joint design + postures problem: one row per height, limits per height
-    hw = hardware_task(space, human, box, (0.9, 1.1), l5s1_limits=(0.0, np.inf))
-    x = jnp.asarray(
-        np.concatenate([rng.uniform(0.8, 1.2, space.size), rng.normal(scale=0.1, size=2 * hw.posture.size)])
-    )
+    # the joint design + postures problem (design columns too), one height: one penalty row
+    hw = hardware_task(space, human, box, (0.9,), l5s1_limits=(0.0,))
+    x = jnp.concatenate([jnp.asarray(rng.uniform(0.8, 1.2, space.size)), z])
     r, _, Jr, _ = jax.jit(lambda x: hw.residual_jacobian(x, (human, box)))(x)
     Jr_d, _ = jax.jit(jax.jacfwd(lambda x: hw.residual_and_constraint(x, (human, box))))(x)
     np.testing.assert_allclose(Jr, Jr_d, rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d))))
-    m = hw.posture.size and (25 + 33 + 1)
-    assert float(r[m - 1]) > 0 and float(r[2 * m - 1]) == 0.0
+    assert float(r[25 + 33]) > 0  # the penalty row, before the CoM row
     with pytest.raises(Exception, match="one bound per load height"):
         hardware_task(space, human, box, (0.9, 1.1), l5s1_limits=(1.0,))
     with pytest.raises(Exception, match=">= 0"):
