@@ -1,4 +1,4 @@
-"""``python -m codesign_jax``: the ``codesign`` command without the console script."""
+"""``python -m codesign_jax`` runs the command line."""
 
 import sys
 

@@ -33,14 +33,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..tasks.paper_hardware import HEIGHTS as HARDWARE_HEIGHTS
+from ..tasks.paper_hardware import SUBJECT  # the paper's human (182 cm, 72.7 kg)
 from . import _common
 from ._optim_report import MARK_END, MARK_START, write_readme_section  # noqa: F401
 
-HARDWARE_HEIGHTS = (0.8, 1.0, 1.2, 1.5)
 REFERENCE_HEIGHTS, QUICK_REFERENCE_HEIGHTS = (0.6, 0.8, 1.0, 1.2, 1.4), (0.8, 1.2)
 RESTARTS = 4
 CONTINUATION_PASSES = 2  # the quality variant of (a)
-SUBJECT = 4  # the paper's human (182 cm, 72.7 kg)
 GA_TARGET = {"population": 1024, "generations": 100}
 GA_BUDGET_S = {"cpu": 60.0, "gpu": 150.0}  # generations are cut (and extrapolated) beyond this
 COMPILE_EVENTS = (

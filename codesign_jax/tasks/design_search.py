@@ -284,9 +284,8 @@ def score_designs(problem: DesignProblem, scorer: Scorer, designs: dict[str, tup
 
 
 # ---- the search -----------------------------------------------------------------------
-def design_c(problem: DesignProblem, reference_dir) -> np.ndarray:
-    """The paper's design C as a design vector of ``problem``: the multipliers of
-    ``<reference_dir>/robot/model_C.urdf`` relative to the default robot (densities 1)."""
+def design_c_multipliers(reference_dir) -> np.ndarray:
+    """Design C's 8 length multipliers: ``<reference_dir>/robot/model_C.urdf`` relative to the default robot."""
     from pathlib import Path
 
     from ..robots import stickbot_design_space
@@ -295,7 +294,13 @@ def design_c(problem: DesignProblem, reference_dir) -> np.ndarray:
     path = Path(reference_dir) / "robot" / "model_C.urdf"
     if not path.is_file():
         raise ConfigError(f"--reference-dir: design C's URDF not found at {path}")
-    pi = stickbot_design_space().multipliers_between(read_urdf(str(path)))
+    return stickbot_design_space().multipliers_between(read_urdf(str(path)))
+
+
+def design_c(problem: DesignProblem, reference_dir) -> np.ndarray:
+    """The paper's design C as a design vector of ``problem``: :func:`design_c_multipliers`
+    (densities 1)."""
+    pi = design_c_multipliers(reference_dir)
     if problem.space.densities:
         pi = np.concatenate([pi, np.ones_like(pi)])
     # C's root_link multiplier (0.583) is below the default bound 0.6: score it unbounded.

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from .design_search import design_c_multipliers
 from .hardware import DesignEvaluation, HardwareTask, evaluate_design, hardware_task, optimize_hardware
 
 HEIGHTS = (0.8, 1.0, 1.2, 1.5)
@@ -34,21 +35,7 @@ SUBJECT = 4
 def _subject(reference_dir: Path, dtype):
     from ..robots.human import reference_human
 
-    path = reference_dir / "human" / f"humanSubject{SUBJECT:02d}_48dof.urdf"
-    if not path.is_file():
-        raise ConfigError(f"--reference-dir: subject {SUBJECT:02d}'s URDF not found at {path}")
     return reference_human(SUBJECT, reference_dir=reference_dir, dtype=dtype)
-
-
-def design_c_multipliers(reference_dir: Path) -> np.ndarray:
-    """Design C's 8 multipliers: ``model_C.urdf`` relative to the default robot."""
-    from ..robots import stickbot_design_space
-    from ..urdf import read_urdf
-
-    path = reference_dir / "robot" / "model_C.urdf"
-    if not path.is_file():
-        raise ConfigError(f"--reference-dir: design C's URDF not found at {path}")
-    return stickbot_design_space().multipliers_between(read_urdf(str(path)))
 
 
 def _record(task: HardwareTask, ev: DesignEvaluation) -> dict[str, Any]:
@@ -210,4 +197,4 @@ def markdown(result: dict[str, Any], device: str) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["HEIGHTS", "acceptance", "compare_designs", "design_c_multipliers", "markdown"]
+__all__ = ["HEIGHTS", "acceptance", "compare_designs", "markdown"]
