@@ -105,8 +105,26 @@ def test_explicit_inverses_and_triangular_solves_agree(setup):
     dg, dQ = jnp.asarray(rng.normal(size=asm.g.shape)), jnp.asarray(rng.normal(size=asm.Q.shape))
     t1, d1 = jax.jvp(lambda g, Q: tau(g, Q, True), (asm.g, asm.Q), (dg, dQ))
     t2, d2 = jax.jvp(lambda g, Q: tau(g, Q, False), (asm.g, asm.Q), (dg, dQ))
-    assert _rel(t1, t2) < 1e-10
-    assert _rel(d1, d2) < 1e-8
+    t3, d3 = jax.jvp(lambda g, Q: tau(g, Q, "sweep"), (asm.g, asm.Q), (dg, dQ))
+    assert _rel(t1, t2) < 1e-10 and _rel(t3, t2) < 1e-10
+    assert _rel(d1, d2) < 1e-8 and _rel(d3, d2) < 1e-8
+    with pytest.raises(ValueError, match="inverse"):
+        tau(asm.g, asm.Q, "lu")
+
+
+def test_sweep_inverse_matches_numpy_and_cholesky_pivots():
+    from codesign_jax.statics.torques import sweep_inverse
+
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(40, 36))
+    A = X.T @ X + 1e-3 * np.eye(36)  # SPD, condition number ~1e5
+    inv, piv = jax.jit(sweep_inverse)(jnp.asarray(A))
+    ref = np.linalg.inv(A)
+    assert np.linalg.norm(np.asarray(inv) - ref) <= 1e-9 * np.linalg.norm(ref)
+    np.testing.assert_allclose(np.asarray(piv), np.diag(np.linalg.cholesky(A)) ** 2, rtol=1e-9)
+    # batched, as the fast path uses it under vmap
+    inv_b, _ = jax.vmap(sweep_inverse)(jnp.stack([jnp.asarray(A), 2.0 * jnp.asarray(A)]))
+    np.testing.assert_allclose(np.asarray(inv_b[1]), ref / 2.0, rtol=1e-8, atol=1e-12)
 
 
 def test_matches_pinocchio_numpy_reference(setup):

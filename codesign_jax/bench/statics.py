@@ -100,7 +100,9 @@ BREAKDOWN = (
     ("assembly", {}),
     ("fast", {"refine": 0}),
     ("fast", {"refine": 3}),  # float64's default steps, at float32 (default there: 1)
-    ("fast", {"inverse": False}),  # triangular solves instead of the explicit inverses
+    ("fast", {"inverse": False}),  # triangular solves (the CPU's default)
+    ("fast", {"inverse": True}),  # explicit inverses from the Cholesky factors (the accelerators' default)
+    ("fast", {"inverse": "sweep"}),  # explicit inverses by Gauss-Jordan sweeps, no factorization call
 )
 
 

@@ -32,6 +32,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 from jax.scipy.linalg import cho_solve
 
 
@@ -96,14 +97,50 @@ def _residual(g, Q, a, tau, f) -> jax.Array:
     return jnp.linalg.norm(r.at[a].add(tau))
 
 
-def _safe_chol(A, rel):
-    """Cholesky of ``A + rel * mean(diag A) * I`` (SPD by construction; the shift keeps it so in rounding)."""
+def _shifted(A, rel):
+    """``A + rel * mean(diag A) * I`` and the scale ``mean(diag A)`` (SPD A stays so in rounding)."""
     n = A.shape[-1]
     scale = jnp.trace(A) / n
     # An all-zero A (no contacts, zero gravity) must not give a zero pivot.
     scale = jnp.where(scale > 0, scale, 1.0)
-    L = jnp.linalg.cholesky(A + (rel * scale) * jnp.eye(n, dtype=A.dtype))
-    return L, scale
+    return A + (rel * scale) * jnp.eye(n, dtype=A.dtype), scale
+
+
+def _safe_chol(A, rel):
+    """Cholesky factor of the shifted ``A`` (:func:`_shifted`) and the scale."""
+    As, scale = _shifted(A, rel)
+    return jnp.linalg.cholesky(As), scale
+
+
+def sweep_inverse(A) -> tuple[jax.Array, jax.Array]:
+    """Inverse of an SPD matrix by Gauss-Jordan sweeps, and its pivots.
+
+    No pivoting is needed for SPD matrices. The ``k``-th pivot equals the squared
+    ``k``-th diagonal entry of the Cholesky factor. Each sweep is one rank-one update
+    of the whole matrix, i.e. elementwise work over the batch. On a GPU that work runs
+    at full width, where a batched LAPACK-style factorization of many small matrices
+    does not.
+
+    Args:
+        A: (n, n) symmetric positive definite.
+
+    Returns:
+        ``(A^-1, pivots)``: (n, n) and (n,).
+    """
+    n = A.shape[-1]
+    idx = jnp.arange(n)
+
+    def sweep(k, carry):
+        A, piv = carry
+        e = idx == k
+        col = lax.dynamic_index_in_dim(A, k, axis=1, keepdims=False)
+        p = col[k]
+        row = jnp.where(e, 1.0, lax.dynamic_index_in_dim(A, k, axis=0, keepdims=False)) / p
+        A = jnp.where(e[None, :], 0.0, A) - jnp.where(e, 0.0, col)[:, None] * row[None, :]
+        A = jnp.where(e[:, None], row[None, :], A)
+        return A, piv.at[k].set(p)
+
+    return lax.fori_loop(0, n, sweep, (A, jnp.zeros((n,), A.dtype)))
 
 
 def fast_torques(
@@ -115,7 +152,7 @@ def fast_torques(
     reg: float | None = None,
     rank_tol: float | None = None,
     refine: int | None = None,
-    inverse: bool | None = None,
+    inverse: bool | str | None = None,
 ) -> TorqueSolution:
     """Minimum-norm static torques without the mass matrix (see module docstring).
 
@@ -128,10 +165,12 @@ def fast_torques(
             by dtype); iterative refinement on the exact system removes its bias.
         rank_tol: relative pivot below which the rows count as dependent.
         refine: iterative-refinement steps (default by dtype: :func:`default_refine`).
-        inverse: form the explicit inverses of the two Cholesky-factorized
+        inverse: True forms the explicit inverses of the two Cholesky-factorized
             blocks once, so that every later solve is a matrix product (faster
-            in batch on GPUs); False solves with the triangular factors each
-            time (faster on the CPU). Default: :func:`default_inverse`.
+            in batch on GPUs); ``"sweep"`` forms them by Gauss-Jordan sweeps
+            (:func:`sweep_inverse`) with no factorization call; False solves with
+            the triangular factors each time (faster on the CPU).
+            Default: :func:`default_inverse`.
 
     Returns:
         TorqueSolution; with dependent contact rows ``f`` is the minimum-norm
@@ -141,9 +180,11 @@ def fast_torques(
     reg = dreg if reg is None else reg
     rank_tol = dtol if rank_tol is None else rank_tol
     inverse = default_inverse() if inverse is None else inverse
+    if not (isinstance(inverse, bool) or inverse == "sweep"):
+        raise ValueError(f"inverse must be True, False or 'sweep', got {inverse!r}")
     refine = default_refine(g.dtype) if refine is None else refine
     u, a = tuple(int(i) for i in unactuated), tuple(int(i) for i in actuated)
-    f, rank_ratio = _kkt_wrench(g, Q, u, float(reg), int(refine), bool(inverse))
+    f, rank_ratio = _kkt_wrench(g, Q, u, float(reg), int(refine), inverse)
     ai = np.asarray(a, dtype=np.int32)
     tau = g[ai] - Q[:, ai].T @ f
     rank_ratio = jax.lax.stop_gradient(rank_ratio)
@@ -156,17 +197,19 @@ class _KKTFactors(NamedTuple):
     ``Hinv`` and ``Sinv`` are the explicit inverses of the shifted ``H = Q Q^T``
     and of its Schur complement: every later solve (the refinement steps and the
     JVP's many right-hand sides) is then a matrix product, which batches far
-    better than repeated triangular solves on CPU and GPU. Refinement against
-    the exact system removes the inverses' rounding.
+    better than repeated triangular solves on GPUs. Refinement against the exact
+    system removes the inverses' rounding.
     """
 
     H: jax.Array  # (m, m)
-    L: jax.Array  # (m, m) Cholesky factor of the shifted H (for the rank ratio)
+    L: jax.Array | None  # (m, m) Cholesky factor of the shifted H; None with sweep inverses
     h_scale: jax.Array
+    h_pivots: jax.Array  # (m,) squared Cholesky pivots of the shifted H
     Hinv: jax.Array | None  # (m, m); None: solves use the Cholesky factors
     Y: jax.Array | None  # (m, n_u) H^-1 Q_u
     Ls: jax.Array | None  # (n_u, n_u) Cholesky factor of the shifted Schur complement
     s_scale: jax.Array | None
+    s_pivots: jax.Array | None  # (n_u,)
     Sinv: jax.Array | None  # (n_u, n_u) or None
 
 
@@ -175,18 +218,27 @@ def _chol_inverse(L):
     return cho_solve((L, True), eye)
 
 
-def _kkt_factor(g, Q, u, reg, inverse: bool) -> _KKTFactors:
-    """Factorizations of the fast path's KKT system (with explicit inverses when ``inverse``)."""
+def _factor_block(A, reg, inverse):
+    """(L, scale, squared pivots, inverse or None) of the shifted SPD block ``A``."""
+    if inverse == "sweep":
+        As, scale = _shifted(A, reg)
+        Ainv, piv = sweep_inverse(As)
+        return None, scale, piv, Ainv
+    L, scale = _safe_chol(A, reg)
+    return L, scale, jnp.diagonal(L) ** 2, _chol_inverse(L) if inverse else None
+
+
+def _kkt_factor(g, Q, u, reg, inverse) -> _KKTFactors:
+    """Factorizations of the fast path's KKT system (with explicit inverses unless ``inverse`` is False)."""
     ui = np.asarray(u, dtype=np.int32)
     H = Q @ Q.T
-    L, h_scale = _safe_chol(H, reg)
-    Hinv = _chol_inverse(L) if inverse else None
+    L, h_scale, h_piv, Hinv = _factor_block(H, reg, inverse)
     if not len(u):
-        return _KKTFactors(H, L, h_scale, Hinv, None, None, None, None)
+        return _KKTFactors(H, L, h_scale, h_piv, Hinv, None, None, None, None, None)
     Qu = Q[:, ui]
-    Y = Hinv @ Qu if inverse else cho_solve((L, True), Qu)  # H^-1 Q_u (m, n_u)
-    Ls, s_scale = _safe_chol(Qu.T @ Y, reg)
-    return _KKTFactors(H, L, h_scale, Hinv, Y, Ls, s_scale, _chol_inverse(Ls) if inverse else None)
+    Y = Hinv @ Qu if Hinv is not None else cho_solve((L, True), Qu)  # H^-1 Q_u (m, n_u)
+    Ls, s_scale, s_piv, Sinv = _factor_block(Qu.T @ Y, reg, inverse)
+    return _KKTFactors(H, L, h_scale, h_piv, Hinv, Y, Ls, s_scale, s_piv, Sinv)
 
 
 def _solve_with(inv, L, r):
@@ -205,7 +257,7 @@ def _kkt_apply(fact: _KKTFactors, Qu, r1, r2):
 def _kkt_primal(g, Q, u, reg, refine, inverse):
     ui = np.asarray(u, dtype=np.int32)
     fact = _kkt_factor(g, Q, u, reg, inverse)
-    H, L, h_scale, Y, Ls, s_scale = fact.H, fact.L, fact.h_scale, fact.Y, fact.Ls, fact.s_scale
+    H, Y = fact.H, fact.Y
     Qu = Q[:, ui] if len(u) else None
     b1 = Q @ g
     gu = g[ui] if len(u) else None
@@ -218,9 +270,9 @@ def _kkt_primal(g, Q, u, reg, refine, inverse):
             df, dlam = _kkt_apply(fact, Qu, b1 - H @ f - Qu @ lam, gu - Qu.T @ f)
             f, lam = f + df, lam + dlam
     m = Q.shape[0]
-    ratio = jnp.min(jnp.diagonal(L) ** 2) / h_scale if m else jnp.ones((), g.dtype)
+    ratio = jnp.min(fact.h_pivots) / fact.h_scale if m else jnp.ones((), g.dtype)
     if Y is not None:
-        ratio = jnp.minimum(ratio, jnp.min(jnp.diagonal(Ls) ** 2) / s_scale)
+        ratio = jnp.minimum(ratio, jnp.min(fact.s_pivots) / fact.s_scale)
     return f, lam, ratio, fact
 
 
