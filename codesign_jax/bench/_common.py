@@ -13,6 +13,15 @@ from pathlib import Path
 import jax
 
 
+def load_average() -> float | None:
+    """The machine's 1-minute load average (None where the OS has none).
+
+    Other processes slow both sides of a comparison, unequally when one side uses
+    every core and the other one thread: benchmarks record it before and after.
+    """
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+
+
 def reference_dir(args=None) -> Path:
     """``--reference-dir``, else ``$CODESIGN_REFERENCE_DIR``, else ``../shared/reference``."""
     given = getattr(args, "reference_dir", None)

@@ -404,13 +404,9 @@ def main(args) -> None:
     if args.max_batch:
         batches = tuple(b for b in batches if b <= args.max_batch) or (args.max_batch,)
     kw = {"repeats": 3, "min_time": 0.05} if args.quick else {}
-    load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    load_before = _common.load_average()
     payload = run(batches=batches, ref=_common.reference_dir(args), **kw)
-    # Other processes on the machine slow both sides; record how busy it was.
-    payload["load_average_1min"] = {
-        "before": load_before,
-        "after": os.getloadavg()[0] if load_before is not None else None,
-    }
+    payload["load_average_1min"] = {"before": load_before, "after": _common.load_average()}
     path = _common.write_json(args.out, "dynamics", payload)
     payloads = [json.loads(p.read_text()) for p in sorted(Path(args.out).glob("dynamics_*.json")) if p != path]
     payloads.append(json.loads(path.read_text()))

@@ -381,7 +381,7 @@ def main(args) -> dict:
     jax.config.update("jax_enable_x64", True)  # the posture solver's tolerances are float64 ones
     quick = bool(getattr(args, "quick", False))
     kind = "cpu" if jax.devices()[0].platform == "cpu" else "gpu"
-    load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    load_before = _common.load_average()
     t_start = time.perf_counter()
     humans, names, source, subject = humans_for(_common.reference_dir(args))
     ref_heights = QUICK_REFERENCE_HEIGHTS if quick else REFERENCE_HEIGHTS
@@ -406,9 +406,7 @@ def main(args) -> dict:
             payload["comparison_continuation"],
         )
         payload["wall_s"] = time.perf_counter() - t_start
-        after = os.getloadavg()[0] if load_before is not None else None
-        # Other processes on the machine slow both sides; record how busy it was.
-        payload["load_average_1min"] = {"before": load_before, "after": after}
+        payload["load_average_1min"] = {"before": load_before, "after": _common.load_average()}
         path = _common.write_json(args.out, "optim", payload)
         payloads = [json.loads(p.read_text()) for p in sorted(Path(args.out).glob("optim_*.json"))]
         write_readme_section(Path(args.out) / "README.md", markdown(payloads))

@@ -124,6 +124,7 @@ def reference_timing(count: int, seed: int = 0) -> dict | None:
 
 
 def main(args) -> dict:
+    load_before = _common.load_average()
     quick = bool(getattr(args, "quick", False))
     batches = QUICK_BATCHES if quick else BATCHES
     # e.g. CODESIGN_BENCH_DTYPES=float32 CODESIGN_BENCH_SIZES=1,4096,65536: a shorter run on a time budget
@@ -223,6 +224,7 @@ def main(args) -> dict:
         "accuracy": accuracy,
         "breakdown": breakdown,
         "reference": {"name": "pinocchio + numpy N_Lambda loop, one thread", **ref} if ref else None,
+        "load_average_1min": {"before": load_before, "after": _common.load_average()},
     }
     for key, b in best.items():
         ratio = f", {b['speedup_vs_pinocchio']:.1f}x pinocchio" if ref else ""
