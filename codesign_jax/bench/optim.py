@@ -422,7 +422,8 @@ def main(args) -> dict:
     # Quality beside speed: the same profile with continuation passes (each height re-solved
     # from its neighbours' best postures), the run time these local minima cost.
     prof_c = None
-    if not quick:
+    # CODESIGN_BENCH_CONTINUATION=0 drops this variant (a shorter run on a time limit)
+    if not quick and os.environ.get("CODESIGN_BENCH_CONTINUATION", "1") != "0":
         print(f"(a) again with {CONTINUATION_PASSES} continuation passes", flush=True)
         payload["profile_continuation"], prof_c = bench_profile(
             humans, names, heights, RESTARTS, continuation_passes=CONTINUATION_PASSES

@@ -19,6 +19,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run a benchmark and write its JSON under results/bench/",
         description="Run a benchmark. Each target times compile and run separately (medians after warm-up), "
         "measures the reference implementation in the same run, and writes results/bench/<target>_<device>.json.",
+        epilog="Shorter runs on a time limit, through the environment: "
+        "CODESIGN_BENCH_SIZES=1,4096,65536 (batch sizes), CODESIGN_BENCH_DTYPES=float32 (statics); "
+        "CODESIGN_BENCH_GA_BUDGET_S=60 (genetic search seconds before extrapolating), "
+        "CODESIGN_BENCH_CONTINUATION=0 (no continuation variant of the profile) (optim).",
     )
     p.add_argument("target", choices=_targets(), help="what to benchmark")
     p.add_argument("--quick", action="store_true", help="small batches only (a smoke run)")
