@@ -174,6 +174,20 @@ def test_sharded_equals_unsharded(screen_run, tmp_path):
     assert np.all(np.isfinite(a.drop(columns="candidate").to_numpy()))
 
 
+def test_evaluator_that_must_not_shard_cpu_devices_runs_on_one(screen_run, tmp_path):
+    """An evaluator with shard_cpu_devices=False runs on the first of the forced CPU devices, with a warning."""
+    import dataclasses
+
+    cfg, summary = screen_run
+    evaluator = dataclasses.replace(make_evaluator(cfg), shard_cpu_devices=False)
+    with pytest.warns(UserWarning, match="one CPU device"):
+        one = run_sweep(_config(tmp_path), max_candidates=16, chunk_size=CHUNK, evaluator=evaluator, progress=False)
+    meta = json.loads((one.path / "metadata.json").read_text())
+    assert len(meta["devices"]) == 1 and len(jax.devices()) == 4
+    a, b = load_results(summary.path).iloc[:16].reset_index(drop=True), load_results(one.path)
+    pd.testing.assert_frame_equal(a, b, check_exact=False, rtol=1e-12, atol=1e-12)
+
+
 def _toy_evaluator(names):
     def fn(x):
         return {"s": jnp.sum(x, -1), "per": x[:, :2, None] * jnp.array([1.0, -1.0]), "big": jnp.max(x, -1) > 1.2}

@@ -20,6 +20,7 @@ import os
 import shutil
 import subprocess
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -178,6 +179,18 @@ def _write_metadata(out: Path, payload: dict[str, Any]) -> None:
 
 
 # ---- evaluation ----------------------------------------------------------------------
+def _usable_devices(evaluator: Evaluator, devices: list) -> list:
+    """The devices to shard over: the first one only for evaluators that must not shard over CPU devices."""
+    if len(devices) > 1 and devices[0].platform == "cpu" and not evaluator.shard_cpu_devices:
+        warnings.warn(
+            f"this evaluator runs on one CPU device, not sharded over {len(devices)} "
+            "(LAPACK-calling programs hung sharded over forced CPU devices; one device uses every core)",
+            stacklevel=3,
+        )
+        return devices[:1]
+    return devices
+
+
 class _Runner:
     """One compiled, sharded evaluation over the given devices, of a batch that fits device memory.
 
@@ -403,7 +416,7 @@ def run_sweep(
     pi = jax.process_index() if process_index is None else process_index
     pc = jax.process_count() if process_count is None else process_count
     evaluator = evaluator or _evaluator(config)
-    devices = list(devices or jax.local_devices())
+    devices = _usable_devices(evaluator, list(devices or jax.local_devices()))
     num_chunks = -(-n // cs)
     mine = process_chunk_range(num_chunks, pi, pc)
 

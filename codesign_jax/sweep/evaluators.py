@@ -44,6 +44,11 @@ class Evaluator:
         device_batch: the same bound per accelerator (None: the chunk size). The runner
             also shrinks a batch that does not fit the device's memory, but only after
             compiling it once: a known bound saves that compile.
+        shard_cpu_devices: False keeps the sweep on the first device when the devices are
+            CPU devices split by ``--xla_force_host_platform_device_count`` (one CPU device
+            already uses every core). Evaluators that call LAPACK through XLA set it:
+            sharded over forced CPU devices such programs hung in their first run
+            (jax 0.10.2; docs/sweeps.md).
     """
 
     design_names: tuple[str, ...]
@@ -54,6 +59,7 @@ class Evaluator:
     description: str = ""
     host_batch: int | None = None
     device_batch: int | None = None
+    shard_cpu_devices: bool = True
 
     def columns(self, name: str, extra_shape: tuple[int, ...]) -> list[str]:
         """Flat column names of metric ``name`` with per-candidate shape ``extra_shape``."""

@@ -131,6 +131,8 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
         # On an H200, 512 rows of the 4 x 8 grid ran at 307 candidates/s; on an H100 a batch
         # of 2048 compiled to about 60 GiB with XLA rematerializing (results/bench/README.md).
         device_batch=512,
+        # The posture solves and the statics call LAPACK: one CPU device (docs/sweeps.md).
+        shard_cpu_devices=False,
     )
 
 
