@@ -106,12 +106,6 @@ def _shifted(A, rel):
     return A + (rel * scale) * jnp.eye(n, dtype=A.dtype), scale
 
 
-def _safe_chol(A, rel):
-    """Cholesky factor of the shifted ``A`` (:func:`_shifted`) and the scale."""
-    As, scale = _shifted(A, rel)
-    return jnp.linalg.cholesky(As), scale
-
-
 def sweep_inverse(A) -> tuple[jax.Array, jax.Array]:
     """Inverse of an SPD matrix by Gauss-Jordan sweeps, and its pivots.
 
@@ -220,11 +214,11 @@ def _chol_inverse(L):
 
 def _factor_block(A, reg, inverse):
     """(L, scale, squared pivots, inverse or None) of the shifted SPD block ``A``."""
+    As, scale = _shifted(A, reg)
     if inverse == "sweep":
-        As, scale = _shifted(A, reg)
         Ainv, piv = sweep_inverse(As)
         return None, scale, piv, Ainv
-    L, scale = _safe_chol(A, reg)
+    L = jnp.linalg.cholesky(As)
     return L, scale, jnp.diagonal(L) ** 2, _chol_inverse(L) if inverse else None
 
 
