@@ -1,4 +1,4 @@
-"""Continuation across heights in the ergonomics profile: never worse than independent solves."""
+"""Continuation across heights and the final polish of the ergonomics profile: never worse."""
 
 import numpy as np
 import pytest
@@ -9,12 +9,13 @@ from codesign_jax.robots.human import generate_human
 from codesign_jax.tasks.ergonomics import ergonomics_profile
 
 SMALL = SolverSettings(outer_iterations=4, inner_iterations=6)
+POLISH = SolverSettings(outer_iterations=10, inner_iterations=10)
 
 
 def test_continuation_keeps_the_better_posture_per_height():
     human = generate_human(1.80, 75.0, dtype=np.float64)
     heights = (0.8, 1.0, 1.2)
-    kw = dict(restarts=1, settings=SMALL, continuation_settings=SMALL)
+    kw = dict(restarts=1, settings=SMALL, continuation_settings=SMALL, polish_settings=None)
     base = ergonomics_profile(human, heights, continuation_passes=0, **kw)
     cont = ergonomics_profile(human, heights, continuation_passes=1, **kw)
     assert np.all(cont.converged >= base.converged)  # a converged height stays converged
@@ -24,3 +25,20 @@ def test_continuation_keeps_the_better_posture_per_height():
     assert np.all(cont.violation[cont.converged] <= SMALL.tol)
     with pytest.raises(CodesignError, match="continuation_passes"):
         ergonomics_profile(human, heights, continuation_passes=-1, **kw)
+
+
+def test_polish_keeps_the_better_posture_and_lowers_an_unfinished_solve():
+    human = generate_human(1.80, 75.0, dtype=np.float64)
+    heights = (0.8, 1.0, 1.2)
+    kw = dict(restarts=1, settings=SMALL)
+    base = ergonomics_profile(human, heights, polish_settings=None, **kw)
+    pol = ergonomics_profile(human, heights, polish_settings=POLISH, **kw)
+    assert np.all(pol.converged >= base.converged)
+    ok = base.converged
+    c0, c1 = base.human_torque_norm**2, pol.human_torque_norm**2
+    assert np.all(c1[ok] <= c0[ok] * (1 + 1e-9)), (c0, c1)
+    # 4 x 6 steps stop short of a solution: the polish must make real progress, by
+    # converging a problem the first solve did not or by lowering a converged cost
+    progress = (pol.converged & ~base.converged) | (ok & (c1 < c0 * (1 - 1e-3)))
+    assert progress.any(), (base.converged, pol.converged, c0, c1)
+    assert np.all(pol.violation[pol.converged] <= POLISH.tol)

@@ -217,7 +217,10 @@ def solve(
         c = state[2]
         viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
         lam = lam + rho * c
-        grow = viol > 0.25 * viol_prev
+        # The penalty grows only while the violation is above (a tenth of) the tolerance:
+        # near machine precision it cannot drop 4x any more, and a penalty grown without
+        # need makes the subproblem stiff (steps along curved constraints shrink to nothing).
+        grow = (viol > 0.25 * viol_prev) & (viol > 0.1 * settings.tol)
         rho = jnp.where(grow, jnp.minimum(rho * settings.rho_growth, settings.rho_max), rho)
         # A fresh damping after each multiplier update (the subproblem changed), and
         # the merit of the kept iterate under the new multipliers.

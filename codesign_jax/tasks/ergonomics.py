@@ -35,6 +35,12 @@ CONTINUATION_SETTINGS = SolverSettings(outer_iterations=6, inner_iterations=8, b
 # problems than exact ones at a third of the time (one Jacobian per multiplier update;
 # the Jacobian costs about 15 residual evaluations). Measured: results/bench/README.md, optim (a).
 PROFILE_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=12, broyden=True)
+# Final polish: every problem re-solved once from its kept posture with fresh multipliers and
+# penalty. The first solve ends with a large penalty weight, under which Gauss-Newton steps
+# along the curved constraint manifold are tiny (the merit's model misses the constraints'
+# curvature), so it stops short of stationarity; a fresh augmented Lagrangian started at a
+# feasible point moves on. Measured on subject 04 (results/bench/README.md, optim (a)).
+POLISH_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=20, broyden=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,6 +159,7 @@ def ergonomics_profile(
     seed: int = 0,
     continuation_passes: int = 0,
     continuation_settings: SolverSettings = CONTINUATION_SETTINGS,
+    polish_settings: SolverSettings | None = POLISH_SETTINGS,
 ) -> ErgonomicsProfile:
     """Solve the human-only posture problem for every human x height in one batched call.
 
@@ -169,6 +176,8 @@ def ergonomics_profile(
             postures of the heights ``CONTINUATION_OFFSETS`` grid steps away (one start
             each, kept when better); 0 = independent solves per height.
         continuation_settings: solver settings of the warm-started continuation solves.
+        polish_settings: settings of a last solve of every problem from its kept posture
+            (fresh multipliers and penalty; kept when better); None = no polish.
     """
     if not humans.batch_shape:
         humans = jax.tree_util.tree_map(lambda x: x[None], humans)
@@ -225,6 +234,18 @@ def ergonomics_profile(
         better = cb < cost
         return jnp.where(better[..., None], zb, z), jnp.where(better, cb, cost), jnp.where(better, vb, viol)
 
+    def polish(humans, z, cost, viol):
+        """Every problem re-solved from its kept posture (one start), the better of the two kept."""
+
+        def per(human, h, start):
+            data = PostureData(None, human, bar, h)
+            s = solve_postures(task, data, jax.random.PRNGKey(0), restarts=1, settings=polish_settings, start=start)
+            return s.z, jnp.where(s.converged, s.cost, jnp.inf), s.violation
+
+        z2, c2, v2 = jax.vmap(lambda human, zh: jax.vmap(lambda h, st: per(human, h, st))(hs, zh))(humans, z)
+        better = c2 < cost
+        return jnp.where(better[..., None], z2, z), jnp.where(better, c2, cost), jnp.where(better, v2, viol)
+
     def finish(humans, z):
         return jax.vmap(
             lambda human, zh: jax.vmap(lambda h, zz: posture_metrics(task, zz, PostureData(None, human, bar, h)))(
@@ -238,6 +259,8 @@ def ergonomics_profile(
         step = jax.jit(continuation)
         for p in range(continuation_passes):
             z, cost, viol = jax.block_until_ready(step(humans, z, cost, viol, jax.random.PRNGKey(seed + 1 + p)))
+    if polish_settings is not None:
+        z, cost, viol = jax.block_until_ready(jax.jit(polish)(humans, z, cost, viol))
     metrics = jax.block_until_ready(jax.jit(finish)(humans, z))
     seconds = time.perf_counter() - t0
     conv = np.isfinite(np.asarray(cost))  # every kept solve converged under its own settings
