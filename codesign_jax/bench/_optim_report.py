@@ -12,6 +12,12 @@ def _s(x) -> str:
     return "-" if x is None else (f"{x:.3g}" if abs(x) < 100 else f"{x:.0f}")
 
 
+def _polish(rec: dict) -> str:
+    """The size column's note of the profile's final polish (runs before it had none)."""
+    p = rec.get("polish")
+    return f" + polish {p['outer']}x{p['inner']}{' Broyden' if p['broyden'] else ''}" if p else ""
+
+
 def markdown(payloads: Sequence[dict]) -> str:
     """The block between the optim markers."""
     L = [
@@ -37,7 +43,7 @@ def markdown(payloads: Sequence[dict]) -> str:
             "",
             "| part | size | compile s | run s | total s | process CPU s | result |",
             "|---|---|---|---|---|---|---|",
-            f"| (a) profile | {pr['humans']} x {pr['heights']} x K={pr['restarts']} | {_s(pr['compile_s'])} | {_s(pr['run_s'])} "
+            f"| (a) profile | {pr['humans']} x {pr['heights']} x K={pr['restarts']}{_polish(pr)} | {_s(pr['compile_s'])} | {_s(pr['run_s'])} "
             f"| {_s(pr['total_s'])} | {_s(pr.get('process_cpu_s'))} | {pr['converged']}/{pr['problems']} converged, {pr['per_problem_run_s'] * 1e3:.3g} ms/problem |",
         ]
         pc = pl.get("profile_continuation")

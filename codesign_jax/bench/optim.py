@@ -108,7 +108,7 @@ def humans_for(ref: Path):
 
 
 def bench_profile(humans, names, heights, restarts: int, continuation_passes: int = 0) -> tuple[dict, object]:
-    from ..tasks.ergonomics import ergonomics_profile
+    from ..tasks.ergonomics import POLISH_SETTINGS, ergonomics_profile
 
     rec: dict = {}
     with _clock().measure(rec):
@@ -121,6 +121,11 @@ def bench_profile(humans, names, heights, restarts: int, continuation_passes: in
         heights=len(prof.heights),
         restarts=restarts,
         continuation_passes=continuation_passes,
+        polish={
+            "outer": POLISH_SETTINGS.outer_iterations,
+            "inner": POLISH_SETTINGS.inner_iterations,
+            "broyden": POLISH_SETTINGS.broyden,
+        },
         problems=int(n),
         converged=int(prof.converged.sum()),
         max_violation=float(np.max(prof.violation)),
