@@ -18,12 +18,13 @@ def bench_reference(human, heights, max_cpu_time: float, variants) -> dict:
 
     bar = _bar(0.0, 0.4, np.float64)
     task = lifting_task(None, human, bar, weights=LiftingWeights(robot=0.0, human=1.0, com=0.0))
-    check = jax.jit(
-        lambda z, h: (
-            task.cost(z, PostureData(None, human, bar, h)),
-            task.residual_and_constraint(z, PostureData(None, human, bar, h))[1],
-        )
-    )
+
+    @jax.jit
+    def check(z, h):
+        # task.cost(z, data) is scale * ||r||^2: one trace of the statics for cost and constraints
+        r, c = task.residual_and_constraint(z, PostureData(None, human, bar, h))
+        return task.weights.scale * jnp.sum(r * r), c
+
     lower, upper = np.asarray(task.lower), np.asarray(task.upper)
     out = {}
     for name, (base, hessian) in variants.items():

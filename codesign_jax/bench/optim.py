@@ -114,7 +114,12 @@ def bench_profile(humans, names, heights, restarts: int, continuation_passes: in
     rec: dict = {}
     with _clock().measure(rec):
         prof = ergonomics_profile(
-            humans, heights, names=names, restarts=restarts, continuation_passes=continuation_passes
+            humans,
+            heights,
+            names=names,
+            restarts=restarts,
+            continuation_passes=continuation_passes,
+            polish_settings=POLISH_SETTINGS,  # recorded below
         )
     n = prof.converged.size
     rec.update(

@@ -211,15 +211,24 @@ def ergonomics_profile(
         sol = jax.vmap(lambda human, ks: jax.vmap(lambda h, k: one(human, h, k))(hs, ks))(humans, keys)
         return sol.z, jnp.where(sol.converged, sol.cost, jnp.inf), sol.violation
 
+    def warm_solve(human, h, start, key, settings):
+        """One solve from ``start``: (posture, cost or inf where not converged, violation)."""
+        data = PostureData(None, human, bar, h)
+        s = solve_postures(task, data, key, restarts=1, settings=settings, start=start)
+        return s.z, jnp.where(s.converged, s.cost, jnp.inf), s.violation
+
+    def keep_better(z, cost, viol, z2, c2, v2):
+        """Per problem, the second answer where its cost is lower, the first elsewhere."""
+        better = c2 < cost
+        return jnp.where(better[..., None], z2, z), jnp.where(better, c2, cost), jnp.where(better, v2, viol)
+
     def continuation(humans, z, cost, viol, key):
         """One pass: (N, H) problems x O neighbour starts, the best kept per problem."""
         ks = jax.random.split(key, n * len(offsets) * n_h).reshape(n, len(offsets), n_h, -1)
 
         def per_human(human, zh, kh):
             def per(h, start, k):
-                data = PostureData(None, human, bar, h)
-                s = solve_postures(task, data, k, restarts=1, settings=continuation_settings, start=start)
-                return s.z, jnp.where(s.converged, s.cost, jnp.inf), s.violation
+                return warm_solve(human, h, start, k, continuation_settings)
 
             return jax.vmap(jax.vmap(per, in_axes=(0, 0, 0)), in_axes=(None, 0, 0))(hs, zh[src], kh)
 
@@ -230,21 +239,16 @@ def ergonomics_profile(
             ix = b[:, None, :].reshape(b.shape[:1] + (1,) + b.shape[1:] + (1,) * (a.ndim - 3))
             return jnp.take_along_axis(a, ix, axis=1)[:, 0]
 
-        cb, zb, vb = take(c2), take(z2), take(v2)
-        better = cb < cost
-        return jnp.where(better[..., None], zb, z), jnp.where(better, cb, cost), jnp.where(better, vb, viol)
+        return keep_better(z, cost, viol, take(z2), take(c2), take(v2))
 
     def polish(humans, z, cost, viol):
         """Every problem re-solved from its kept posture (one start), the better of the two kept."""
+        key = jax.random.PRNGKey(0)  # one start, the kept posture itself: no random perturbation
 
-        def per(human, h, start):
-            data = PostureData(None, human, bar, h)
-            s = solve_postures(task, data, jax.random.PRNGKey(0), restarts=1, settings=polish_settings, start=start)
-            return s.z, jnp.where(s.converged, s.cost, jnp.inf), s.violation
+        def per_human(human, zh):
+            return jax.vmap(lambda h, start: warm_solve(human, h, start, key, polish_settings))(hs, zh)
 
-        z2, c2, v2 = jax.vmap(lambda human, zh: jax.vmap(lambda h, st: per(human, h, st))(hs, zh))(humans, z)
-        better = c2 < cost
-        return jnp.where(better[..., None], z2, z), jnp.where(better, c2, cost), jnp.where(better, v2, viol)
+        return keep_better(z, cost, viol, *jax.vmap(per_human)(humans, z))
 
     def finish(humans, z):
         return jax.vmap(
