@@ -27,12 +27,20 @@ def test_continuation_keeps_the_better_posture_per_height():
         ergonomics_profile(human, heights, continuation_passes=-1, **kw)
 
 
-def test_polish_keeps_the_better_posture_and_lowers_an_unfinished_solve():
+@pytest.fixture(scope="module")
+def polished():
+    """One problem set solved without polish, with one polish pass and with up to four."""
     human = generate_human(1.80, 75.0, dtype=np.float64)
     heights = (0.8, 1.0, 1.2)
     kw = dict(restarts=1, settings=SMALL)
     base = ergonomics_profile(human, heights, polish_settings=None, **kw)
-    pol = ergonomics_profile(human, heights, polish_settings=POLISH, **kw)
+    one = ergonomics_profile(human, heights, polish_settings=POLISH, polish_passes=1, **kw)
+    more = ergonomics_profile(human, heights, polish_settings=POLISH, polish_passes=4, **kw)
+    return human, heights, base, one, more
+
+
+def test_polish_keeps_the_better_posture_and_lowers_an_unfinished_solve(polished):
+    _, _, base, pol, _ = polished
     assert np.all(pol.converged >= base.converged)
     ok = base.converged
     c0, c1 = base.human_torque_norm**2, pol.human_torque_norm**2
@@ -42,3 +50,17 @@ def test_polish_keeps_the_better_posture_and_lowers_an_unfinished_solve():
     progress = (pol.converged & ~base.converged) | (ok & (c1 < c0 * (1 - 1e-3)))
     assert progress.any(), (base.converged, pol.converged, c0, c1)
     assert np.all(pol.violation[pol.converged] <= POLISH.tol)
+    assert pol.polish_passes == 1 and base.polish_passes == 0
+
+
+def test_more_polish_passes_never_raise_a_cost(polished):
+    human, heights, _, one, more = polished
+    assert np.all(more.converged >= one.converged)
+    ok = one.converged
+    c1, c4 = one.human_torque_norm**2, more.human_torque_norm**2
+    assert np.all(c4[ok] <= c1[ok] * (1 + 1e-9)), (c1, c4)
+    # The passes stop once none lowers a cost by POLISH_RTOL (or at the limit).
+    assert 1 <= more.polish_passes <= 4
+    assert np.all(more.violation[more.converged] <= POLISH.tol)
+    with pytest.raises(CodesignError, match="polish_passes"):
+        ergonomics_profile(human, heights, polish_passes=-1, settings=SMALL)

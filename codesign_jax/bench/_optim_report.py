@@ -15,7 +15,10 @@ def _s(x) -> str:
 def _polish(rec: dict) -> str:
     """The size column's note of the profile's final polish (runs before it had none)."""
     p = rec.get("polish")
-    return f" + polish {p['outer']}x{p['inner']}{' Broyden' if p['broyden'] else ''}" if p else ""
+    if not p:
+        return ""
+    passes = f" x {p['passes']} passes" if "passes" in p else ""  # runs before passes had one
+    return f" + polish {p['outer']}x{p['inner']}{' Broyden' if p['broyden'] else ''}{passes}"
 
 
 def markdown(payloads: Sequence[dict]) -> str:

@@ -109,7 +109,7 @@ def humans_for(ref: Path):
 
 
 def bench_profile(humans, names, heights, restarts: int, continuation_passes: int = 0) -> tuple[dict, object]:
-    from ..tasks.ergonomics import POLISH_SETTINGS, ergonomics_profile
+    from ..tasks.ergonomics import POLISH_PASSES, POLISH_SETTINGS, ergonomics_profile
 
     rec: dict = {}
     with _clock().measure(rec):
@@ -120,6 +120,7 @@ def bench_profile(humans, names, heights, restarts: int, continuation_passes: in
             restarts=restarts,
             continuation_passes=continuation_passes,
             polish_settings=POLISH_SETTINGS,  # recorded below
+            polish_passes=POLISH_PASSES,
         )
     n = prof.converged.size
     rec.update(
@@ -131,6 +132,8 @@ def bench_profile(humans, names, heights, restarts: int, continuation_passes: in
             "outer": POLISH_SETTINGS.outer_iterations,
             "inner": POLISH_SETTINGS.inner_iterations,
             "broyden": POLISH_SETTINGS.broyden,
+            "passes_max": POLISH_PASSES,
+            "passes": prof.polish_passes,
         },
         problems=int(n),
         converged=int(prof.converged.sum()),

@@ -157,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
         restarts=s.restarts,
         settings=settings,
         seed=config.run.seed,
-        polish_settings=settings,  # a second solve from the kept postures, same settings
+        polish_settings=settings,  # polish passes from the kept postures, same settings
     )
     n_ok = int(prof.converged.sum())
     log(f"solved in {prof.seconds:.1f} s: {n_ok} of {prof.converged.size} postures converged")

@@ -39,8 +39,12 @@ PROFILE_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=12, broy
 # penalty. The first solve ends with a large penalty weight, under which Gauss-Newton steps
 # along the curved constraint manifold are tiny (the merit's model misses the constraints'
 # curvature), so it stops short of stationarity; a fresh augmented Lagrangian started at a
-# feasible point moves on. Measured on subject 04 (results/bench/README.md, optim (a)).
+# feasible point moves on. Each restart moves it on again, so the polish repeats until no
+# problem of the batch improves by more than POLISH_RTOL (at most ``polish_passes`` times).
+# Measured on subject 04 (results/bench/README.md, optim (a)).
 POLISH_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=20, broyden=True)
+POLISH_PASSES = 4
+POLISH_RTOL = 1e-3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +61,7 @@ class ErgonomicsProfile:
         names: (N,) human labels.
         load_mass: kg held in the hands.
         seconds: wall time of the solve (compile included).
+        polish_passes: polish passes run (see :func:`ergonomics_profile`).
     """
 
     heights: np.ndarray
@@ -68,6 +73,7 @@ class ErgonomicsProfile:
     names: tuple[str, ...]
     load_mass: float
     seconds: float
+    polish_passes: int = 0
 
     def normalized(self) -> np.ndarray:
         """|L5-S1| of each human divided by its maximum over heights (N, H)."""
@@ -160,6 +166,7 @@ def ergonomics_profile(
     continuation_passes: int = 0,
     continuation_settings: SolverSettings = CONTINUATION_SETTINGS,
     polish_settings: SolverSettings | None = POLISH_SETTINGS,
+    polish_passes: int = POLISH_PASSES,
 ) -> ErgonomicsProfile:
     """Solve the human-only posture problem for every human x height in one batched call.
 
@@ -176,8 +183,10 @@ def ergonomics_profile(
             postures of the heights ``CONTINUATION_OFFSETS`` grid steps away (one start
             each, kept when better); 0 = independent solves per height.
         continuation_settings: solver settings of the warm-started continuation solves.
-        polish_settings: settings of a last solve of every problem from its kept posture
-            (fresh multipliers and penalty; kept when better); None = no polish.
+        polish_settings: settings of the final re-solves of every problem from its kept
+            posture (fresh multipliers and penalty; kept when better); None = no polish.
+        polish_passes: most polish passes; they stop early once no problem's cost drops
+            by more than ``POLISH_RTOL`` (relative) in a pass.
     """
     if not humans.batch_shape:
         humans = jax.tree_util.tree_map(lambda x: x[None], humans)
@@ -201,6 +210,8 @@ def ergonomics_profile(
 
     if continuation_passes < 0:
         raise CodesignError(f"continuation_passes must be >= 0, got {continuation_passes}")
+    if polish_passes < 0:
+        raise CodesignError(f"polish_passes must be >= 0, got {polish_passes}")
     n_h = len(heights)
     # (O, H) source height of each continuation start; offsets that fall off the grid
     # are dropped, clipped duplicates kept (a second start from the same posture is harmless).
@@ -241,7 +252,7 @@ def ergonomics_profile(
 
         return keep_better(z, cost, viol, take(z2), take(c2), take(v2))
 
-    def polish(humans, z, cost, viol):
+    def polish_pass(humans, z, cost, viol):
         """Every problem re-solved from its kept posture (one start), the better of the two kept."""
         key = jax.random.PRNGKey(0)  # one start, the kept posture itself: no random perturbation
 
@@ -249,6 +260,25 @@ def ergonomics_profile(
             return jax.vmap(lambda h, start: warm_solve(human, h, start, key, polish_settings))(hs, zh)
 
         return keep_better(z, cost, viol, *jax.vmap(per_human)(humans, z))
+
+    def polish(humans, z, cost, viol):
+        """Polish passes until none lowers any cost by more than POLISH_RTOL; (z, cost, viol, passes)."""
+
+        def improved(old, new):
+            return jnp.any(
+                jnp.isfinite(new) & (new < old - POLISH_RTOL * jnp.abs(jnp.where(jnp.isfinite(old), old, 0.0)))
+            )
+
+        def body(carry):
+            z, cost, viol, i, _ = carry
+            z2, c2, v2 = polish_pass(humans, z, cost, viol)
+            return z2, c2, v2, i + 1, improved(cost, c2)
+
+        def more(carry):
+            return (carry[3] < polish_passes) & carry[4]
+
+        z, cost, viol, passes, _ = jax.lax.while_loop(more, body, (z, cost, viol, 0, jnp.bool_(True)))
+        return z, cost, viol, passes
 
     def finish(humans, z):
         return jax.vmap(
@@ -263,8 +293,9 @@ def ergonomics_profile(
         step = jax.jit(continuation)
         for p in range(continuation_passes):
             z, cost, viol = jax.block_until_ready(step(humans, z, cost, viol, jax.random.PRNGKey(seed + 1 + p)))
-    if polish_settings is not None:
-        z, cost, viol = jax.block_until_ready(jax.jit(polish)(humans, z, cost, viol))
+    passes = 0
+    if polish_settings is not None and polish_passes:
+        z, cost, viol, passes = jax.block_until_ready(jax.jit(polish)(humans, z, cost, viol))
     metrics = jax.block_until_ready(jax.jit(finish)(humans, z))
     seconds = time.perf_counter() - t0
     conv = np.isfinite(np.asarray(cost))  # every kept solve converged under its own settings
@@ -279,4 +310,5 @@ def ergonomics_profile(
         names=names,
         load_mass=float(load_mass),
         seconds=seconds,
+        polish_passes=int(passes),
     )
