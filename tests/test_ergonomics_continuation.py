@@ -12,17 +12,23 @@ SMALL = SolverSettings(outer_iterations=4, inner_iterations=6)
 POLISH = SolverSettings(outer_iterations=10, inner_iterations=10)
 
 
+def assert_never_worse(before, after, tol):
+    """A converged problem stays converged at an equal or lower cost, within ``tol``; the costs."""
+    assert np.all(after.converged >= before.converged)
+    ok = before.converged
+    c0, c1 = before.human_torque_norm**2, after.human_torque_norm**2
+    assert np.all(c1[ok] <= c0[ok] * (1 + 1e-9)), (c0, c1)
+    assert np.all(after.violation[after.converged] <= tol)
+    return c0, c1
+
+
 def test_continuation_keeps_the_better_posture_per_height():
     human = generate_human(1.80, 75.0, dtype=np.float64)
     heights = (0.8, 1.0, 1.2)
     kw = dict(restarts=1, settings=SMALL, continuation_settings=SMALL, polish_settings=None)
     base = ergonomics_profile(human, heights, continuation_passes=0, **kw)
     cont = ergonomics_profile(human, heights, continuation_passes=1, **kw)
-    assert np.all(cont.converged >= base.converged)  # a converged height stays converged
-    ok = base.converged
-    c0, c1 = base.human_torque_norm**2, cont.human_torque_norm**2
-    assert np.all(c1[ok] <= c0[ok] * (1 + 1e-9)), (c0, c1)
-    assert np.all(cont.violation[cont.converged] <= SMALL.tol)
+    assert_never_worse(base, cont, SMALL.tol)
     with pytest.raises(CodesignError, match="continuation_passes"):
         ergonomics_profile(human, heights, continuation_passes=-1, **kw)
 
@@ -41,26 +47,19 @@ def polished():
 
 def test_polish_keeps_the_better_posture_and_lowers_an_unfinished_solve(polished):
     _, _, base, pol, _ = polished
-    assert np.all(pol.converged >= base.converged)
+    c0, c1 = assert_never_worse(base, pol, POLISH.tol)
     ok = base.converged
-    c0, c1 = base.human_torque_norm**2, pol.human_torque_norm**2
-    assert np.all(c1[ok] <= c0[ok] * (1 + 1e-9)), (c0, c1)
     # 4 x 6 steps stop short of a solution: the polish must make real progress, by
     # converging a problem the first solve did not or by lowering a converged cost
     progress = (pol.converged & ~base.converged) | (ok & (c1 < c0 * (1 - 1e-3)))
     assert progress.any(), (base.converged, pol.converged, c0, c1)
-    assert np.all(pol.violation[pol.converged] <= POLISH.tol)
     assert pol.polish_passes == 1 and base.polish_passes == 0
 
 
 def test_more_polish_passes_never_raise_a_cost(polished):
     human, heights, _, one, more = polished
-    assert np.all(more.converged >= one.converged)
-    ok = one.converged
-    c1, c4 = one.human_torque_norm**2, more.human_torque_norm**2
-    assert np.all(c4[ok] <= c1[ok] * (1 + 1e-9)), (c1, c4)
+    assert_never_worse(one, more, POLISH.tol)
     # The passes stop once none lowers a cost by POLISH_RTOL (or at the limit).
     assert 1 <= more.polish_passes <= 4
-    assert np.all(more.violation[more.converged] <= POLISH.tol)
     with pytest.raises(CodesignError, match="polish_passes"):
         ergonomics_profile(human, heights, polish_passes=-1, settings=SMALL)
