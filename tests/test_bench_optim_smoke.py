@@ -11,22 +11,16 @@ pytest.importorskip("casadi")
 
 from codesign_jax.bench import _optim_casadi as oc  # noqa: E402
 from codesign_jax.robots.human import generate_human  # noqa: E402
-from codesign_jax.tasks.ergonomics import _bar  # noqa: E402
-from codesign_jax.tasks.lifting import LiftingWeights, PostureData, lifting_task  # noqa: E402
+from codesign_jax.tasks.ergonomics import human_only_task  # noqa: E402
+from codesign_jax.tasks.lifting import PostureData  # noqa: E402
 from codesign_jax.tasks.posture import posture_to_q  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def setup():
     human = generate_human(1.82, 72.7, dtype=np.float64)
-    bar = _bar(0.0, 0.4, np.float64)
-    task = lifting_task(None, human, bar, weights=LiftingWeights(robot=0.0, human=1.0, com=0.0))
-
-    @jax.jit
-    def jax_eval(z, h):
-        # task.cost(z, data) is exactly this; one trace of the statics instead of two
-        r, c = task.residual_and_constraint(z, PostureData(None, human, bar, h))
-        return task.weights.scale * jnp.sum(r * r), c
+    task, bar = human_only_task(human)
+    jax_eval = jax.jit(lambda z, h: task.cost_and_constraint(z, PostureData(None, human, bar, h)))
 
     return human, bar, task, jax_eval
 

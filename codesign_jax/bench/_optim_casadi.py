@@ -238,12 +238,13 @@ def build_problem(human, bar, base: str = "quaternion", start=None) -> CasadiPos
     import jax.numpy as jnp
 
     from ..statics.scenes import HUMAN_FEET, HUMAN_HANDS
-    from ..tasks.lifting import LiftingWeights, lifting_task
+    from ..tasks.ergonomics import HUMAN_ONLY_WEIGHTS
+    from ..tasks.lifting import lifting_task
     from ..tasks.posture import posture_to_q
 
     if base not in ("quaternion", "rotvec"):
         raise ValueError(f"unknown base parametrization '{base}' (quaternion or rotvec)")
-    task = lifting_task(None, human, bar, weights=LiftingWeights(robot=0.0, human=1.0, com=0.0))
+    task = lifting_task(None, human, bar, weights=HUMAN_ONLY_WEIGHTS)
     topo, prm = human.topology, human.params
     D = topo.num_dofs
     quat0 = np.asarray(task.quat0[0], float)

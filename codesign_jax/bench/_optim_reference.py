@@ -12,18 +12,12 @@ import numpy as np
 
 def bench_reference(human, heights, max_cpu_time: float, variants) -> dict:
     """IPOPT solves of subject 04's posture problem at ``heights``; costs re-evaluated with the JAX task."""
-    from ..tasks.ergonomics import _bar  # the ergonomics task's own bar, so the scene is the same
-    from ..tasks.lifting import LiftingWeights, PostureData, lifting_task
+    from ..tasks.ergonomics import human_only_task  # the profile's own problem, so the scene is the same
+    from ..tasks.lifting import PostureData
     from . import _optim_casadi as oc
 
-    bar = _bar(0.0, 0.4, np.float64)
-    task = lifting_task(None, human, bar, weights=LiftingWeights(robot=0.0, human=1.0, com=0.0))
-
-    @jax.jit
-    def check(z, h):
-        # task.cost(z, data) is scale * ||r||^2: one trace of the statics for cost and constraints
-        r, c = task.residual_and_constraint(z, PostureData(None, human, bar, h))
-        return task.weights.scale * jnp.sum(r * r), c
+    task, bar = human_only_task(human)
+    check = jax.jit(lambda z, h: task.cost_and_constraint(z, PostureData(None, human, bar, h)))
 
     lower, upper = np.asarray(task.lower), np.asarray(task.upper)
     out = {}

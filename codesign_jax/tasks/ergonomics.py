@@ -22,7 +22,7 @@ from ..model import Model, index_model
 from ..optim.least_squares import SolverSettings
 from ..robots.box import box_load
 from ..statics.batch import with_load_mass
-from .lifting import LiftingWeights, PostureData, lifting_task, posture_metrics, solve_postures
+from .lifting import LiftingTask, LiftingWeights, PostureData, lifting_task, posture_metrics, solve_postures
 
 DEFAULT_HEIGHTS = tuple(np.round(np.arange(0.4, 1.8001, 0.05), 4))
 # Continuation offsets (grid steps): each height is re-solved from the best postures found
@@ -134,6 +134,16 @@ class ErgonomicsProfile:
         return path
 
 
+# The profile's cost: the human's squared joint torques alone (no robot in the scene).
+HUMAN_ONLY_WEIGHTS = LiftingWeights(robot=0.0, human=1.0, com=0.0)
+
+
+def human_only_task(human: Model, load_mass: float = 0.0, hand_separation: float = 0.4) -> tuple[LiftingTask, Model]:
+    """The profile's posture problem for one human: (task, held bar), in the human's dtype."""
+    bar = _bar(load_mass, hand_separation, human.params.mass.dtype)
+    return lifting_task(None, human, bar, weights=HUMAN_ONLY_WEIGHTS), bar
+
+
 def _bar(load_mass: float, hand_separation: float, dtype) -> Model:
     """The held object: a light bar whose handles sit at its own height (hands at height h)."""
     if not hand_separation > 0:
@@ -198,9 +208,7 @@ def ergonomics_profile(
     if len(names) != n:
         raise CodesignError(f"{len(names)} names for {n} humans")
     dtype = humans.params.mass.dtype
-    bar = _bar(load_mass, hand_separation, dtype)
-    first = index_model(humans, 0)
-    task = lifting_task(None, first, bar, weights=LiftingWeights(robot=0.0, human=1.0, com=0.0))
+    task, bar = human_only_task(index_model(humans, 0), load_mass, hand_separation)
     hs = jnp.asarray(heights, dtype)
     keys = jax.random.split(jax.random.PRNGKey(seed), n * len(heights)).reshape(n, len(heights), -1)
 
@@ -264,15 +272,11 @@ def ergonomics_profile(
     def polish(humans, z, cost, viol):
         """Polish passes until none lowers any cost by more than POLISH_RTOL; (z, cost, viol, passes)."""
 
-        def improved(old, new):
-            return jnp.any(
-                jnp.isfinite(new) & (new < old - POLISH_RTOL * jnp.abs(jnp.where(jnp.isfinite(old), old, 0.0)))
-            )
-
         def body(carry):
             z, cost, viol, i, _ = carry
             z2, c2, v2 = polish_pass(humans, z, cost, viol)
-            return z2, c2, v2, i + 1, improved(cost, c2)
+            # c2 <= cost (kept when better) and costs are >= 0; inf = not yet converged
+            return z2, c2, v2, i + 1, jnp.any(c2 < cost * (1 - POLISH_RTOL))
 
         def more(carry):
             return (carry[3] < polish_passes) & carry[4]

@@ -241,8 +241,12 @@ class LiftingTask:
     def cost(self, z: jax.Array, data: PostureData) -> jax.Array:
         """The weighted torque cost ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` (unscaled), plus the L5-S1
         requirement's penalty where the task has one."""
-        r, _ = self.residual_and_constraint(z, data)
-        return self.weights.scale * jnp.sum(r * r)
+        return self.cost_and_constraint(z, data)[0]
+
+    def cost_and_constraint(self, z: jax.Array, data: PostureData) -> tuple[jax.Array, jax.Array]:
+        """:meth:`cost` and the constraint residual (p,) from one evaluation of the statics."""
+        r, c = self.residual_and_constraint(z, data)
+        return self.weights.scale * jnp.sum(r * r), c
 
 
 def lifting_task(
