@@ -102,6 +102,33 @@ def test_broyden_inner_steps_reach_the_same_optimum():
     np.testing.assert_allclose(s.x, a / jnp.linalg.norm(a), atol=1e-7)
 
 
+def test_traced_iteration_counts_match_static_ones_under_vmap():
+    """One compiled solve with traced (outer, inner) counts reproduces the static-count solves,
+    batched, for several counts (exact and Broyden inner steps)."""
+    lo, hi = np.full(3, -2.5), np.full(3, 2.5)
+    targets = jnp.array([[0.6, 0.7], [0.2, -0.8], [0.9, 0.1]])
+    for broyden in (False, True):
+        base = SolverSettings(outer_iterations=1, inner_iterations=1, broyden=broyden)
+        traced = jax.jit(
+            jax.vmap(
+                lambda t, o, i, s=base: solve(
+                    _chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, t, s, iterations=(o, i)
+                ),
+                in_axes=(0, None, None),
+            )
+        )
+        for outer, inner in ((2, 3), (6, 8)):
+            settings = SolverSettings(outer_iterations=outer, inner_iterations=inner, broyden=broyden)
+            static = jax.vmap(
+                lambda t, s=settings: solve(_chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, t, s)
+            )
+            a, b = traced(targets, outer, inner), static(targets)
+            np.testing.assert_allclose(a.x, b.x, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(a.violation, b.violation, rtol=1e-10, atol=1e-14)
+        # fewer iterations leave a larger violation than many: the counts are honoured
+        assert float(jnp.max(traced(targets, 1, 1).violation)) > 10 * float(jnp.max(traced(targets, 6, 8).violation))
+
+
 def test_envelope_gradient_matches_finite_differences():
     """d(optimal cost)/d(target) from the Lagrangian equals finite differences of re-solves."""
     lo, hi = np.full(3, -2.5), np.full(3, 2.5)

@@ -101,6 +101,18 @@ def _sq(v: Array) -> Array:
     return jnp.sum(v * v)
 
 
+def repeat(body: Callable[[Any], Any], carry: Any, static_count: int, count: Array | None = None) -> Any:
+    """``body`` applied ``count`` times (traced) or ``static_count`` times (a scan) to ``carry``."""
+    if count is None:
+        return lax.scan(lambda c, _unused: (body(c), None), carry, None, length=static_count)[0]
+    return lax.fori_loop(0, count, lambda _i, c: body(c), carry)
+
+
+def _tied(value: Array, like: Array) -> Array:
+    """``value`` plus an exact zero computed from ``like``: batched wherever ``like`` is."""
+    return value + jnp.where(jnp.isfinite(like), 0.0 * like, 0.0).astype(value.dtype)
+
+
 def solve(
     residual: Callable[[Array, Any], Array],
     constraint: Callable[[Array, Any], Array] | None,
@@ -110,6 +122,7 @@ def solve(
     args: Any = None,
     settings: SolverSettings = SolverSettings(),
     jacobian: Callable[[Array, Any], tuple[Array, Array, Array, Array]] | None = None,
+    iterations: tuple[Array, Array] | None = None,
 ) -> SolveResult:
     """Solve one problem from ``x0``; ``residual(x, args)`` (m,), ``constraint(x, args)`` (p,).
 
@@ -117,6 +130,10 @@ def solve(
     work shared by cost and constraints (kinematics) is done once per evaluation.
     ``jacobian(x, args) -> (r, c, J_r, J_c)`` replaces the forward-mode Jacobian, e.g.
     to exploit block sparsity.
+
+    ``iterations = (outer, inner)``, integer arrays, replace the settings' iteration
+    counts by traced ones: one compiled solve then serves runs of any length (the
+    loops become while loops; not reverse-differentiable).
 
     Pure and traceable: ``jax.vmap(solve, in_axes=(None, None, 0, ...))`` runs restarts.
     Non-finite trial points are rejected, so the iterate stays finite.
@@ -133,6 +150,8 @@ def solve(
 
         def both(x, a):
             return residual(x, a), constraint(x, a)
+
+    n_outer, n_inner = (None, None) if iterations is None else iterations
 
     dtype = x0.dtype
     lower = jnp.asarray(lower, dtype)
@@ -213,7 +232,7 @@ def solve(
             r0, c0, Jr0, Jc0 = evaluate(state[0])
             f0 = merit(r0, c0, lam, rho)
             state = (state[0], r0, c0, Jr0, Jc0, state[5], jnp.where(jnp.isfinite(f0), f0, jnp.inf))
-        state, _ = lax.scan(lambda st, u: lm_step(st, u, lam, rho), state, None, length=settings.inner_iterations)
+        state = repeat(lambda st: lm_step(st, None, lam, rho)[0], state, settings.inner_iterations, n_inner)
         c = state[2]
         viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
         lam = lam + rho * c
@@ -225,25 +244,32 @@ def solve(
         # A fresh damping after each multiplier update (the subproblem changed), and
         # the merit of the kept iterate under the new multipliers.
         f_cur = merit(state[1], state[2], lam, rho)
-        state = state[:5] + (jnp.asarray(settings.damping0, dtype), f_cur)
+        state = state[:5] + (_tied(jnp.asarray(settings.damping0, dtype), f_cur), f_cur)
         return (state, lam, rho, viol), None
 
     # The first step starts from zero residuals with an infinite merit: its step is
     # zero, so it only evaluates x0 (keeping a single traced copy of the model).
     r_shape, c_shape = jax.eval_shape(lambda x: both(x, args), x0)
     n = x0.shape[0]
-    zeros = lambda sh: jnp.zeros(sh.shape, dtype)  # noqa: E731
+
+    # Every initial carry is tied to x0 (plus an exact zero), so that under ``vmap`` the
+    # whole carry is batched from the start: the loops' batching rules then trace their
+    # bodies once instead of twice per level (they iterate until the carry's batching is
+    # stable), which cuts the tracing time of batched solves about 2x per nesting level.
+    def tied(shape, value=0.0):
+        return _tied(jnp.full(shape, value, dtype), x0[0])
+
     state0 = (
         x0,
-        zeros(r_shape),
-        zeros(c_shape),
-        jnp.zeros(r_shape.shape + (n,), dtype),
-        jnp.zeros(c_shape.shape + (n,), dtype),
-        jnp.asarray(settings.damping0, dtype),
-        jnp.asarray(jnp.inf, dtype),
+        tied(r_shape.shape),
+        tied(c_shape.shape),
+        tied(r_shape.shape + (n,)),
+        tied(c_shape.shape + (n,)),
+        tied((), settings.damping0),
+        tied((), jnp.inf),
     )
-    init = (state0, jnp.zeros(c_shape.shape[0], dtype), jnp.asarray(settings.rho0, dtype), jnp.asarray(jnp.inf, dtype))
-    (state, lam, _rho, _v), _ = lax.scan(outer, init, None, length=settings.outer_iterations)
+    init = (state0, tied(c_shape.shape), tied((), settings.rho0), tied((), jnp.inf))
+    state, lam, _rho, _v = repeat(lambda cr: outer(cr, None)[0], init, settings.outer_iterations, n_outer)
     x, r, c = state[0], state[1], state[2]
     cost = _sq(r)
     viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)

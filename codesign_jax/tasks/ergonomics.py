@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -22,7 +23,15 @@ from ..model import Model, index_model
 from ..optim.least_squares import SolverSettings
 from ..robots.box import box_load
 from ..statics.batch import with_load_mass
-from .lifting import LiftingTask, LiftingWeights, PostureData, lifting_task, posture_metrics, solve_postures
+from .lifting import (
+    LiftingTask,
+    LiftingWeights,
+    PostureData,
+    lifting_task,
+    posture_metrics,
+    posture_starts,
+    solve_posture_from,
+)
 
 DEFAULT_HEIGHTS = tuple(np.round(np.arange(0.4, 1.8001, 0.05), 4))
 # Continuation offsets (grid steps): each height is re-solved from the best postures found
@@ -207,112 +216,122 @@ def ergonomics_profile(
     names = tuple(names or (f"human_{i}" for i in range(n)))
     if len(names) != n:
         raise CodesignError(f"{len(names)} names for {n} humans")
-    dtype = humans.params.mass.dtype
-    task, bar = human_only_task(index_model(humans, 0), load_mass, hand_separation)
-    hs = jnp.asarray(heights, dtype)
-    keys = jax.random.split(jax.random.PRNGKey(seed), n * len(heights)).reshape(n, len(heights), -1)
-
-    def one(human, h, key):
-        data = PostureData(None, human, bar, h)
-        return solve_postures(task, data, key, restarts=restarts, settings=settings)
-
     if continuation_passes < 0:
         raise CodesignError(f"continuation_passes must be >= 0, got {continuation_passes}")
     if polish_passes < 0:
         raise CodesignError(f"polish_passes must be >= 0, got {polish_passes}")
+    dtype = humans.params.mass.dtype
+    task, bar = human_only_task(index_model(humans, 0), load_mass, hand_separation)
     n_h = len(heights)
-    # (O, H) source height of each continuation start; offsets that fall off the grid
-    # are dropped, clipped duplicates kept (a second start from the same posture is harmless).
-    offsets = [o for o in CONTINUATION_OFFSETS if abs(o) < n_h]
-    src = np.stack([np.clip(np.arange(n_h) - o, 0, n_h - 1) for o in offsets]) if offsets else None
-
-    def first_pass(humans, keys):
-        sol = jax.vmap(lambda human, ks: jax.vmap(lambda h, k: one(human, h, k))(hs, ks))(humans, keys)
-        return sol.z, jnp.where(sol.converged, sol.cost, jnp.inf), sol.violation
-
-    def warm_solve(human, h, start, key, settings):
-        """One solve from ``start``: (posture, cost or inf where not converged, violation)."""
-        data = PostureData(None, human, bar, h)
-        s = solve_postures(task, data, key, restarts=1, settings=settings, start=start)
-        return s.z, jnp.where(s.converged, s.cost, jnp.inf), s.violation
-
-    def keep_better(z, cost, viol, z2, c2, v2):
-        """Per problem, the second answer where its cost is lower, the first elsewhere."""
-        better = c2 < cost
-        return jnp.where(better[..., None], z2, z), jnp.where(better, c2, cost), jnp.where(better, v2, viol)
-
-    def continuation(humans, z, cost, viol, key):
-        """One pass: (N, H) problems x O neighbour starts, the best kept per problem."""
-        ks = jax.random.split(key, n * len(offsets) * n_h).reshape(n, len(offsets), n_h, -1)
-
-        def per_human(human, zh, kh):
-            def per(h, start, k):
-                return warm_solve(human, h, start, k, continuation_settings)
-
-            return jax.vmap(jax.vmap(per, in_axes=(0, 0, 0)), in_axes=(None, 0, 0))(hs, zh[src], kh)
-
-        z2, c2, v2 = jax.vmap(per_human)(humans, z, ks)  # (N, O, H, ...)
-        b = jnp.argmin(c2, axis=1)  # (N, H)
-
-        def take(a):  # a[i, b[i, j], j, ...]
-            ix = b[:, None, :].reshape(b.shape[:1] + (1,) + b.shape[1:] + (1,) * (a.ndim - 3))
-            return jnp.take_along_axis(a, ix, axis=1)[:, 0]
-
-        return keep_better(z, cost, viol, take(z2), take(c2), take(v2))
-
-    def polish_pass(humans, z, cost, viol):
-        """Every problem re-solved from its kept posture (one start), the better of the two kept."""
-        key = jax.random.PRNGKey(0)  # one start, the kept posture itself: no random perturbation
-
-        def per_human(human, zh):
-            return jax.vmap(lambda h, start: warm_solve(human, h, start, key, polish_settings))(hs, zh)
-
-        return keep_better(z, cost, viol, *jax.vmap(per_human)(humans, z))
-
-    def polish(humans, z, cost, viol):
-        """Polish passes until none lowers any cost by more than POLISH_RTOL; (z, cost, viol, passes)."""
-
-        def body(carry):
-            z, cost, viol, i, _ = carry
-            z2, c2, v2 = polish_pass(humans, z, cost, viol)
-            # c2 <= cost (kept when better) and costs are >= 0; inf = not yet converged
-            return z2, c2, v2, i + 1, jnp.any(c2 < cost * (1 - POLISH_RTOL))
-
-        def more(carry):
-            return (carry[3] < polish_passes) & carry[4]
-
-        z, cost, viol, passes, _ = jax.lax.while_loop(more, body, (z, cost, viol, 0, jnp.bool_(True)))
-        return z, cost, viol, passes
-
-    def finish(humans, z):
-        return jax.vmap(
-            lambda human, zh: jax.vmap(lambda h, zz: posture_metrics(task, zz, PostureData(None, human, bar, h)))(
-                hs, zh
-            )
-        )(humans, z)
+    # Problems are flat, human-major: problem p is human p // n_h at height p % n_h.
+    human_of, height_of = np.repeat(np.arange(n), n_h), np.tile(np.arange(n_h), n)
+    keys = jax.random.split(jax.random.PRNGKey(seed), n * n_h)
+    solver = _ProfileSolver(task, bar, jnp.asarray(heights, dtype), human_of, height_of)
 
     t0 = time.perf_counter()
-    z, cost, viol = jax.block_until_ready(jax.jit(first_pass)(humans, keys))
-    if offsets and continuation_passes:
-        step = jax.jit(continuation)
-        for p in range(continuation_passes):
-            z, cost, viol = jax.block_until_ready(step(humans, z, cost, viol, jax.random.PRNGKey(seed + 1 + p)))
+    # First pass: every restart of every problem, the best converged kept (the least
+    # violation where none converged).
+    starts = solver.starts(humans, keys, restarts)  # (restarts, P, n)
+    best = None
+    for k in range(restarts):
+        best = _keep_better(best, solver.solve(humans, starts[k], settings))
+    # Continuation: every height re-solved from the kept postures of the heights
+    # CONTINUATION_OFFSETS grid steps away (clipped at the grid's ends), kept when better.
+    offsets = [o for o in CONTINUATION_OFFSETS if abs(o) < n_h]
+    for _ in range(continuation_passes if offsets else 0):
+        z = best.z.reshape(n, n_h, -1)
+        for o in offsets:
+            src = np.clip(np.arange(n_h) - o, 0, n_h - 1)
+            best = _keep_better(best, solver.solve(humans, z[:, src].reshape(n * n_h, -1), continuation_settings))
+    # Polish passes until none lowers any cost by more than POLISH_RTOL.
     passes = 0
-    if polish_settings is not None and polish_passes:
-        z, cost, viol, passes = jax.block_until_ready(jax.jit(polish)(humans, z, cost, viol))
-    metrics = jax.block_until_ready(jax.jit(finish)(humans, z))
+    while polish_settings is not None and passes < polish_passes:
+        polished = _keep_better(best, solver.solve(humans, best.z, polish_settings))
+        passes += 1
+        improved = np.any(polished.cost < best.cost * (1 - POLISH_RTOL))  # inf = not (yet) converged
+        best = polished
+        if not improved:
+            break
     seconds = time.perf_counter() - t0
-    conv = np.isfinite(np.asarray(cost))  # every kept solve converged under its own settings
-    l5 = np.where(conv, np.asarray(metrics["l5s1_torque"]), np.nan)
+    conv = np.isfinite(best.cost).reshape(n, n_h)  # every kept solve converged under its own settings
+    l5 = np.where(conv, best.l5s1.reshape(n, n_h), np.nan)
     return ErgonomicsProfile(
         heights=heights,
         l5s1=l5,
         converged=conv,
-        violation=np.asarray(viol),
-        human_torque_norm=np.asarray(metrics["human_torque_norm"]),
-        postures=np.asarray(z),
+        violation=best.violation.reshape(n, n_h),
+        human_torque_norm=best.human_torque_norm.reshape(n, n_h),
+        postures=best.z.reshape(n, n_h, -1),
         names=names,
         load_mass=float(load_mass),
         seconds=seconds,
         polish_passes=int(passes),
     )
+
+
+class _Answers(NamedTuple):
+    """Host copies of one answer per flat problem (P = humans x heights)."""
+
+    z: np.ndarray  # (P, n) postures
+    cost: np.ndarray  # (P,) scaled cost; inf where the solve did not converge
+    violation: np.ndarray  # (P,)
+    l5s1: np.ndarray  # (P,) L5-S1 flexion torque (N m)
+    human_torque_norm: np.ndarray  # (P,)
+
+
+def _keep_better(kept: _Answers | None, new: _Answers) -> _Answers:
+    """Per problem, ``new`` where its cost is lower (or, neither converged, its violation)."""
+    if kept is None:
+        return new
+    unsolved = np.isinf(kept.cost) & np.isinf(new.cost)
+    better = (new.cost < kept.cost) | (unsolved & (new.violation < kept.violation))
+    return _Answers(*(np.where(better.reshape(-1, *([1] * (a.ndim - 1))), b, a) for a, b in zip(kept, new)))
+
+
+class _ProfileSolver:
+    """One compiled batch solve shared by every stage of the profile.
+
+    All stages (restarts, continuation, polish) solve the same P problems, one start
+    each, and differ only in their iteration counts, which are traced: the solver is
+    traced and compiled once per non-count setting (tolerance, penalty, Broyden), not
+    once per stage. A single ``vmap`` over the flat problems keeps tracing cheap
+    (each nesting level re-traces the solver's loops).
+    """
+
+    DATA_AXES = PostureData(robot=None, human=0, load=None, height=0, l5s1_limit=None)
+
+    def __init__(self, task: LiftingTask, bar: Model, heights: jax.Array, human_of, height_of):
+        self.task, self.bar, self.heights = task, bar, heights
+        self.human_of, self.height_of = jnp.asarray(human_of), jnp.asarray(height_of)
+        self._compiled: dict[SolverSettings, object] = {}
+
+    def data(self, humans: Model) -> PostureData:
+        """Flat (P,) posture data."""
+        flat = jax.tree_util.tree_map(lambda x: x[self.human_of], humans)
+        return PostureData(None, flat, self.bar, self.heights[self.height_of])
+
+    def starts(self, humans: Model, keys: jax.Array, restarts: int) -> jax.Array:
+        """(restarts, P, n) random starts around each problem's nominal posture."""
+        one = lambda d, k: posture_starts(self.task, d, k, restarts)  # noqa: E731
+        fn = jax.jit(lambda hm, ks: jax.vmap(one, in_axes=(self.DATA_AXES, 0))(self.data(hm), ks))
+        return jnp.swapaxes(fn(humans, keys), 0, 1)
+
+    def solve(self, humans: Model, z0: jax.Array, settings: SolverSettings) -> _Answers:
+        """One solve per problem from ``z0`` (P, n)."""
+        static = dataclasses.replace(settings, outer_iterations=1, inner_iterations=1)
+        if static not in self._compiled:
+            task = self.task
+
+            def one(d, z, outer, inner):
+                r = solve_posture_from(task, d, z, static, iterations=(outer, inner))
+                m = posture_metrics(task, r.x, d)
+                cost = jnp.where(r.converged, task.weights.scale * r.cost, jnp.inf)
+                return r.x, cost, r.violation, m["l5s1_torque"], m["human_torque_norm"]
+
+            self._compiled[static] = jax.jit(
+                lambda hm, z, outer, inner: jax.vmap(one, in_axes=(self.DATA_AXES, 0, None, None))(
+                    self.data(hm), z, outer, inner
+                )
+            )
+        out = self._compiled[static](humans, z0, settings.outer_iterations, settings.inner_iterations)
+        return _Answers(*(np.asarray(a) for a in out))

@@ -337,6 +337,51 @@ class PostureSolution(NamedTuple):
     restarts_converged: jax.Array
 
 
+def posture_starts(
+    task: LiftingTask,
+    data: PostureData,
+    key: jax.Array,
+    restarts: int,
+    spread: float = 0.3,
+    start: jax.Array | None = None,
+) -> jax.Array:
+    """(restarts, n) starting postures: ``start`` (default: the nominal posture) and
+    ``restarts - 1`` uniform perturbations of it by ``spread`` of each bounded range."""
+    z0 = nominal_posture(task, data) if start is None else start
+    lo = jnp.asarray(task.lower, z0.dtype)
+    hi = jnp.asarray(task.upper, z0.dtype)
+    noise = jax.random.uniform(key, (restarts, z0.shape[0]), z0.dtype, -1.0, 1.0)
+    width = jnp.where(jnp.isfinite(hi - lo), hi - lo, 2.0)
+    return jnp.clip(z0[None] + noise * spread * width / 2, lo, hi).at[0].set(jnp.clip(z0, lo, hi))
+
+
+def solve_posture_from(
+    task: LiftingTask,
+    data: PostureData,
+    start: jax.Array,
+    settings: SolverSettings = SolverSettings(),
+    iterations: tuple[jax.Array, jax.Array] | None = None,
+) -> SolveResult:
+    """One solve of the posture problem from ``start`` (n,); raw solver result (unscaled cost).
+
+    ``iterations = (outer, inner)`` traced counts override the settings' (see
+    :func:`codesign_jax.optim.least_squares.solve`).
+    """
+    lo = jnp.asarray(task.lower, start.dtype)
+    hi = jnp.asarray(task.upper, start.dtype)
+    return solve(
+        task.residual_and_constraint,
+        None,
+        start,
+        lo,
+        hi,
+        data,
+        settings,
+        jacobian=task.residual_jacobian,
+        iterations=iterations,
+    )
+
+
 def solve_postures(
     task: LiftingTask,
     data: PostureData,
@@ -351,15 +396,8 @@ def solve_postures(
 
     Pure and traceable; vmap over ``data`` (and ``key``/``start``) for batches.
     """
-    z0 = nominal_posture(task, data) if start is None else start
-    lo = jnp.asarray(task.lower, z0.dtype)
-    hi = jnp.asarray(task.upper, z0.dtype)
-    noise = jax.random.uniform(key, (restarts, z0.shape[0]), z0.dtype, -1.0, 1.0)
-    width = jnp.where(jnp.isfinite(hi - lo), hi - lo, 2.0)
-    starts = jnp.clip(z0[None] + noise * spread * width / 2, lo, hi).at[0].set(jnp.clip(z0, lo, hi))
-    R: SolveResult = jax.vmap(
-        lambda s: solve(task.residual_and_constraint, None, s, lo, hi, data, settings, jacobian=task.residual_jacobian)
-    )(starts)
+    starts = posture_starts(task, data, key, restarts, spread, start)
+    R: SolveResult = jax.vmap(lambda s: solve_posture_from(task, data, s, settings))(starts)
     best = best_of(R)
     return PostureSolution(
         z=best.x,
