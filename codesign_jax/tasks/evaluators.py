@@ -24,7 +24,7 @@ from ..statics.batch import with_load_mass
 from ..sweep.evaluators import Evaluator, build_humans, design_space, register_evaluator
 from .hardware import com_height_zero, hardware_task, standing_height
 from .keys import candidate_key
-from .lifting import LiftingWeights, PostureData, posture_metrics, solve_postures
+from .lifting import LiftingWeights, PostureData, solve_posture_batch
 
 LIFTING_METRICS = (
     "cost",
@@ -66,20 +66,20 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
     hs = jnp.asarray(heights, dtype)
     agg_h, agg_t = config.task.aggregation_humans, config.task.aggregation_heights
 
+    H, N, L = len(heights), human.batch_shape[0], masses.shape[0]
+    # The (height, human, mass) problems flat, height-major: one vmap for all of them.
+    of_h, of_n, of_m = (a.reshape(-1) for a in np.indices((H, N, L)))
+    axes = PostureData(robot=None, human=0, load=0, height=0)
+
     def problems(robot, key, starts, n_restarts):
         """Solve every (height, human, mass) problem for one robot: arrays (H, N, L, ...)."""
-
-        def one(h, hum, m, k, st):
-            data = PostureData(robot, hum, with_load_mass(base_load, m), h)
-            sol = solve_postures(posture, data, k, restarts=n_restarts, settings=settings, start=st)
-            return sol, posture_metrics(posture, sol.z, data)
-
-        H, N, L = len(heights), human.batch_shape[0], masses.shape[0]
-        keys = jax.random.split(key, H * N * L).reshape(H, N, L, -1)
-        over_m = jax.vmap(one, in_axes=(None, None, 0, 0, 0 if starts is not None else None))
-        over_n = jax.vmap(over_m, in_axes=(None, 0, None, 0, 0 if starts is not None else None))
-        over_h = jax.vmap(over_n, in_axes=(0, None, None, 0, 0 if starts is not None else None))
-        return over_h(hs, human, masses, keys, starts)
+        loads = jax.vmap(lambda m: with_load_mass(base_load, m))(masses[of_m])
+        humans_flat = jax.tree_util.tree_map(lambda x: x[of_n], human)
+        data = PostureData(robot, humans_flat, loads, hs[of_h])
+        keys = jax.random.split(key, H * N * L)
+        flat_starts = None if starts is None else starts.reshape(H * N * L, -1)
+        out = solve_posture_batch(posture, data, axes, keys, restarts=n_restarts, settings=settings, starts=flat_starts)
+        return jax.tree_util.tree_map(lambda a: a.reshape((H, N, L) + a.shape[1:]), out)
 
     # Warm starts: the nominal design's solutions, found once with more restarts.
     nominal_robot = space.apply_model(jnp.asarray(space.default, dtype))

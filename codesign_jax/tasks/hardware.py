@@ -42,8 +42,7 @@ from .lifting import (
     PostureData,
     lifting_task,
     nominal_posture,
-    posture_metrics,
-    solve_postures,
+    solve_posture_batch,
 )
 
 
@@ -226,17 +225,11 @@ class DesignEvaluation(NamedTuple):
 
 
 def _solve_heights(task: HardwareTask, pi, human, load, keys, restarts, settings, starts=None):
-    robot = task.robot(pi)
+    """Every height's posture from ``restarts`` starts: (PostureSolution (H,), metrics (H,))."""
     hs, limits = task.height_inputs(pi.dtype)
-
-    def one(h, lim, k, s):
-        data = PostureData(robot, human, load, h, lim)
-        sol = solve_postures(task.posture, data, k, restarts=restarts, settings=settings, start=s)
-        return sol, posture_metrics(task.posture, sol.z, data)
-
-    if starts is None:
-        return jax.vmap(lambda h, lim, k: one(h, lim, k, None))(hs, limits, keys)
-    return jax.vmap(one)(hs, limits, keys, starts)
+    data = PostureData(task.robot(pi), human, load, hs, limits)
+    axes = PostureData(None, None, None, 0, None if limits is None else 0)
+    return solve_posture_batch(task.posture, data, axes, keys, restarts=restarts, settings=settings, starts=starts)
 
 
 def design_fitness(

@@ -397,14 +397,55 @@ def solve_postures(
     Pure and traceable; vmap over ``data`` (and ``key``/``start``) for batches.
     """
     starts = posture_starts(task, data, key, restarts, spread, start)
-    R: SolveResult = jax.vmap(lambda s: solve_posture_from(task, data, s, settings))(starts)
-    best = best_of(R)
+    return best_posture(task, jax.vmap(lambda s: solve_posture_from(task, data, s, settings))(starts))
+
+
+def solve_posture_batch(
+    task: LiftingTask,
+    data: PostureData,
+    axes: PostureData,
+    keys: jax.Array,
+    *,
+    restarts: int = 4,
+    spread: float = 0.3,
+    settings: SolverSettings = SolverSettings(),
+    starts: jax.Array | None = None,
+) -> tuple[PostureSolution, dict[str, jax.Array]]:
+    """B posture problems, each from ``restarts`` starts: (PostureSolution (B,), metrics (B,)).
+
+    The fields of ``data`` mapped by ``axes`` (a :class:`PostureData` of 0 or None per
+    field) carry a leading axis of size B; ``keys`` is (B, 2), ``starts`` (B, n) or None
+    (nominal postures). Equal to ``vmap`` of :func:`solve_postures` and
+    :func:`posture_metrics`, but the B x restarts solves are one flat ``vmap``: each
+    nesting level of ``vmap`` traces the solver's loops again, so nested batches of
+    heights x humans x restarts compile much more slowly.
+    """
+    B = keys.shape[0]
+    z0 = jax.vmap(
+        lambda d, k, s: posture_starts(task, d, k, restarts, spread, s),
+        in_axes=(axes, 0, None if starts is None else 0),
+    )(data, keys, starts)  # (B, restarts, n)
+    of = np.repeat(np.arange(B), restarts)
+    flat = PostureData(
+        *(f if ax is None or f is None else jax.tree_util.tree_map(lambda x: x[of], f) for f, ax in zip(data, axes))
+    )
+    R = jax.vmap(lambda d, z: solve_posture_from(task, d, z, settings), in_axes=(axes, 0))(
+        flat, z0.reshape(B * restarts, -1)
+    )
+    sol = best_posture(task, jax.tree_util.tree_map(lambda a: a.reshape((B, restarts) + a.shape[1:]), R), 1)
+    metrics = jax.vmap(lambda d, z: posture_metrics(task, z, d), in_axes=(axes, 0))(data, sol.z)
+    return sol, metrics
+
+
+def best_posture(task: LiftingTask, restarts: SolveResult, axis: int = 0) -> PostureSolution:
+    """The best restart along ``axis`` of raw solver results (:func:`best_of`), cost scaled."""
+    best = best_of(restarts, axis)
     return PostureSolution(
         z=best.x,
         cost=task.weights.scale * best.cost,
         violation=best.violation,
         converged=best.converged,
-        restarts_converged=jnp.sum(R.converged),
+        restarts_converged=jnp.sum(restarts.converged, axis=axis),
     )
 
 
