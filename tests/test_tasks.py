@@ -14,7 +14,14 @@ from codesign_jax.robots.box import box_load
 from codesign_jax.robots.human import generate_human
 from codesign_jax.statics import evaluate
 from codesign_jax.tasks.hardware import com_height_zero, hardware_task
-from codesign_jax.tasks.lifting import LiftingWeights, PostureData, lifting_task, posture_metrics, solve_postures
+from codesign_jax.tasks.lifting import (
+    LiftingWeights,
+    PostureData,
+    lifting_task,
+    posture_metrics,
+    solve_posture_batch,
+    solve_postures,
+)
 from codesign_jax.urdf import write_urdf
 
 SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=10)
@@ -108,6 +115,28 @@ def test_unreachable_height_is_not_converged_and_finite(human_task):
     assert not bool(sol.converged[0])
     assert np.isfinite(float(sol.violation[0])) and float(sol.violation[0]) > 0.1
     assert np.all(np.isfinite(np.asarray(sol.z)))
+
+
+def test_flat_posture_batch_equals_nested_vmap(human, human_task):
+    """solve_posture_batch (heights x restarts as one flat vmap) gives the nested vmap's answers,
+    an unreachable height included."""
+    task, bar, run = human_task
+    heights, key = jnp.asarray([0.7, 1.1, 2.6]), jax.random.PRNGKey(5)
+    nested, nested_metrics = run(heights, key)
+    axes = PostureData(robot=None, human=None, load=None, height=0)
+    flat, flat_metrics = jax.jit(
+        lambda hs, ks: solve_posture_batch(
+            task, PostureData(None, human, bar, hs), axes, ks, restarts=3, settings=SETTINGS
+        )
+    )(heights, jax.random.split(key, 3))
+    np.testing.assert_array_equal(flat.converged, nested.converged)
+    assert list(np.asarray(flat.converged)) == [True, True, False]
+    np.testing.assert_allclose(flat.z, nested.z, atol=1e-7)
+    np.testing.assert_allclose(flat.cost, nested.cost, rtol=1e-8)
+    np.testing.assert_allclose(flat.violation, nested.violation, rtol=1e-6, atol=1e-12)
+    np.testing.assert_array_equal(flat.restarts_converged, nested.restarts_converged)
+    for name in ("l5s1_torque", "human_torque_norm"):
+        np.testing.assert_allclose(flat_metrics[name], nested_metrics[name], rtol=1e-7, atol=1e-9)
 
 
 def test_coupled_lift_original_robot(human):
