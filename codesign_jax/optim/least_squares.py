@@ -101,7 +101,7 @@ def _sq(v: Array) -> Array:
     return jnp.sum(v * v)
 
 
-def repeat(body: Callable[[Any], Any], carry: Any, static_count: int, count: Array | None = None) -> Any:
+def _repeat(body: Callable[[Any], Any], carry: Any, static_count: int, count: Array | None = None) -> Any:
     """``body`` applied ``count`` times (traced) or ``static_count`` times (a scan) to ``carry``."""
     if count is None:
         return lax.scan(lambda c, _unused: (body(c), None), carry, None, length=static_count)[0]
@@ -232,7 +232,7 @@ def solve(
             r0, c0, Jr0, Jc0 = evaluate(state[0])
             f0 = merit(r0, c0, lam, rho)
             state = (state[0], r0, c0, Jr0, Jc0, state[5], jnp.where(jnp.isfinite(f0), f0, jnp.inf))
-        state = repeat(lambda st: lm_step(st, None, lam, rho)[0], state, settings.inner_iterations, n_inner)
+        state = _repeat(lambda st: lm_step(st, None, lam, rho)[0], state, settings.inner_iterations, n_inner)
         c = state[2]
         viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
         lam = lam + rho * c
@@ -269,7 +269,7 @@ def solve(
         tied((), jnp.inf),
     )
     init = (state0, tied(c_shape.shape), tied((), settings.rho0), tied((), jnp.inf))
-    state, lam, _rho, _v = repeat(lambda cr: outer(cr, None)[0], init, settings.outer_iterations, n_outer)
+    state, lam, _rho, _v = _repeat(lambda cr: outer(cr, None)[0], init, settings.outer_iterations, n_outer)
     x, r, c = state[0], state[1], state[2]
     cost = _sq(r)
     viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)

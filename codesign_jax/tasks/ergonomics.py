@@ -223,10 +223,8 @@ def ergonomics_profile(
     dtype = humans.params.mass.dtype
     task, bar = human_only_task(index_model(humans, 0), load_mass, hand_separation)
     n_h = len(heights)
-    # Problems are flat, human-major: problem p is human p // n_h at height p % n_h.
-    human_of, height_of = np.repeat(np.arange(n), n_h), np.tile(np.arange(n_h), n)
     keys = jax.random.split(jax.random.PRNGKey(seed), n * n_h)
-    solver = _ProfileSolver(task, bar, jnp.asarray(heights, dtype), human_of, height_of)
+    solver = _ProfileSolver(task, bar, jnp.asarray(heights, dtype), n)
 
     t0 = time.perf_counter()
     # First pass: every restart of every problem, the best converged kept (the least
@@ -300,15 +298,16 @@ class _ProfileSolver:
 
     DATA_AXES = PostureData(robot=None, human=0, load=None, height=0, l5s1_limit=None)
 
-    def __init__(self, task: LiftingTask, bar: Model, heights: jax.Array, human_of, height_of):
+    def __init__(self, task: LiftingTask, bar: Model, heights: jax.Array, n_humans: int):
         self.task, self.bar, self.heights = task, bar, heights
-        self.human_of, self.height_of = jnp.asarray(human_of), jnp.asarray(height_of)
+        # Problems are flat, human-major: problem p is human p // H at height p % H.
+        n_h = heights.shape[0]
+        self.human_of, self.height_of = np.repeat(np.arange(n_humans), n_h), np.tile(np.arange(n_h), n_humans)
         self._compiled: dict[SolverSettings, object] = {}
 
     def data(self, humans: Model) -> PostureData:
         """Flat (P,) posture data."""
-        flat = jax.tree_util.tree_map(lambda x: x[self.human_of], humans)
-        return PostureData(None, flat, self.bar, self.heights[self.height_of])
+        return PostureData(None, index_model(humans, self.human_of), self.bar, self.heights[self.height_of])
 
     def starts(self, humans: Model, keys: jax.Array, restarts: int) -> jax.Array:
         """(restarts, P, n) random starts around each problem's nominal posture."""

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..config import SweepConfig
-from ..model import stack_models
+from ..model import index_model, stack_models
 from ..optim.least_squares import SolverSettings
 from ..robots.box import box_load
 from ..statics.batch import with_load_mass
@@ -74,8 +74,7 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
     def problems(robot, key, starts, n_restarts):
         """Solve every (height, human, mass) problem for one robot: arrays (H, N, L, ...)."""
         loads = jax.vmap(lambda m: with_load_mass(base_load, m))(masses[of_m])
-        humans_flat = jax.tree_util.tree_map(lambda x: x[of_n], human)
-        data = PostureData(robot, humans_flat, loads, hs[of_h])
+        data = PostureData(robot, index_model(human, of_n), loads, hs[of_h])
         keys = jax.random.split(key, H * N * L)
         flat_starts = None if starts is None else starts.reshape(H * N * L, -1)
         out = solve_posture_batch(posture, data, axes, keys, restarts=n_restarts, settings=settings, starts=flat_starts)
