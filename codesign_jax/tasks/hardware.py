@@ -24,6 +24,7 @@ as the lifting task's exact penalty (:mod:`codesign_jax.tasks.lifting`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from typing import NamedTuple
 
@@ -274,11 +275,18 @@ def evaluate_design(
     return _evaluation(task, pi, sol, metrics)
 
 
+@functools.partial(jax.jit, static_argnums=0)
+def _design_summary(task: HardwareTask, pi: jax.Array):
+    """(z_CoM0 (m), standing height (m), mass (kg)) of design ``pi``: one compiled program
+    instead of some two hundred eagerly dispatched (and compiled) small operations."""
+    robot = task.robot(pi)
+    return com_height_zero(robot), standing_height(robot), jnp.sum(robot.params.mass)
+
+
 def _evaluation(task, pi, sol, metrics) -> DesignEvaluation:
     conv = np.asarray(sol.converged)
-    robot = task.robot(pi)
     w = task.posture.weights
-    zc = float(com_height_zero(robot))
+    zc, height, mass = (float(v) for v in _design_summary(task, pi))
     hc = np.asarray(sol.cost)
     total = float(np.sum(hc) + w.com / zc**2) if conv.all() else float("inf")
     return DesignEvaluation(
@@ -291,8 +299,8 @@ def _evaluation(task, pi, sol, metrics) -> DesignEvaluation:
         robot_torque_norm=np.asarray(metrics["robot_torque_norm"]),
         human_torque_norm=np.asarray(metrics["human_torque_norm"]),
         z_com0=zc,
-        robot_height=float(standing_height(robot)),
-        robot_mass=float(jnp.sum(robot.params.mass)),
+        robot_height=height,
+        robot_mass=mass,
         postures=np.asarray(sol.z),
     )
 
@@ -343,20 +351,15 @@ def optimize_hardware(
     _, sol0, _ = fit(pi0, k1, jax.jit(task.nominal_postures)(pi0, human, load))
     x0 = jnp.concatenate([pi0, sol0.z.reshape(-1)])
     lo, hi = task.bounds()
-    joint = jax.jit(
-        lambda x: solve(
-            task.residual_and_constraint,
-            None,
-            x,
-            lo,
-            hi,
-            (human, load),
-            joint_settings,
-            jacobian=task.residual_jacobian,
+
+    @jax.jit
+    def joint(x):
+        res = solve(
+            task.residual_and_constraint, None, x, lo, hi, (human, load), joint_settings, jacobian=task.residual_jacobian
         )
-    )
-    res = joint(x0)
-    pi, zs = task.split(res.x)
+        return res, task.split(res.x)
+
+    res, (pi, zs) = joint(x0)
     _, sol, metrics = fit(pi, k3, zs)
     return HardwareResult(
         evaluation=_evaluation(task, pi, sol, metrics),
