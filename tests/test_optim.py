@@ -132,13 +132,17 @@ def test_traced_iteration_counts_match_static_ones_under_vmap():
 def test_envelope_gradient_matches_finite_differences():
     """d(optimal cost)/d(target) from the Lagrangian equals finite differences of re-solves."""
     lo, hi = np.full(3, -2.5), np.full(3, 2.5)
-    solve_t = jax.jit(lambda t: solve(_chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, t))
+    # Re-solves converged well below the differences' resolution: with eps = 1e-4 the
+    # central difference's truncation error (~eps^2) and the solves' own error divided
+    # by eps both stay below 1e-6 relative.
+    tight = SolverSettings(outer_iterations=30, inner_iterations=30)
+    solve_t = jax.jit(lambda t: solve(_chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, t, tight))
     target = jnp.array([0.6, 0.7])
     r = solve_t(target)
     grad = jax.grad(lambda t: lagrangian(_chain_residual, _chain_constraint, r.x, r.multipliers, t))(target)
-    eps = 1e-5
+    eps = 1e-4
     fd = [(solve_t(target.at[i].add(eps)).cost - solve_t(target.at[i].add(-eps)).cost) / (2 * eps) for i in range(2)]
-    np.testing.assert_allclose(grad, np.asarray(fd), rtol=1e-4, atol=1e-7)
+    np.testing.assert_allclose(grad, np.asarray(fd), rtol=1e-5, atol=1e-7)
 
 
 def test_best_of_restarts_prefers_converged_lowest_cost():

@@ -26,6 +26,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 from jax import lax
+from jax.scipy.linalg import cho_factor, cho_solve
 
 Array = jax.Array
 
@@ -190,7 +191,11 @@ def solve(
         # Marquardt scaling plus a small absolute floor keeps H + D positive definite.
         D = mu * (diag + 1e-9 * (1.0 + jnp.max(diag)))
         A = H + jnp.diag(D + (~free).astype(dtype))
-        step = -jnp.linalg.solve(A, Jf.T @ F)
+        # A is symmetric positive definite (the damping floor; frozen variables get a unit
+        # diagonal): Cholesky costs about two thirds of a pivoted LU on the batched CPU path.
+        # A factorization that fails on a numerically indefinite A yields a non-finite step,
+        # which is zeroed below (the step is then rejected and the damping grows).
+        step = -cho_solve(cho_factor(A), (Jf.T @ F)[:, None])[:, 0]
         step = jnp.where(free & jnp.isfinite(step), step, 0.0)
         x_new = jnp.clip(x + step, lower, upper)
         if settings.broyden:
