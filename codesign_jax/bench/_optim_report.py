@@ -42,7 +42,13 @@ def markdown(payloads: Sequence[dict]) -> str:
             f"### {pl['device']} ({'quick, ' if pl.get('quick') else ''}jax {pl['jax']}, {pl['time']}, "
             f"load average {_s(la.get('before'))} -> {_s(la.get('after'))})",
             "",
-            f"Humans: {pl['humans_source']}.",
+            f"Humans: {pl['humans_source']}."
+            + (
+                f" Persistent compile cache on, {pl['compile_cache_entries']} files at the start:"
+                " compile times are a repeated run's."
+                if pl.get("compile_cache_entries")
+                else ""
+            ),
             "",
             "| part | size | compile s | run s | total s | process CPU s | result |",
             "|---|---|---|---|---|---|---|",
@@ -127,7 +133,8 @@ def markdown(payloads: Sequence[dict]) -> str:
         for name, t in pl["targets"].items():
             bound = f"<= {t['limit']:g}" if "limit" in t else f">= {t['min']:g}"
             extra = " (extrapolated)" if t.get("extrapolated") else ""
-            L.append(f"- target {name}: {'PASS' if t['pass'] else 'FAIL'} ({_s(t['value'])} {bound}){extra}")
+            verdict = "not judged, warm compile cache" if t["pass"] is None else ("PASS" if t["pass"] else "FAIL")
+            L.append(f"- target {name}: {verdict} ({_s(t['value'])} {bound}){extra}")
     L.append(MARK_END)
     return "\n".join(L)
 

@@ -91,6 +91,14 @@ def _clock() -> _CompileClock:
     return _CLOCK
 
 
+def _cache_entries() -> int | None:
+    """Number of files in JAX's persistent compile cache folder (None when the cache is off)."""
+    folder = jax.config.jax_compilation_cache_dir
+    if not folder:
+        return None
+    return sum(1 for _ in Path(folder).iterdir()) if Path(folder).is_dir() else 0
+
+
 def humans_for(ref: Path):
     """(stacked humans, names, source, subject-04 model): reference subjects or generated equivalents."""
     from ..model import index_model
@@ -308,6 +316,10 @@ def main(args) -> dict:
     heights = ref_heights if quick else DEFAULT_HEIGHTS
     payload: dict = {
         "quick": quick,
+        # Files in the persistent compile cache at the start (``codesign --compile-cache DIR
+        # bench optim``; None: off). Programs found there are loaded instead of compiled, so
+        # with a filled cache compile_s measures a repeated run, not a cold one.
+        "compile_cache_entries": _cache_entries(),
         "humans_source": source,
         "restarts": RESTARTS,
         "profile_continuation": None,
@@ -324,6 +336,7 @@ def main(args) -> dict:
             payload["comparison"],
             kind,
             payload["comparison_continuation"],
+            cold=not payload["compile_cache_entries"],
         )
         payload["wall_s"] = time.perf_counter() - t_start
         payload["load_average_1min"] = {"before": load_before, "after": _common.load_average()}
@@ -405,8 +418,13 @@ def targets(
     comparison: dict,
     kind: str,
     comparison_continuation: dict | None = None,
+    *,
+    cold: bool = True,
 ) -> dict:
-    """The issue's targets, PASS/FAIL with the measured value (GA: extrapolated where scaled down)."""
+    """The issue's targets, PASS/FAIL with the measured value (GA: extrapolated where scaled down).
+
+    ``cold=False`` (programs loaded from a filled compile cache): the wall-time targets are
+    cold-start ones, so they are reported but not judged (``pass`` None)."""
     out = {}
     if kind == "cpu" and profile is not None:
         out["profile_total_s_cpu"] = {"value": profile["total_s"], "limit": 30.0}
@@ -424,6 +442,8 @@ def targets(
             "value": c["jax_cost_equal_or_lower"],
             "min": c["problems"],
         }
-    for t in out.values():
+    for name, t in out.items():
         t["pass"] = bool(t["value"] <= t["limit"]) if "limit" in t else bool(t["value"] >= t["min"])
+        if not cold and name in ("profile_total_s_cpu", "hardware_total_s", "genetic_1024x100_s"):
+            t["pass"] = None
     return out
