@@ -30,3 +30,18 @@ def test_compare_counts_costs_feasibility_and_speed():
     assert out["ipopt_median_solve_s"] == pytest.approx(2.5)
     assert out["speedup"] == pytest.approx(250.0)
     assert out["problems"] == 4
+
+
+def test_targets_judge_wall_times_only_from_a_cold_compile():
+    from codesign_jax.bench.optim import targets
+
+    profile, hardware = {"total_s": 25.0}, {"total_s": 70.0}
+    comparison = {"paper": {"speedup": 120.0, "jax_cost_equal_or_lower": 4, "problems": 5}}
+    cold = targets(profile, hardware, None, comparison, "cpu")
+    assert cold["profile_total_s_cpu"]["pass"] is True and cold["hardware_total_s"]["pass"] is False
+    assert cold["speedup_vs_ipopt_paper"]["pass"] is True and cold["cost_equal_or_lower_vs_paper"]["pass"] is False
+    warm = targets(profile, hardware, None, comparison, "cpu", cold=False)
+    assert warm["profile_total_s_cpu"]["pass"] is None and warm["hardware_total_s"]["pass"] is None
+    assert warm["profile_total_s_cpu"]["value"] == 25.0
+    # Ratios and costs do not depend on the compile: still judged.
+    assert warm["speedup_vs_ipopt_paper"]["pass"] is True and warm["cost_equal_or_lower_vs_paper"]["pass"] is False
