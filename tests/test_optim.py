@@ -84,6 +84,9 @@ def test_planar_chain_matches_slsqp():
     assert ref.success and bool(r.converged)
     np.testing.assert_allclose(r.x, ref.x, atol=1e-5)
     np.testing.assert_allclose(r.cost, ref.fun, rtol=1e-6)
+    # The reported residual is the residual at the reported solution.
+    np.testing.assert_allclose(r.residual, _chain_residual(r.x, target), rtol=1e-12, atol=1e-15)
+    assert float(r.cost) == pytest.approx(float(jnp.sum(r.residual**2)), rel=1e-12)
 
 
 def test_broyden_inner_steps_reach_the_same_optimum():

@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from codesign_jax.errors import CodesignError
 from codesign_jax.optim import SolverSettings
 from codesign_jax.robots import stickbot, stickbot_design_space
 from codesign_jax.robots.box import box_load
@@ -19,6 +20,7 @@ from codesign_jax.tasks.lifting import (
     PostureData,
     lifting_task,
     posture_metrics,
+    residual_metrics,
     solve_posture_batch,
     solve_postures,
 )
@@ -135,8 +137,11 @@ def test_flat_posture_batch_equals_nested_vmap(human, human_task):
     np.testing.assert_allclose(flat.cost, nested.cost, rtol=1e-8)
     np.testing.assert_allclose(flat.violation, nested.violation, rtol=1e-6, atol=1e-12)
     np.testing.assert_array_equal(flat.restarts_converged, nested.restarts_converged)
+    # The flat batch reads its torques back from the cost residual (unrefined statics):
+    # within about 1e-8 N m of the nested batch's refined statics.
+    assert set(flat_metrics) == {"l5s1_torque", "human_torque_norm"}
     for name in ("l5s1_torque", "human_torque_norm"):
-        np.testing.assert_allclose(flat_metrics[name], nested_metrics[name], rtol=1e-7, atol=1e-9)
+        np.testing.assert_allclose(flat_metrics[name], nested_metrics[name], rtol=1e-7, atol=1e-7)
 
 
 def test_coupled_lift_original_robot(human):
@@ -156,6 +161,16 @@ def test_coupled_lift_original_robot(human):
     w = task.weights
     expected = w.robot * float(jnp.sum(res.torques("robot") ** 2)) + w.human * float(jnp.sum(res.torques("human") ** 2))
     assert float(sol.cost) == pytest.approx(expected, rel=1e-6)
+    # The torque metrics read back from the cost residual (robot block first, then the
+    # human's) equal those of a separate, refined statics evaluation.
+    r, _ = task.residual_and_constraint(sol.z, data)
+    fast, full = residual_metrics(task, r), posture_metrics(task, sol.z, data)
+    assert set(fast) == {"robot_torque_norm", "human_torque_norm", "l5s1_torque"}
+    for name, value in fast.items():
+        assert float(value) == pytest.approx(float(full[name]), rel=1e-8, abs=1e-7), name
+    unweighted = lifting_task(robot, human, box, weights=LiftingWeights(human=0.0))
+    with pytest.raises(CodesignError, match="human"):
+        unweighted.residual_torques(r)
 
 
 def test_design_gradient_of_joint_problem_matches_finite_differences(human):

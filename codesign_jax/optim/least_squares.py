@@ -89,6 +89,7 @@ class SolveResult(NamedTuple):
         violation: ``max |c(x)|``.
         converged: violation <= tol and finite.
         multipliers: (p,) Lagrange multipliers of ``c``.
+        residual: (m,) ``r(x)`` at the solution (``cost = ||residual||^2``).
     """
 
     x: Array
@@ -96,6 +97,7 @@ class SolveResult(NamedTuple):
     violation: Array
     converged: Array
     multipliers: Array
+    residual: Array
 
 
 def _sq(v: Array) -> Array:
@@ -280,7 +282,7 @@ def solve(
     viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
     converged = (viol <= settings.tol) & jnp.isfinite(cost) & jnp.all(jnp.isfinite(x))
     # The merit's multiplier estimate lam is half the multiplier of ||r||^2 + nu . c.
-    return SolveResult(x=x, cost=cost, violation=viol, converged=converged, multipliers=2.0 * lam)
+    return SolveResult(x=x, cost=cost, violation=viol, converged=converged, multipliers=2.0 * lam, residual=r)
 
 
 def best_of(results: SolveResult, axis: int = 0) -> SolveResult:

@@ -28,8 +28,8 @@ from .lifting import (
     LiftingWeights,
     PostureData,
     lifting_task,
-    posture_metrics,
     posture_starts,
+    residual_metrics,
     solve_posture_from,
 )
 
@@ -323,7 +323,7 @@ class _ProfileSolver:
 
             def one(d, z, outer, inner):
                 r = solve_posture_from(task, d, z, static, iterations=(outer, inner))
-                m = posture_metrics(task, r.x, d)
+                m = residual_metrics(task, r.residual)
                 cost = jnp.where(r.converged, task.weights.scale * r.cost, jnp.inf)
                 return r.x, cost, r.violation, m["l5s1_torque"], m["human_torque_norm"]
 

@@ -355,7 +355,14 @@ def optimize_hardware(
     @jax.jit
     def joint(x):
         res = solve(
-            task.residual_and_constraint, None, x, lo, hi, (human, load), joint_settings, jacobian=task.residual_jacobian
+            task.residual_and_constraint,
+            None,
+            x,
+            lo,
+            hi,
+            (human, load),
+            joint_settings,
+            jacobian=task.residual_jacobian,
         )
         return res, task.split(res.x)
 

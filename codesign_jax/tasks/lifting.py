@@ -161,14 +161,30 @@ class LiftingTask:
         qs = self.configurations(z, data.height)
         models = self.models(data)
         kins = {name: forward_kinematics(models[name], qs[name]) for name in models}
-        # No iterative refinement inside the optimizer: its regularization bias
-        # (1e-12 relative in float64) is far below the solver tolerance.
+        # No iterative refinement inside the optimizer: its regularization bias (torques
+        # within about 1e-8 N m of the refined ones in float64) is far below the tolerance.
         res = evaluate(self.scene, models, qs, kinematics=kins, refine=0)
         r = [self._torque_weight(name) * res.torques(name) for name in self.agents]
         if self.limits_l5s1:
             r.append(self._l5s1_row(res.l5s1_torque, None, data)[0])
         c = [self._agent_constraints(name, models[name], kins[name], data.load, kins["load"]) for name in self.agents]
         return jnp.concatenate(r), jnp.concatenate(c)
+
+    def residual_torques(self, r: jax.Array) -> dict[str, jax.Array]:
+        """Each agent's joint torques (N m) read back from the scaled cost residual ``r`` of
+        :meth:`residual_and_constraint` (its leading rows, one block per agent)."""
+        tsl = self.scene.layout.torque_slices
+        out, off = {}, 0
+        for name in self.agents:
+            n = tsl[name].stop - tsl[name].start
+            w = self._torque_weight(name)
+            if w == 0:
+                from ..errors import CodesignError
+
+                raise CodesignError(f"the cost does not weigh the {name}'s torques: they cannot be read from it")
+            out[name] = r[off : off + n] / w
+            off += n
+        return out
 
     def _torque_weight(self, name: str) -> float:
         """Factor of an agent's torques in the scaled cost residual: ``sqrt(W / scale)``."""
@@ -415,10 +431,12 @@ def solve_posture_batch(
 
     The fields of ``data`` mapped by ``axes`` (a :class:`PostureData` of 0 or None per
     field) carry a leading axis of size B; ``keys`` is (B, 2), ``starts`` (B, n) or None
-    (nominal postures). Equal to ``vmap`` of :func:`solve_postures` and
-    :func:`posture_metrics`, but the B x restarts solves are one flat ``vmap``: each
+    (nominal postures). Equal to ``vmap`` of :func:`solve_postures` and the torque entries
+    of :func:`posture_metrics`, but the B x restarts solves are one flat ``vmap``: each
     nesting level of ``vmap`` traces the solver's loops again, so nested batches of
-    heights x humans x restarts compile much more slowly.
+    heights x humans x restarts compile much more slowly. The metrics come from the best
+    restart's cost residual (:func:`residual_metrics`) where the cost weighs every agent's
+    torques, else from a statics evaluation.
     """
     B = keys.shape[0]
     z0 = jax.vmap(
@@ -432,8 +450,13 @@ def solve_posture_batch(
     R = jax.vmap(lambda d, z: solve_posture_from(task, d, z, settings), in_axes=(axes, 0))(
         flat, z0.reshape(B * restarts, -1)
     )
-    sol = best_posture(task, jax.tree_util.tree_map(lambda a: a.reshape((B, restarts) + a.shape[1:]), R), 1)
-    metrics = jax.vmap(lambda d, z: posture_metrics(task, z, d), in_axes=(axes, 0))(data, sol.z)
+    R = jax.tree_util.tree_map(lambda a: a.reshape((B, restarts) + a.shape[1:]), R)
+    sol = best_posture(task, R, 1)
+    if all(task._torque_weight(name) > 0 for name in task.agents):
+        metrics = jax.vmap(lambda r: residual_metrics(task, r))(best_of(R, 1).residual)
+    else:
+        metrics = jax.vmap(lambda d, z: posture_metrics(task, z, d), in_axes=(axes, 0))(data, sol.z)
+        metrics.pop("static_residual")
     return sol, metrics
 
 
@@ -458,6 +481,27 @@ def posture_metrics(task: LiftingTask, z: jax.Array, data: PostureData) -> dict[
     if "human" in task.agents:
         out["human_torque_norm"] = res.torque_norm("human")
         out["l5s1_torque"] = res.l5s1_torque
+    return out
+
+
+def residual_metrics(task: LiftingTask, r: jax.Array) -> dict[str, jax.Array]:
+    """The torque entries of :func:`posture_metrics` from a solve's final cost residual ``r``
+    (:attr:`SolveResult.residual`) instead of a second statics evaluation.
+
+    The optimizer's statics skip the iterative refinement: in float64 the torques stay within
+    about 3e-8 N m of the refined ones (tests/test_tasks.py, the coupled lift; 3e-9 relative
+    on the profile's torque norms). A batched solve that reports its metrics this way
+    compiles one statics evaluation fewer (the profile's solve: about 2 s of a 13 s compile
+    on the CPU).
+    """
+    tau = task.residual_torques(r)
+    out = {}
+    if "robot" in tau:
+        out["robot_torque_norm"] = jnp.linalg.norm(tau["robot"])
+    if "human" in tau:
+        human = next(a for a in task.scene.agents if a.name == "human")
+        out["human_torque_norm"] = jnp.linalg.norm(tau["human"])
+        out["l5s1_torque"] = tau["human"][human.topology.dof_index(L5S1_JOINT)]
     return out
 
 
