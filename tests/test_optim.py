@@ -51,6 +51,18 @@ def test_infeasible_box_reports_not_converged_without_nan():
     assert np.all(np.isfinite(np.asarray(r.x)))
 
 
+@pytest.mark.parametrize("broyden", [False, True])
+def test_residuals_never_finite_do_not_report_convergence(broyden):
+    """A problem whose residuals are NaN everywhere (e.g. a broken model) is not reported as
+    solved: no zero cost or zero violation from the solver's initial placeholders."""
+    residual = lambda x, _a: jnp.sqrt(-1.0 - x**2)  # noqa: E731 (NaN for every x)
+    constraint = lambda x, _a: x[:1] - 0.5  # noqa: E731
+    r = solve(residual, constraint, jnp.zeros(2), -np.ones(2), np.ones(2), None, SolverSettings(broyden=broyden))
+    assert not bool(r.converged)
+    assert not np.isfinite(float(r.cost))
+    assert np.all(np.isfinite(np.asarray(r.x)))
+
+
 # Planar 3-link chain: reach a target with the end effector, stay close to a preferred posture.
 LINKS = np.array([0.5, 0.4, 0.3])
 Q_REF = np.array([0.3, 0.6, -0.2])

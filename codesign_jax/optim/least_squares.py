@@ -254,8 +254,10 @@ def solve(
         state = state[:5] + (_tied(jnp.asarray(settings.damping0, dtype), f_cur), f_cur)
         return (state, lam, rho, viol), None
 
-    # The first step starts from zero residuals with an infinite merit: its step is
-    # zero, so it only evaluates x0 (keeping a single traced copy of the model).
+    # The first step starts from NaN placeholder residuals with an infinite merit: its step
+    # is zeroed, so it only evaluates x0 (keeping a single traced copy of the model). NaN,
+    # not zero: should no evaluation ever be finite, the result then reports a NaN cost and
+    # violation and converged = False, instead of the placeholders' zero cost and violation.
     r_shape, c_shape = jax.eval_shape(lambda x: both(x, args), x0)
     n = x0.shape[0]
 
@@ -268,8 +270,8 @@ def solve(
 
     state0 = (
         x0,
-        tied(r_shape.shape),
-        tied(c_shape.shape),
+        tied(r_shape.shape, jnp.nan),
+        tied(c_shape.shape, jnp.nan),
         tied(r_shape.shape + (n,)),
         tied(c_shape.shape + (n,)),
         tied((), settings.damping0),
