@@ -168,7 +168,9 @@ def test_coupled_lift_original_robot(human):
     assert set(fast) == {"robot_torque_norm", "human_torque_norm", "l5s1_torque"}
     for name, value in fast.items():
         assert float(value) == pytest.approx(float(full[name]), rel=1e-8, abs=1e-7), name
+    assert task.weighs_every_agent
     unweighted = lifting_task(robot, human, box, weights=LiftingWeights(human=0.0))
+    assert not unweighted.weighs_every_agent
     with pytest.raises(CodesignError, match="human"):
         unweighted.residual_torques(r)
 

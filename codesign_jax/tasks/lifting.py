@@ -186,6 +186,11 @@ class LiftingTask:
             off += n
         return out
 
+    @property
+    def weighs_every_agent(self) -> bool:
+        """True when the cost weighs every agent's torques (:meth:`residual_torques` then works)."""
+        return all(self._torque_weight(name) > 0 for name in self.agents)
+
     def _torque_weight(self, name: str) -> float:
         """Factor of an agent's torques in the scaled cost residual: ``sqrt(W / scale)``."""
         w = self.weights
@@ -452,7 +457,7 @@ def solve_posture_batch(
     )
     R = jax.tree_util.tree_map(lambda a: a.reshape((B, restarts) + a.shape[1:]), R)
     sol = best_posture(task, R, 1)
-    if all(task._torque_weight(name) > 0 for name in task.agents):
+    if task.weighs_every_agent:
         metrics = jax.vmap(lambda r: residual_metrics(task, r))(best_of(R, 1).residual)
     else:
         metrics = jax.vmap(lambda d, z: posture_metrics(task, z, d), in_axes=(axes, 0))(data, sol.z)
