@@ -43,3 +43,13 @@ def enable_compile_cache(path: Path) -> Path:
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECONDS)
     return path
+
+
+def cache_entries() -> int | None:
+    """Number of files in JAX's persistent compile cache folder (None when the cache is off)."""
+    import jax
+
+    folder = jax.config.jax_compilation_cache_dir
+    if not folder:
+        return None
+    return sum(1 for _ in Path(folder).iterdir()) if Path(folder).is_dir() else 0

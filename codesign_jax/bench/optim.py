@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..compile_cache import cache_entries
 from ..tasks.paper_hardware import HEIGHTS as HARDWARE_HEIGHTS
 from ..tasks.paper_hardware import SUBJECT  # the paper's human (182 cm, 72.7 kg)
 from . import _common
@@ -89,14 +90,6 @@ def _clock() -> _CompileClock:
     if _CLOCK is None:
         _CLOCK = _CompileClock()
     return _CLOCK
-
-
-def _cache_entries() -> int | None:
-    """Number of files in JAX's persistent compile cache folder (None when the cache is off)."""
-    folder = jax.config.jax_compilation_cache_dir
-    if not folder:
-        return None
-    return sum(1 for _ in Path(folder).iterdir()) if Path(folder).is_dir() else 0
 
 
 def humans_for(ref: Path):
@@ -319,7 +312,7 @@ def main(args) -> dict:
         # Files in the persistent compile cache at the start (``codesign --compile-cache DIR
         # bench optim``; None: off). Programs found there are loaded instead of compiled, so
         # with a filled cache compile_s measures a repeated run, not a cold one.
-        "compile_cache_entries": _cache_entries(),
+        "compile_cache_entries": cache_entries(),
         "humans_source": source,
         "restarts": RESTARTS,
         "profile_continuation": None,

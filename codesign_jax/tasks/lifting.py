@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..errors import CodesignError
 from ..kinematics import forward_kinematics
 from ..model import Model
 from ..optim.least_squares import SolveResult, SolverSettings, best_of, solve
@@ -56,8 +57,6 @@ class LiftingWeights:
     com: float = 1.0
 
     def __post_init__(self) -> None:
-        from ..errors import CodesignError
-
         for k in ("robot", "human", "com"):
             if not getattr(self, k) >= 0:
                 raise CodesignError(f"lifting weight '{k}' must be >= 0, got {getattr(self, k)}")
@@ -179,8 +178,6 @@ class LiftingTask:
             n = tsl[name].stop - tsl[name].start
             w = self._torque_weight(name)
             if w == 0:
-                from ..errors import CodesignError
-
                 raise CodesignError(f"the cost does not weigh the {name}'s torques: they cannot be read from it")
             out[name] = r[off : off + n] / w
             off += n
@@ -456,36 +453,48 @@ def solve_posture_batch(
         flat, z0.reshape(B * restarts, -1)
     )
     R = jax.tree_util.tree_map(lambda a: a.reshape((B, restarts) + a.shape[1:]), R)
-    sol = best_posture(task, R, 1)
+    best = best_of(R, 1)
     if task.weighs_every_agent:
-        metrics = jax.vmap(lambda r: residual_metrics(task, r))(best_of(R, 1).residual)
+        metrics = jax.vmap(lambda r: residual_metrics(task, r))(best.residual)
     else:
-        metrics = jax.vmap(lambda d, z: posture_metrics(task, z, d), in_axes=(axes, 0))(data, sol.z)
-        metrics.pop("static_residual")
-    return sol, metrics
+        torques = lambda d, z: _torque_metrics(task, _agent_torques(task, task.statics(z, d)))  # noqa: E731
+        metrics = jax.vmap(torques, in_axes=(axes, 0))(data, best.x)
+    return _solution(task, best, jnp.sum(R.converged, axis=1)), metrics
 
 
 def best_posture(task: LiftingTask, restarts: SolveResult, axis: int = 0) -> PostureSolution:
     """The best restart along ``axis`` of raw solver results (:func:`best_of`), cost scaled."""
-    best = best_of(restarts, axis)
+    return _solution(task, best_of(restarts, axis), jnp.sum(restarts.converged, axis=axis))
+
+
+def _solution(task: LiftingTask, best: SolveResult, restarts_converged: jax.Array) -> PostureSolution:
     return PostureSolution(
         z=best.x,
         cost=task.weights.scale * best.cost,
         violation=best.violation,
         converged=best.converged,
-        restarts_converged=jnp.sum(restarts.converged, axis=axis),
+        restarts_converged=restarts_converged,
     )
 
 
 def posture_metrics(task: LiftingTask, z: jax.Array, data: PostureData) -> dict[str, jax.Array]:
     """Named scalar metrics of a solved posture: torque norms, L5-S1 torque, static residual."""
     res = task.statics(z, data)
-    out = {"static_residual": res.residual}
-    if "robot" in task.agents:
-        out["robot_torque_norm"] = res.torque_norm("robot")
-    if "human" in task.agents:
-        out["human_torque_norm"] = res.torque_norm("human")
-        out["l5s1_torque"] = res.l5s1_torque
+    return {"static_residual": res.residual, **_torque_metrics(task, _agent_torques(task, res))}
+
+
+def _agent_torques(task: LiftingTask, res: StaticsResult) -> dict[str, jax.Array]:
+    return {name: res.torques(name) for name in task.agents}
+
+
+def _torque_metrics(task: LiftingTask, tau: dict[str, jax.Array]) -> dict[str, jax.Array]:
+    """Torque norms of the agents and the human's L5-S1 torque, from each agent's joint torques."""
+    out = {}
+    if "robot" in tau:
+        out["robot_torque_norm"] = jnp.linalg.norm(tau["robot"])
+    if "human" in tau:
+        out["human_torque_norm"] = jnp.linalg.norm(tau["human"])
+        out["l5s1_torque"] = tau["human"][task.scene.agent("human").topology.dof_index(L5S1_JOINT)]
     return out
 
 
@@ -499,15 +508,7 @@ def residual_metrics(task: LiftingTask, r: jax.Array) -> dict[str, jax.Array]:
     compiles one statics evaluation fewer (the profile's solve: about 2 s of a 13 s compile
     on the CPU).
     """
-    tau = task.residual_torques(r)
-    out = {}
-    if "robot" in tau:
-        out["robot_torque_norm"] = jnp.linalg.norm(tau["robot"])
-    if "human" in tau:
-        human = next(a for a in task.scene.agents if a.name == "human")
-        out["human_torque_norm"] = jnp.linalg.norm(tau["human"])
-        out["l5s1_torque"] = tau["human"][human.topology.dof_index(L5S1_JOINT)]
-    return out
+    return _torque_metrics(task, task.residual_torques(r))
 
 
 @functools.partial(jax.jit, static_argnames=("task", "restarts", "settings"))
