@@ -29,6 +29,21 @@ from codesign_jax.urdf import write_urdf
 SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=10)
 
 
+def _forward_mode(fn):
+    """Jitted ``x -> (r, c, J_r, J_c)`` of ``fn(x) -> (r, c)`` by ``jax.jacfwd`` (one program:
+    eager calls of the model would compile every primitive on its own)."""
+
+    def both(x):
+        rc = fn(x)
+        return rc, rc
+
+    def run(x):
+        (Jr, Jc), (r, c) = jax.jacfwd(both, has_aux=True)(x)
+        return r, c, Jr, Jc
+
+    return jax.jit(run)
+
+
 @pytest.fixture(scope="module")
 def human():
     return generate_human(1.82, 72.7)
@@ -154,8 +169,7 @@ def test_coupled_lift_original_robot(human):
         )
     )(jax.random.PRNGKey(0))
     assert bool(sol.converged)
-    qs = task.configurations(sol.z, data.height)
-    res = evaluate(task.scene, task.models(data), qs)
+    res = jax.jit(lambda z: evaluate(task.scene, task.models(data), task.configurations(z, data.height)))(sol.z)
     assert float(res.residual) < 1e-8
     # the reported cost is the paper's weighted torque cost of that posture
     w = task.weights
@@ -163,8 +177,11 @@ def test_coupled_lift_original_robot(human):
     assert float(sol.cost) == pytest.approx(expected, rel=1e-6)
     # The torque metrics read back from the cost residual (robot block first, then the
     # human's) equal those of a separate, refined statics evaluation.
-    r, _ = task.residual_and_constraint(sol.z, data)
-    fast, full = residual_metrics(task, r), posture_metrics(task, sol.z, data)
+    r, fast, full = jax.jit(
+        lambda z: (lambda r: (r, residual_metrics(task, r), posture_metrics(task, z, data)))(
+            task.residual_and_constraint(z, data)[0]
+        )
+    )(sol.z)
     assert set(fast) == {"robot_torque_norm", "human_torque_norm", "l5s1_torque"}
     for name, value in fast.items():
         assert float(value) == pytest.approx(float(full[name]), rel=1e-8, abs=1e-7), name
@@ -207,21 +224,25 @@ def test_com_height_grows_with_leg_length():
 
 
 def test_block_jacobian_of_joint_problem_equals_dense(human):
+    """The joint problem's block Jacobian is jax.jacfwd's, with the L5-S1 requirement's penalty
+    row active at the first height (limit 0) and inactive at the second (no limit)."""
     space = stickbot_design_space()
     box = box_load()
-    task = hardware_task(space, human, box, (0.9, 1.1))
+    task = hardware_task(space, human, box, (0.9, 1.1), l5s1_limits=(0.0, np.inf))
     rng = np.random.default_rng(5)
     x = jnp.asarray(
         np.concatenate([rng.uniform(0.8, 1.2, space.size), rng.normal(scale=0.1, size=2 * task.posture.size)])
     )
     x = x.at[space.size + 2].add(0.7).at[space.size + task.posture.size + 2].add(0.7)
     r, c, Jr, Jc = jax.jit(lambda x: task.residual_jacobian(x, (human, box)))(x)
-    (Jr_d, Jc_d) = jax.jit(jax.jacfwd(lambda x: task.residual_and_constraint(x, (human, box))))(x)
-    r_d, c_d = task.residual_and_constraint(x, (human, box))
+    r_d, c_d, Jr_d, Jc_d = _forward_mode(lambda x: task.residual_and_constraint(x, (human, box)))(x)
     np.testing.assert_allclose(r, r_d, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(c, c_d, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(Jr, Jr_d, rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(Jc, Jc_d, rtol=1e-8, atol=1e-10)
+    m = r.shape[0] // 2  # rows per height (the CoM row last)
+    assert m == 25 + 33 + 1 and float(r[m - 1]) > 0 and float(jnp.max(jnp.abs(Jr[m - 1]))) > 0
+    assert float(r[2 * m - 1]) == 0.0 and float(jnp.max(jnp.abs(Jr[2 * m - 1]))) == 0.0
 
 
 @pytest.mark.parametrize("agents", ["robot+human", "human", "robot"])
@@ -235,8 +256,7 @@ def test_structured_posture_jacobian_equals_forward_mode(human, agents):
     rng = np.random.default_rng(11)
     zs = jnp.asarray(rng.normal(scale=0.15, size=(3, task.size)))
     r, c, Jr, Jc = jax.jit(jax.vmap(lambda z: task.residual_jacobian(z, data)))(zs)
-    r_d, c_d = jax.vmap(lambda z: task.residual_and_constraint(z, data))(zs)
-    Jr_d, Jc_d = jax.jit(jax.vmap(jax.jacfwd(lambda z: task.residual_and_constraint(z, data))))(zs)
+    r_d, c_d, Jr_d, Jc_d = jax.vmap(_forward_mode(lambda z: task.residual_and_constraint(z, data)))(zs)
     # The fast path's shift (1e-9 relative) meets rounding differences of the two programs
     # amplified by the human-only scene's conditioning: agreement to 1e-6, not 1e-12.
     np.testing.assert_allclose(r, r_d, rtol=1e-6, atol=1e-9)
@@ -250,9 +270,11 @@ def test_structured_posture_jacobian_equals_forward_mode(human, agents):
     # both Jacobians are those of the regularized answer).
     eps, k = 1e-6, 7
     e = jnp.zeros(task.size).at[k].set(eps)
-    fd = (task.residual_and_constraint(zs[0] + e, data)[0] - task.residual_and_constraint(zs[0] - e, data)[0]) / (
-        2 * eps
-    )
+    fd = jax.jit(
+        lambda z: (
+            (task.residual_and_constraint(z + e, data)[0] - task.residual_and_constraint(z - e, data)[0]) / (2 * eps)
+        )
+    )(zs[0])
     np.testing.assert_allclose(Jr[0, :, k], fd, rtol=1e-5, atol=1e-7)
 
 
@@ -283,23 +305,17 @@ def test_l5s1_requirement_rows_equal_forward_mode(human):
     task = lifting_task(stickbot(), human, box, l5s1_weight=1e14)
     data = PostureData(stickbot(), human, box, jnp.asarray(1.05), jnp.asarray(0.0))  # limit 0: always active
     z = jnp.asarray(rng.normal(scale=0.15, size=task.size))
-    r, _, Jr, _ = jax.jit(lambda z: task.residual_jacobian(z, data))(z)
-    r_d, _ = task.residual_and_constraint(z, data)
-    Jr_d, _ = jax.jit(jax.jacfwd(lambda z: task.residual_and_constraint(z, data)))(z)
+    structured = jax.jit(task.residual_jacobian)  # one program for both bounds (data is an argument)
+    r, _, Jr, _ = structured(z, data)
+    r_d, _, Jr_d, _ = _forward_mode(lambda z: task.residual_and_constraint(z, data))(z)
     assert r.shape[0] == 25 + 33 + 1 and float(r[-1]) > 0
     np.testing.assert_allclose(r, r_d, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(Jr[-1], Jr_d[-1], rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d[-1]))))
     # an inactive bound adds a zero row with a zero gradient
     free = data._replace(l5s1_limit=jnp.asarray(jnp.inf))
-    r_f, _, Jr_f, _ = jax.jit(lambda z: task.residual_jacobian(z, free))(z)
+    r_f, _, Jr_f, _ = structured(z, free)
     assert float(r_f[-1]) == 0.0 and float(jnp.max(jnp.abs(Jr_f[-1]))) == 0.0
-    # the joint design + postures problem (design columns too), one height: one penalty row
-    hw = hardware_task(space, human, box, (0.9,), l5s1_limits=(0.0,))
-    x = jnp.concatenate([jnp.asarray(rng.uniform(0.8, 1.2, space.size)), z])
-    r, _, Jr, _ = jax.jit(lambda x: hw.residual_jacobian(x, (human, box)))(x)
-    Jr_d, _ = jax.jit(jax.jacfwd(lambda x: hw.residual_and_constraint(x, (human, box))))(x)
-    np.testing.assert_allclose(Jr, Jr_d, rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d))))
-    assert float(r[25 + 33]) > 0  # the penalty row, before the CoM row
+    # the joint design + postures problem's penalty rows: test_block_jacobian_of_joint_problem_equals_dense
     with pytest.raises(Exception, match="one bound per load height"):
         hardware_task(space, human, box, (0.9, 1.1), l5s1_limits=(1.0,))
     with pytest.raises(Exception, match=">= 0"):
