@@ -44,6 +44,7 @@ from .posture import (
     posture_to_q,
     yaw_quaternion,
 )
+from .symmetry import Mirror, posture_mirror, symmetric_part
 
 TORQUE_SCALE = 100.0  # N m: torque unit seen by the posture solver
 
@@ -105,6 +106,8 @@ class LiftingTask:
     #: Weight W_L (same units as W1, W2) of the L5-S1 requirement's penalty; 0: no requirement
     #: (the residual then has no extra row).
     l5s1_weight: float = 0.0
+    #: Left-right mirror map of ``z`` when every agent is symmetric (:mod:`.symmetry`), else None.
+    mirror: Mirror | None = None
 
     @property
     def size(self) -> int:
@@ -290,7 +293,7 @@ def lifting_task(
     if l5s1_weight > 0 and human is None:
         raise CodesignError("l5s1_weight needs a human in the task")
     scene = lifting_scene(robot, human, load, hand_dim=hand_dim)
-    agents, sizes, quat0, lows, highs = [], [], [], [], []
+    agents, sizes, quat0, lows, highs, members = [], [], [], [], [], []
     for name, model, yaw in (("robot", robot, np.pi), ("human", human, 0.0)):
         if model is None:
             continue
@@ -299,6 +302,7 @@ def lifting_task(
 
             model = index_model(model, (0,) * len(model.batch_shape))
         agents.append(name)
+        members.append(model)
         sizes.append(posture_size(model))
         quat0.append(tuple(float(v) for v in yaw_quaternion(yaw)))
         lo, hi = posture_bounds(model, joint_limits)
@@ -316,6 +320,7 @@ def lifting_task(
         hands={"robot": ROBOT_HANDS, "human": HUMAN_HANDS},
         handles={"robot": ROBOT_HANDLES, "human": HUMAN_HANDLES},
         l5s1_weight=float(l5s1_weight),
+        mirror=posture_mirror(members),
     )
 
 
@@ -362,15 +367,24 @@ def posture_starts(
     restarts: int,
     spread: float = 0.3,
     start: jax.Array | None = None,
+    symmetric: bool = True,
 ) -> jax.Array:
     """(restarts, n) starting postures: ``start`` (default: the nominal posture) and
-    ``restarts - 1`` uniform perturbations of it by ``spread`` of each bounded range."""
+    ``restarts - 1`` uniform perturbations of it by ``spread`` of each bounded range.
+
+    ``symmetric``: where the task's agents are left-right symmetric (``task.mirror``),
+    the perturbations are mirror symmetric (:mod:`codesign_jax.tasks.symmetry`): from the
+    symmetric nominal posture they sample the symmetric postures, where the good local
+    minima are found far more often than from asymmetric perturbations."""
     z0 = nominal_posture(task, data) if start is None else start
     lo = jnp.asarray(task.lower, z0.dtype)
     hi = jnp.asarray(task.upper, z0.dtype)
     noise = jax.random.uniform(key, (restarts, z0.shape[0]), z0.dtype, -1.0, 1.0)
     width = jnp.where(jnp.isfinite(hi - lo), hi - lo, 2.0)
-    return jnp.clip(z0[None] + noise * spread * width / 2, lo, hi).at[0].set(jnp.clip(z0, lo, hi))
+    step = noise * spread * width / 2
+    if symmetric and task.mirror is not None:
+        step = symmetric_part(step, task.mirror)
+    return jnp.clip(z0[None] + step, lo, hi).at[0].set(jnp.clip(z0, lo, hi))
 
 
 def solve_posture_from(

@@ -77,17 +77,3 @@ def frame_positions(model: Model, kin: Kinematics, frames: tuple[str, ...]) -> j
     """World positions (K, 3) of named frames."""
     idx = np.asarray([model.topology.link_index(f) for f in frames])
     return kin.p[idx]
-
-
-def interpolate_start(
-    lower: np.ndarray, upper: np.ndarray, nominal: np.ndarray, key, count: int, spread: float
-) -> jax.Array:
-    """``count`` random starts around ``nominal`` within the bounds (spread: fraction of the range).
-
-    The first start is ``nominal`` itself; infinite bounds use a +-1 range.
-    """
-    lo = np.where(np.isfinite(lower), lower, nominal - 1.0)
-    hi = np.where(np.isfinite(upper), upper, nominal + 1.0)
-    noise = jax.random.uniform(key, (count, len(nominal)), minval=-1.0, maxval=1.0) * spread * (hi - lo) / 2
-    starts = jnp.clip(jnp.asarray(nominal)[None] + noise, lo, hi)
-    return starts.at[0].set(jnp.clip(jnp.asarray(nominal), lo, hi))

@@ -1,0 +1,113 @@
+"""Left-right (sagittal) mirror symmetry of agents and lifting postures.
+
+A humanoid is symmetric under the reflection ``M = diag(1, -1, 1)`` of its base
+frame: each joint ``i`` has a mirror joint ``j`` (itself on the midline) whose
+position at the zero configuration is ``M p_i`` and whose axis is ``+-M a_i``.
+A rotation by ``q`` about ``a`` reflects to a rotation by ``q`` about
+``det(M) M a = -M a``, so the mirrored joint angle is ``q_j = +q_i`` when
+``a_j = -M a_i`` and ``-q_i`` when ``a_j = M a_i`` (a midline roll or yaw
+joint mirrors to minus itself: zero in every symmetric posture).
+
+For a posture ``z = [p_base, phi, s]`` (:mod:`codesign_jax.tasks.posture`) the
+base position reflects to ``(x, -y, z)`` and the world rotation vector to
+``(-phi_x, phi_y, -phi_z)``; the reference headings of the lifting task (yaw 0
+or pi) and its scene (the load level at the origin, handles at +-y) are mirror
+invariant, so a posture and its mirror image have the same cost.
+
+Why it matters: the posture problem has many local minima, and random restarts
+that break the symmetry waste most of their spread on directions the good
+postures do not use. Restarts drawn as symmetric perturbations of a symmetric
+nominal posture search the symmetric subspace (half the dimension); the solver
+still breaks the symmetry where an asymmetric posture is better. Measured in
+results/bench/README.md, optim.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..kinematics import forward_kinematics
+from ..model import Model
+
+#: Reflection of the base frame's y axis.
+REFLECTION = np.diag([1.0, -1.0, 1.0])
+#: Sign of each base coordinate [x, y, z, phi_x, phi_y, phi_z] under the reflection.
+BASE_SIGNS = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+class Mirror(NamedTuple):
+    """The mirror image of a vector ``v`` is ``sign * v[perm]``.
+
+    Attributes:
+        perm: (n,) index of each coordinate's mirror coordinate.
+        sign: (n,) +1 or -1.
+    """
+
+    perm: np.ndarray
+    sign: np.ndarray
+
+    def apply(self, v):
+        """Mirror image of ``v`` (..., n): numpy or JAX arrays."""
+        return v[..., self.perm] * self.sign.astype(v.dtype)
+
+
+def joint_mirror(model: Model, position_tol: float = 5e-3, axis_tol: float = 1e-3) -> Mirror | None:
+    """The mirror pairing of ``model``'s joints, or None when the model is not symmetric.
+
+    Pairs are found geometrically at the zero configuration (base at the origin,
+    identity orientation): the nearest joint within ``position_tol`` (m) of the
+    reflected position whose axis is within ``axis_tol`` of ``+-M a``. The position
+    tolerance admits models that are symmetric up to millimetres, as real robot
+    descriptions often are (the pairing only shapes restarts; it never enters the
+    physics). Batched models: the first member.
+    """
+    from ..model import index_model
+
+    if model.batch_shape:
+        model = index_model(model, (0,) * len(model.batch_shape))
+    topo = model.topology
+    D = topo.num_dofs
+    dtype = model.params.mass.dtype
+    q = jnp.concatenate([jnp.zeros(3, dtype), jnp.asarray([1.0, 0.0, 0.0, 0.0], dtype), jnp.zeros(D, dtype)])
+    kin = jax.jit(forward_kinematics)(model, q)
+    links = np.asarray(topo.dof_links)
+    p, a = np.asarray(kin.p, float)[links], np.asarray(kin.axes, float)[links]
+    perm, sign = np.zeros(D, np.int64), np.zeros(D)
+    for i in range(D):
+        mp, ma = REFLECTION @ p[i], REFLECTION @ a[i]
+        dist = np.linalg.norm(p - mp[None], axis=1)
+        for j in sorted(np.flatnonzero(dist <= position_tol), key=lambda k: dist[k]):
+            if np.linalg.norm(a[j] + ma) <= axis_tol:
+                perm[i], sign[i] = j, 1.0
+                break
+            if np.linalg.norm(a[j] - ma) <= axis_tol:
+                perm[i], sign[i] = j, -1.0
+                break
+        else:
+            return None
+    if not np.array_equal(perm[perm], np.arange(D)) or not np.array_equal(sign[perm], sign):
+        return None  # not an involution: ambiguous geometry (coincident joints)
+    return Mirror(perm, sign)
+
+
+def posture_mirror(models: list[Model]) -> Mirror | None:
+    """The mirror of a concatenated posture vector ``[z_agent0, z_agent1, ...]`` (each ``6 + D``),
+    or None when some agent is not symmetric."""
+    perms, signs, off = [], [], 0
+    for model in models:
+        joints = joint_mirror(model)
+        if joints is None:
+            return None
+        perms.append(np.concatenate([np.arange(6), 6 + joints.perm]) + off)
+        signs.append(np.concatenate([BASE_SIGNS, joints.sign]))
+        off += 6 + model.topology.num_dofs
+    return Mirror(np.concatenate(perms), np.concatenate(signs))
+
+
+def symmetric_part(v: jax.Array, mirror: Mirror) -> jax.Array:
+    """``(v + mirror(v)) / 2``: the mirror-symmetric part of ``v`` (..., n)."""
+    return 0.5 * (v + mirror.apply(v))
