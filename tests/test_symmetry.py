@@ -80,3 +80,16 @@ def test_symmetric_restarts_are_mirror_images_of_themselves(human):
     assert np.all(np.asarray(starts) >= task.lower) and np.all(np.asarray(starts) <= task.upper)
     assert np.abs(task.mirror.apply(np.asarray(plain)) - np.asarray(plain))[1:].max() > 0.05
     assert np.abs(np.asarray(starts) - z0).max() > 0.05  # they do perturb
+
+
+def test_zero_configuration_frames_equal_forward_kinematics(human):
+    from codesign_jax.kinematics import forward_kinematics
+    from codesign_jax.tasks.symmetry import _zero_configuration_frames
+
+    for model in (stickbot(), human):
+        D = model.topology.num_dofs
+        q = jnp.concatenate([jnp.zeros(3), jnp.asarray([1.0, 0.0, 0.0, 0.0]), jnp.zeros(D)])
+        kin = jax.jit(forward_kinematics)(model, q)
+        R, p = _zero_configuration_frames(model)
+        np.testing.assert_allclose(R, kin.R, atol=1e-12)
+        np.testing.assert_allclose(p, kin.p, atol=1e-12)

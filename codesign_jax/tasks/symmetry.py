@@ -27,10 +27,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from ..kinematics import forward_kinematics
 from ..model import Model
 
 #: Reflection of the base frame's y axis.
@@ -71,11 +69,10 @@ def joint_mirror(model: Model, position_tol: float = 5e-3, axis_tol: float = 1e-
         model = index_model(model, (0,) * len(model.batch_shape))
     topo = model.topology
     D = topo.num_dofs
-    dtype = model.params.mass.dtype
-    q = jnp.concatenate([jnp.zeros(3, dtype), jnp.asarray([1.0, 0.0, 0.0, 0.0], dtype), jnp.zeros(D, dtype)])
-    kin = jax.jit(forward_kinematics)(model, q)
+    R, pos = _zero_configuration_frames(model)
     links = np.asarray(topo.dof_links)
-    p, a = np.asarray(kin.p, float)[links], np.asarray(kin.axes, float)[links]
+    p = pos[links]
+    a = np.einsum("lij,lj->li", R, np.asarray(topo.axes_array, float))[links]
     perm, sign = np.zeros(D, np.int64), np.zeros(D)
     for i in range(D):
         mp, ma = REFLECTION @ p[i], REFLECTION @ a[i]
@@ -92,6 +89,31 @@ def joint_mirror(model: Model, position_tol: float = 5e-3, axis_tol: float = 1e-
     if not np.array_equal(perm[perm], np.arange(D)) or not np.array_equal(sign[perm], sign):
         return None  # not an involution: ambiguous geometry (coincident joints)
     return Mirror(perm, sign)
+
+
+def _zero_configuration_frames(model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """World (R (L, 3, 3), p (L, 3)) of every link at zero joint positions, base at the origin
+    (host numpy: at zero the joint motion is the identity, each link sits at its joint origin)."""
+    prm = model.params
+    joint_rot, joint_pos = np.asarray(prm.joint_rot, float), np.asarray(prm.joint_pos, float)
+    parents = np.asarray(model.topology.parents)
+    L = parents.shape[0]
+    R, p, done = np.zeros((L, 3, 3)), np.zeros((L, 3)), np.zeros(L, bool)
+
+    def place(i: int) -> None:
+        if done[i]:
+            return
+        if parents[i] < 0:
+            R[i], p[i] = np.eye(3), np.zeros(3)
+        else:
+            place(parents[i])
+            R[i] = R[parents[i]] @ joint_rot[i]
+            p[i] = p[parents[i]] + R[parents[i]] @ joint_pos[i]
+        done[i] = True
+
+    for i in range(L):
+        place(i)
+    return R, p
 
 
 def posture_mirror(models: list[Model]) -> Mirror | None:
