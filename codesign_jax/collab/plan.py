@@ -29,8 +29,16 @@ from ..errors import CodesignError
 from ..kinematics import forward_kinematics
 from ..model import Model
 from ..optim.least_squares import SolverSettings, best_of, solve
-from ..tasks.lifting import LiftingWeights, PostureData, lifting_task, nominal_posture, solve_postures
+from ..tasks.lifting import (
+    LiftingWeights,
+    PostureData,
+    lifting_task,
+    nominal_posture,
+    perturbed_starts,
+    solve_postures,
+)
 from ..tasks.posture import posture_to_q
+from ..tasks.symmetry import Mirror
 
 SOLES = ("l_sole", "r_sole")
 
@@ -103,11 +111,12 @@ def _two_end_problem(task, data_lo: PostureData, data_hi: PostureData):
 def _solve_two_ends(task, data_lo, data_hi, key, restarts: int, settings: SolverSettings):
     fun = _two_end_problem(task, data_lo, data_hi)
     z0 = jnp.concatenate([nominal_posture(task, data_lo), nominal_posture(task, data_hi)])
-    lo = jnp.asarray(np.concatenate([task.lower, task.lower]), z0.dtype)
-    hi = jnp.asarray(np.concatenate([task.upper, task.upper]), z0.dtype)
-    width = jnp.where(jnp.isfinite(hi - lo), hi - lo, 2.0)
-    noise = jax.random.uniform(key, (restarts, z0.shape[0]), z0.dtype, -1.0, 1.0)
-    starts = jnp.clip(z0[None] + 0.3 * noise * width / 2, lo, hi).at[0].set(jnp.clip(z0, lo, hi))
+    lo, hi = np.concatenate([task.lower, task.lower]), np.concatenate([task.upper, task.upper])
+    mirror = None  # both ends' postures, each mirrored on its own
+    if task.mirror is not None:
+        n = task.size
+        mirror = Mirror(np.concatenate([task.mirror.perm, task.mirror.perm + n]), np.tile(task.mirror.sign, 2))
+    starts = perturbed_starts(z0, lo, hi, key, restarts, 0.3, mirror)
     res = jax.vmap(lambda s: solve(fun, None, s, lo, hi, (data_lo, data_hi), settings))(starts)
     return best_of(res)
 

@@ -377,13 +377,28 @@ def posture_starts(
     symmetric nominal posture they sample the symmetric postures, where the good local
     minima are found far more often than from asymmetric perturbations."""
     z0 = nominal_posture(task, data) if start is None else start
-    lo = jnp.asarray(task.lower, z0.dtype)
-    hi = jnp.asarray(task.upper, z0.dtype)
+    return perturbed_starts(z0, task.lower, task.upper, key, restarts, spread, task.mirror if symmetric else None)
+
+
+def perturbed_starts(
+    z0: jax.Array,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    key: jax.Array,
+    restarts: int,
+    spread: float,
+    mirror: Mirror | None = None,
+) -> jax.Array:
+    """(restarts, n): ``z0`` and ``restarts - 1`` uniform perturbations of it by ``spread`` of
+    each bounded range (a range of 2 where unbounded), clipped to the bounds; with ``mirror``,
+    the perturbations are made mirror symmetric."""
+    lo = jnp.asarray(lower, z0.dtype)
+    hi = jnp.asarray(upper, z0.dtype)
     noise = jax.random.uniform(key, (restarts, z0.shape[0]), z0.dtype, -1.0, 1.0)
     width = jnp.where(jnp.isfinite(hi - lo), hi - lo, 2.0)
     step = noise * spread * width / 2
-    if symmetric and task.mirror is not None:
-        step = symmetric_part(step, task.mirror)
+    if mirror is not None:
+        step = symmetric_part(step, mirror)
     return jnp.clip(z0[None] + step, lo, hi).at[0].set(jnp.clip(z0, lo, hi))
 
 
