@@ -181,7 +181,7 @@ def test_optimize_tiny_genetic_writes_its_report(tmp_path):
     assert "|L5-S1| at 1 m (N m)" in set(table["quantity"])
 
 
-def test_ergonomics_one_human_two_heights(tmp_path):
+def test_ergonomics_one_human_two_heights(tmp_path, capsys):
     text = TINY.replace('kind = "lifting"', 'kind = "ergonomics"').replace("[design]\n", "[design]\n#")
     text = text.replace('#parameters = ["upper_arm", "thigh"]', "parameters = []").replace(
         'kind = "uniform"\nn = 4', 'kind = "grid"'
@@ -193,9 +193,13 @@ def test_ergonomics_one_human_two_heights(tmp_path):
         ),
     )
     out = tmp_path / "ergo"
-    assert cli.main(["ergonomics", str(path), "--heights", "0.8:1.2:0.4", "--load-mass", "2", "--out", str(out)]) == 0
+    args = ["ergonomics", str(path), "--heights", "0.8:1.2:0.4", "--load-mass", "2", "--out", str(out)]
+    assert cli.main([*args, "--continuation", "1"]) == 0
     table = pd.read_csv(out / "profile.csv")
     rep = json.loads((out / "profile.json").read_text())
+    assert rep["continuation_passes"] == 1 and rep["polish_passes"] >= 1
+    assert cli.main([*args, "--continuation", "-1"]) == 2
+    assert "--continuation must be >= 0" in capsys.readouterr().err
     assert (out / "profile.png").stat().st_size > 1000
     assert list(table["height"]) == [0.8, 1.2] and list(table["human"]) == ["gs04", "gs04"]
     assert (

@@ -68,6 +68,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--heights", type=parse_heights, default=None, metavar="a:b:step", help="hand heights (default: task.heights)"
     )
+    p.add_argument(
+        "--continuation",
+        type=int,
+        default=0,
+        metavar="N",
+        help="continuation passes: each height re-solved from the best postures of the heights 1/2/4/8 grid steps "
+        "away, kept when better (lower costs at up to 8 more solves per problem and pass; default 0)",
+    )
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/ergonomics)")
     p.set_defaults(func=run)
 
@@ -124,6 +132,8 @@ def run(args: argparse.Namespace) -> int:
     load_mass = config.task.load_masses[0] if args.load_mass is None else args.load_mass
     if not load_mass >= 0:
         raise ConfigError(f"--load-mass must be >= 0 kg, got {load_mass}")
+    if args.continuation < 0:
+        raise ConfigError(f"--continuation must be >= 0 passes, got {args.continuation}")
     import jax
 
     if config.run.precision == "float64":
@@ -157,7 +167,10 @@ def run(args: argparse.Namespace) -> int:
         restarts=s.restarts,
         settings=settings,
         seed=config.run.seed,
-        polish_settings=settings,  # polish passes from the kept postures, same settings
+        # continuation and polish from kept postures, with the same settings: one compiled solve serves all
+        continuation_passes=args.continuation,
+        continuation_settings=settings,
+        polish_settings=settings,
     )
     n_ok = int(prof.converged.sum())
     log(f"solved in {prof.seconds:.1f} s: {n_ok} of {prof.converged.size} postures converged")
@@ -189,6 +202,8 @@ def run(args: argparse.Namespace) -> int:
         "seconds_solve": prof.seconds,
         "seconds_total": time.perf_counter() - t0,
         "solver": dataclasses.asdict(s),
+        "continuation_passes": args.continuation,
+        "polish_passes": prof.polish_passes,
     }
     (dest / "profile.json").write_text(json.dumps(payload, indent=1))
     k = int(np.nanargmax(summ["mean"])) if np.isfinite(summ["mean"]).any() else None
