@@ -6,7 +6,8 @@ position at the zero configuration is ``M p_i`` and whose axis is ``+-M a_i``.
 A rotation by ``q`` about ``a`` reflects to a rotation by ``q`` about
 ``det(M) M a = -M a``, so the mirrored joint angle is ``q_j = +q_i`` when
 ``a_j = -M a_i`` and ``-q_i`` when ``a_j = M a_i`` (a midline roll or yaw
-joint mirrors to minus itself: zero in every symmetric posture).
+joint mirrors to minus itself: zero in every symmetric posture). A prismatic
+joint's axis is a plain vector: the signs are the other way round.
 
 For a posture ``z = [p_base, phi, s]`` (:mod:`codesign_jax.tasks.posture`) the
 base position reflects to ``(x, -y, z)`` and the world rotation vector to
@@ -29,7 +30,7 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from ..model import Model
+from ..model import Model, index_model
 
 #: Reflection of the base frame's y axis.
 REFLECTION = np.diag([1.0, -1.0, 1.0])
@@ -63,8 +64,6 @@ def joint_mirror(model: Model, position_tol: float = 5e-3, axis_tol: float = 1e-
     descriptions often are (the pairing only shapes restarts; it never enters the
     physics). Batched models: the first member.
     """
-    from ..model import index_model
-
     if model.batch_shape:
         model = index_model(model, (0,) * len(model.batch_shape))
     topo = model.topology
@@ -73,16 +72,21 @@ def joint_mirror(model: Model, position_tol: float = 5e-3, axis_tol: float = 1e-
     links = np.asarray(topo.dof_links)
     p = pos[links]
     a = np.einsum("lij,lj->li", R, np.asarray(topo.axes_array, float))[links]
+    # A slide along a reflects to a slide along M a (a vector, not a rotation's pseudo-vector).
+    slides = np.asarray(topo.joint_types)[links] == "prismatic"
     perm, sign = np.zeros(D, np.int64), np.zeros(D)
     for i in range(D):
         mp, ma = REFLECTION @ p[i], REFLECTION @ a[i]
         dist = np.linalg.norm(p - mp[None], axis=1)
         for j in sorted(np.flatnonzero(dist <= position_tol), key=lambda k: dist[k]):
+            if slides[j] != slides[i]:
+                continue
+            flip = -1.0 if slides[i] else 1.0
             if np.linalg.norm(a[j] + ma) <= axis_tol:
-                perm[i], sign[i] = j, 1.0
+                perm[i], sign[i] = j, flip
                 break
             if np.linalg.norm(a[j] - ma) <= axis_tol:
-                perm[i], sign[i] = j, -1.0
+                perm[i], sign[i] = j, -flip
                 break
         else:
             return None
