@@ -93,3 +93,48 @@ def test_zero_configuration_frames_equal_forward_kinematics(human):
         R, p = _zero_configuration_frames(model)
         np.testing.assert_allclose(R, kin.R, atol=1e-12)
         np.testing.assert_allclose(p, kin.p, atol=1e-12)
+
+
+_SLIDERS = """<robot name="sliders">
+  <link name="base"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="left"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="right"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="left_tip"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="right_tip"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="left_slide" type="prismatic"><parent link="base"/><child link="left"/>
+    <origin xyz="0 0.1 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="right_slide" type="prismatic"><parent link="base"/><child link="right"/>
+    <origin xyz="0 -0.1 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="left_roll" type="revolute"><parent link="left"/><child link="left_tip"/>
+    <origin xyz="0.2 0.1 0"/><axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="right_roll" type="revolute"><parent link="right"/><child link="right_tip"/>
+    <origin xyz="0.2 -0.1 0"/><axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>"""
+
+
+@pytest.mark.parametrize("which", ["sliders", "human", "robot"])
+def test_mirrored_joint_angles_reflect_every_link(human, which):
+    """Forward kinematics of random joint angles and of their mirror image: each joint's link
+    lands at the reflection of its partner's (revolute and prismatic sign rules)."""
+    from codesign_jax.kinematics import forward_kinematics
+    from codesign_jax.urdf import read_urdf
+
+    model = {"sliders": lambda: read_urdf(_SLIDERS), "human": lambda: human, "robot": stickbot}[which]()
+    mirror = joint_mirror(model)
+    assert mirror is not None
+    D = model.topology.num_dofs
+    s = np.random.default_rng(1).uniform(-0.4, 0.4, D)
+
+    def fk(s):
+        kin = forward_kinematics(model, jnp.concatenate([jnp.zeros(3), jnp.asarray([1.0, 0, 0, 0]), s]))
+        return kin.p, kin.R
+
+    fk = jax.jit(fk)
+    (p, R), (p_m, R_m) = (jax.tree_util.tree_map(np.asarray, fk(jnp.asarray(v))) for v in (s, mirror.apply(s)))
+    links, M = np.asarray(model.topology.dof_links), np.diag([1.0, -1.0, 1.0])
+    tol = 1e-12 if which != "robot" else 2e-2  # the robot's description is symmetric to a few mm only
+    np.testing.assert_allclose(p_m[links[mirror.perm]], p[links] @ M, atol=tol)
+    # orientations too, so that joints without children are checked as well
+    np.testing.assert_allclose(R_m[links[mirror.perm]], M @ R[links] @ M, atol=1e-12 if which != "robot" else 1e-6)
+    if which == "sliders":
+        assert list(mirror.sign) == [-1.0, -1.0, -1.0, -1.0]  # outward slides and rolls both flip
