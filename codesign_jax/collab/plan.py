@@ -38,7 +38,7 @@ from ..tasks.lifting import (
     solve_postures,
 )
 from ..tasks.posture import posture_to_q
-from ..tasks.symmetry import Mirror
+from ..tasks.symmetry import concatenate
 
 SOLES = ("l_sole", "r_sole")
 
@@ -112,10 +112,7 @@ def _solve_two_ends(task, data_lo, data_hi, key, restarts: int, settings: Solver
     fun = _two_end_problem(task, data_lo, data_hi)
     z0 = jnp.concatenate([nominal_posture(task, data_lo), nominal_posture(task, data_hi)])
     lo, hi = np.concatenate([task.lower, task.lower]), np.concatenate([task.upper, task.upper])
-    mirror = None  # both ends' postures, each mirrored on its own
-    if task.mirror is not None:
-        n = task.size
-        mirror = Mirror(np.concatenate([task.mirror.perm, task.mirror.perm + n]), np.tile(task.mirror.sign, 2))
+    mirror = None if task.mirror is None else concatenate([task.mirror, task.mirror])  # each end on its own
     starts = perturbed_starts(z0, lo, hi, key, restarts, 0.3, mirror)
     res = jax.vmap(lambda s: solve(fun, None, s, lo, hi, (data_lo, data_hi), settings))(starts)
     return best_of(res)

@@ -97,41 +97,36 @@ def joint_mirror(model: Model, position_tol: float = 5e-3, axis_tol: float = 1e-
 
 def _zero_configuration_frames(model: Model) -> tuple[np.ndarray, np.ndarray]:
     """World (R (L, 3, 3), p (L, 3)) of every link at zero joint positions, base at the origin
-    (host numpy: at zero the joint motion is the identity, each link sits at its joint origin)."""
+    (host numpy: at zero the joint motion is the identity, each link sits at its joint origin;
+    links are stored parents first, as :class:`~codesign_jax.model.Topology` requires)."""
     prm = model.params
     joint_rot, joint_pos = np.asarray(prm.joint_rot, float), np.asarray(prm.joint_pos, float)
-    parents = np.asarray(model.topology.parents)
-    L = parents.shape[0]
-    R, p, done = np.zeros((L, 3, 3)), np.zeros((L, 3)), np.zeros(L, bool)
-
-    def place(i: int) -> None:
-        if done[i]:
-            return
-        if parents[i] < 0:
-            R[i], p[i] = np.eye(3), np.zeros(3)
-        else:
-            place(parents[i])
-            R[i] = R[parents[i]] @ joint_rot[i]
-            p[i] = p[parents[i]] + R[parents[i]] @ joint_pos[i]
-        done[i] = True
-
-    for i in range(L):
-        place(i)
+    parents = model.topology.parents
+    L = len(parents)
+    R, p = np.tile(np.eye(3), (L, 1, 1)), np.zeros((L, 3))
+    for i in range(1, L):
+        R[i] = R[parents[i]] @ joint_rot[i]
+        p[i] = p[parents[i]] + R[parents[i]] @ joint_pos[i]
     return R, p
 
 
 def posture_mirror(models: list[Model]) -> Mirror | None:
     """The mirror of a concatenated posture vector ``[z_agent0, z_agent1, ...]`` (each ``6 + D``),
     or None when some agent is not symmetric."""
-    perms, signs, off = [], [], 0
-    for model in models:
-        joints = joint_mirror(model)
-        if joints is None:
-            return None
-        perms.append(np.concatenate([np.arange(6), 6 + joints.perm]) + off)
-        signs.append(np.concatenate([BASE_SIGNS, joints.sign]))
-        off += 6 + model.topology.num_dofs
-    return Mirror(np.concatenate(perms), np.concatenate(signs))
+    joints = [joint_mirror(model) for model in models]
+    if any(j is None for j in joints):
+        return None
+    return concatenate(
+        [Mirror(np.concatenate([np.arange(6), 6 + j.perm]), np.concatenate([BASE_SIGNS, j.sign])) for j in joints]
+    )
+
+
+def concatenate(mirrors: list[Mirror]) -> Mirror:
+    """The mirror of the concatenation of vectors, each mirrored by its own ``mirrors[k]``."""
+    offsets = np.cumsum([0] + [len(m.perm) for m in mirrors[:-1]])
+    return Mirror(
+        np.concatenate([m.perm + off for m, off in zip(mirrors, offsets)]), np.concatenate([m.sign for m in mirrors])
+    )
 
 
 def symmetric_part(v: jax.Array, mirror: Mirror) -> jax.Array:
