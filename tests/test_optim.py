@@ -19,6 +19,7 @@ from codesign_jax.optim import (
     lagrangian,
     solve,
 )
+from codesign_jax.optim.least_squares import chunked_under_vmap
 
 INF = np.inf
 
@@ -174,6 +175,60 @@ def test_solver_settings_validate():
         SolverSettings(outer_iterations=0)
     with pytest.raises(CodesignError):
         SolverSettings(tol=0.0)
+    with pytest.raises(CodesignError, match="jacobian_chunk"):
+        SolverSettings(jacobian_chunk=-1)
+    assert SolverSettings(jacobian_chunk=0).chunk() == 0 and SolverSettings(jacobian_chunk=5).chunk() == 5
+
+
+def _chunk_probe(x, args):
+    """Output pytree of mixed shapes from batched and unbatched inputs."""
+    scale, offset = args
+    return {"outer": jnp.outer(x, scale) + offset, "sum": jnp.sum(jnp.sin(x) * scale[: x.shape[0]])}
+
+
+@pytest.mark.parametrize("batch", [1, 3, 4, 7, 9])
+def test_chunked_vmap_equals_plain_vmap(batch):
+    """Chunked evaluation under vmap (batch below, at and above the chunk, with a remainder,
+    unbatched arguments, nested vmaps) gives exactly the plain vmap's numbers and shapes."""
+    rng = np.random.default_rng(batch)
+    x = jnp.asarray(rng.normal(size=(batch, 3)))
+    scale = jnp.asarray(rng.normal(size=(batch, 4)))
+    offset = jnp.asarray(rng.normal(size=()))
+    fn = chunked_under_vmap(_chunk_probe, 4)
+    assert chunked_under_vmap(_chunk_probe, 0) is _chunk_probe
+    axes = (0, (0, None))
+    got = jax.jit(jax.vmap(fn, in_axes=axes))(x, (scale, offset))
+    want = jax.vmap(_chunk_probe, in_axes=axes)(x, (scale, offset))
+    for k in want:
+        assert got[k].shape == want[k].shape
+        np.testing.assert_allclose(got[k], want[k], rtol=1e-14, atol=1e-14)
+    # x unbatched, scale batched; then an outer vmap over two copies with a shifted offset
+    got = jax.vmap(fn, in_axes=(None, (0, None)))(x[0], (scale, offset))
+    want = jax.vmap(_chunk_probe, in_axes=(None, (0, None)))(x[0], (scale, offset))
+    np.testing.assert_allclose(got["outer"], want["outer"], rtol=1e-14, atol=1e-14)
+    offsets = jnp.stack([offset, offset + 1.0])
+    nested = jax.vmap(lambda o: jax.vmap(fn, in_axes=axes)(x, (scale, o)))(offsets)
+    plain = jax.vmap(lambda o: jax.vmap(_chunk_probe, in_axes=axes)(x, (scale, o)))(offsets)
+    np.testing.assert_allclose(nested["outer"], plain["outer"], rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(nested["sum"], plain["sum"], rtol=1e-14, atol=1e-14)
+    # unbatched: the function itself
+    np.testing.assert_allclose(fn(x[0], (scale[0], offset))["sum"], _chunk_probe(x[0], (scale[0], offset))["sum"])
+
+
+def test_chunked_jacobians_give_the_same_batched_solve():
+    """A batched solve whose Jacobians are evaluated 2 problems at a time (5 problems: a
+    padded remainder) reproduces the all-at-once solve, exact and Broyden inner steps."""
+    lo, hi = np.full(3, -2.5), np.full(3, 2.5)
+    targets = jnp.array([[0.6, 0.7], [0.2, -0.8], [0.9, 0.1], [-0.5, 0.5], [0.3, 0.3]])
+    for broyden in (False, True):
+        out = []
+        for chunk in (0, 2):
+            s = SolverSettings(outer_iterations=12, inner_iterations=15, broyden=broyden, jacobian_chunk=chunk)
+            run = jax.jit(jax.vmap(lambda t, s=s: solve(_chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, t, s)))
+            out.append(run(targets))
+        np.testing.assert_allclose(out[1].x, out[0].x, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(out[1].cost, out[0].cost, rtol=1e-10, atol=1e-14)
+        assert bool(jnp.all(out[0].converged))
 
 
 def _rastrigin(P):

@@ -48,6 +48,13 @@ class SolverSettings:
             only the residuals at its trial point and corrects the Jacobian with
             Broyden's rank-one secant update. Worth it when a Jacobian costs many
             residual evaluations (the posture problems: about 15).
+        jacobian_chunk: under ``vmap``, the exact Jacobians of the batch are evaluated this
+            many problems at a time (a loop over chunks) instead of all at once. Forward-mode
+            tangents of a whole batch overflow the CPU caches: on the 2-core CPU the posture
+            Jacobians of 232 problems take 3x longer at once than in chunks of 16
+            (results/bench/README.md, optim). 0 = all at once; None = automatic: 16 on the
+            CPU, all at once elsewhere (the GPU wants the whole batch). A chunked solve is
+            not reverse-differentiable.
     """
 
     outer_iterations: int = 12
@@ -58,6 +65,7 @@ class SolverSettings:
     damping0: float = 1e-3
     tol: float = 1e-5
     broyden: bool = False
+    jacobian_chunk: int | None = None
 
     @classmethod
     def from_config(cls, solver) -> SolverSettings:
@@ -78,6 +86,66 @@ class SolverSettings:
             raise CodesignError("solver penalty settings must satisfy rho0 > 0, rho_growth >= 1, rho_max >= rho0")
         if not self.tol > 0:
             raise CodesignError("solver tolerance must be positive")
+        if self.jacobian_chunk is not None and self.jacobian_chunk < 0:
+            raise CodesignError(f"jacobian_chunk must be >= 0 or None, got {self.jacobian_chunk}")
+
+    def chunk(self) -> int:
+        """The Jacobian chunk in effect (0 = unchunked), resolving None for the default backend."""
+        if self.jacobian_chunk is not None:
+            return self.jacobian_chunk
+        return CPU_JACOBIAN_CHUNK if jax.default_backend() == "cpu" else 0
+
+
+# Problems per chunk of the batched Jacobian on the CPU: measured on the 2-core CPU for
+# the human posture Jacobian (P = 232): 1/2/4/8/16/32 per chunk took 121/98/106/80/74/122 ms,
+# all at once 230 ms.
+CPU_JACOBIAN_CHUNK = 16
+
+
+def chunked_under_vmap(fn: Callable[[Array, Any], Any], chunk: int) -> Callable[[Array, Any], Any]:
+    """``fn(x, args)``, evaluated ``chunk`` batch members at a time when ``vmap``-ped.
+
+    Unbatched, it is ``fn``. Under ``vmap`` (axis size > ``chunk``) the batch is padded
+    with copies of its first member to a multiple of ``chunk`` (one traced copy of ``fn``,
+    whatever the remainder) and mapped over in a loop, each chunk vectorized. Nested vmaps
+    chunk the innermost axis. Not reverse-differentiable (``jax.custom_batching``).
+    """
+    if chunk <= 0:
+        return fn
+
+    @jax.custom_batching.custom_vmap
+    def wrapped(x, args):
+        return fn(x, args)
+
+    @wrapped.def_vmap
+    def _rule(axis_size, in_batched, x, args):
+        leaves, tree = jax.tree_util.tree_flatten((x, args))
+        flags = jax.tree_util.tree_leaves(in_batched)
+        batched = [i for i, b in enumerate(flags) if b]
+
+        def member(*values):
+            full = list(leaves)
+            for i, v in zip(batched, values):
+                full[i] = v
+            return fn(*jax.tree_util.tree_unflatten(tree, full))
+
+        values = [leaves[i] for i in batched]
+        every = lambda out: jax.tree_util.tree_map(lambda _: True, out)  # noqa: E731
+        if axis_size <= chunk:
+            out = jax.vmap(member)(*values)
+            return out, every(out)
+        n_chunks = -(-axis_size // chunk)
+        pad = n_chunks * chunk - axis_size
+
+        def blocks(v):
+            v = jnp.concatenate([v, jnp.broadcast_to(v[:1], (pad,) + v.shape[1:])]) if pad else v
+            return v.reshape((n_chunks, chunk) + v.shape[1:])
+
+        out = lax.map(lambda vs: jax.vmap(member)(*vs), [blocks(v) for v in values])
+        out = jax.tree_util.tree_map(lambda o: o.reshape((n_chunks * chunk,) + o.shape[2:])[:axis_size], out)
+        return out, every(out)
+
+    return wrapped
 
 
 class SolveResult(NamedTuple):
@@ -161,17 +229,20 @@ def solve(
     upper = jnp.asarray(upper, dtype)
     x0 = jnp.clip(x0, lower, upper)
 
-    def evaluate(x):
+    def forward_jacobian(x, a):
         """Residuals and their Jacobians from one forward-mode pass: (r, c, J_r, J_c)."""
-        if jacobian is not None:
-            return jacobian(x, args)
 
         def f(x):
-            rc = both(x, args)
+            rc = both(x, a)
             return rc, rc
 
         (Jr, Jc), (r, c) = jax.jacfwd(f, has_aux=True)(x)
         return r, c, Jr, Jc
+
+    jacobian_of = chunked_under_vmap(jacobian or forward_jacobian, settings.chunk())
+
+    def evaluate(x):
+        return jacobian_of(x, args)
 
     def merit(r, c, lam, rho):
         return _sq(r) + rho * _sq(c + lam / rho)
