@@ -224,7 +224,9 @@ def test_chunked_jacobians_give_the_same_batched_solve():
         out = []
         for chunk in (0, 2):
             s = SolverSettings(outer_iterations=12, inner_iterations=15, broyden=broyden, jacobian_chunk=chunk)
-            run = jax.jit(jax.vmap(lambda t, s=s: solve(_chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, t, s)))
+            run = jax.jit(
+                jax.vmap(lambda t, s=s: solve(_chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, t, s))
+            )
             out.append(run(targets))
         np.testing.assert_allclose(out[1].x, out[0].x, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(out[1].cost, out[0].cost, rtol=1e-10, atol=1e-14)
