@@ -148,16 +148,21 @@ def test_traced_iteration_counts_match_static_ones_under_vmap():
 def test_envelope_gradient_matches_finite_differences():
     """d(optimal cost)/d(target) from the Lagrangian equals finite differences of re-solves."""
     lo, hi = np.full(3, -2.5), np.full(3, 2.5)
-    # Re-solves converged well below the differences' resolution: with eps = 1e-4 the
-    # central difference's truncation error (~eps^2) and the solves' own error divided
-    # by eps both stay below 1e-6 relative.
+    # Re-solves converge the cost to about 1e-9 (violation ~1e-10 times the multiplier), so
+    # the step must be large for the solves' error divided by it to stay small: a
+    # fourth-order central difference with eps = 1e-3 keeps both that error (~1e-6) and
+    # the truncation error (~eps^4) below 1e-5 relative.
     tight = SolverSettings(outer_iterations=30, inner_iterations=30)
     solve_t = jax.jit(lambda t: solve(_chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, t, tight))
     target = jnp.array([0.6, 0.7])
     r = solve_t(target)
     grad = jax.grad(lambda t: lagrangian(_chain_residual, _chain_constraint, r.x, r.multipliers, t))(target)
-    eps = 1e-4
-    fd = [(solve_t(target.at[i].add(eps)).cost - solve_t(target.at[i].add(-eps)).cost) / (2 * eps) for i in range(2)]
+    eps = 1e-3
+
+    def cost_at(i, k):
+        return float(solve_t(target.at[i].add(k * eps)).cost)
+
+    fd = [(-cost_at(i, 2) + 8 * cost_at(i, 1) - 8 * cost_at(i, -1) + cost_at(i, -2)) / (12 * eps) for i in range(2)]
     np.testing.assert_allclose(grad, np.asarray(fd), rtol=1e-5, atol=1e-7)
 
 
@@ -211,6 +216,13 @@ def test_chunked_vmap_equals_plain_vmap(batch):
     plain = jax.vmap(lambda o: jax.vmap(_chunk_probe, in_axes=axes)(x, (scale, o)))(offsets)
     np.testing.assert_allclose(nested["outer"], plain["outer"], rtol=1e-14, atol=1e-14)
     np.testing.assert_allclose(nested["sum"], plain["sum"], rtol=1e-14, atol=1e-14)
+    # a function closing over a value traced by an enclosing jit
+    closing = jax.jit(lambda o: jax.vmap(chunked_under_vmap(lambda x_, s_: _chunk_probe(x_, (s_, o)), 4))(x, scale))(
+        offset
+    )
+    np.testing.assert_allclose(
+        closing["sum"], jax.vmap(_chunk_probe, in_axes=axes)(x, (scale, offset))["sum"], rtol=1e-14
+    )
     # unbatched: the function itself
     np.testing.assert_allclose(fn(x[0], (scale[0], offset))["sum"], _chunk_probe(x[0], (scale[0], offset))["sum"])
 

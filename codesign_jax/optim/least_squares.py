@@ -113,39 +113,45 @@ def chunked_under_vmap(fn: Callable[[Array, Any], Any], chunk: int) -> Callable[
     if chunk <= 0:
         return fn
 
-    @jax.custom_batching.custom_vmap
-    def wrapped(x, args):
-        return fn(x, args)
+    def call(x, args):
+        # Values that ``fn`` closes over and that are being traced (an enclosing jit or
+        # jacfwd) become explicit arguments: a custom batching rule cannot close over them.
+        pure, consts = jax.closure_convert(fn, x, args)
 
-    @wrapped.def_vmap
-    def _rule(axis_size, in_batched, x, args):
-        leaves, tree = jax.tree_util.tree_flatten((x, args))
-        flags = jax.tree_util.tree_leaves(in_batched)
-        batched = [i for i, b in enumerate(flags) if b]
+        @jax.custom_batching.custom_vmap
+        def wrapped(x, args, consts):
+            return pure(x, args, *consts)
 
-        def member(*values):
-            full = list(leaves)
-            for i, v in zip(batched, values):
-                full[i] = v
-            return fn(*jax.tree_util.tree_unflatten(tree, full))
+        @wrapped.def_vmap
+        def _rule(axis_size, in_batched, x, args, consts):
+            leaves, tree = jax.tree_util.tree_flatten((x, args, consts))
+            batched = [i for i, b in enumerate(jax.tree_util.tree_leaves(in_batched)) if b]
 
-        values = [leaves[i] for i in batched]
-        every = lambda out: jax.tree_util.tree_map(lambda _: True, out)  # noqa: E731
-        if axis_size <= chunk:
-            out = jax.vmap(member)(*values)
-            return out, every(out)
-        n_chunks = -(-axis_size // chunk)
-        pad = n_chunks * chunk - axis_size
+            def member(*values):
+                full = list(leaves)
+                for i, v in zip(batched, values):
+                    full[i] = v
+                x_, args_, consts_ = jax.tree_util.tree_unflatten(tree, full)
+                return pure(x_, args_, *consts_)
 
-        def blocks(v):
-            v = jnp.concatenate([v, jnp.broadcast_to(v[:1], (pad,) + v.shape[1:])]) if pad else v
-            return v.reshape((n_chunks, chunk) + v.shape[1:])
+            values = [leaves[i] for i in batched]
+            if axis_size <= chunk:
+                out = jax.vmap(member)(*values)
+            else:
+                n_chunks = -(-axis_size // chunk)
+                pad = n_chunks * chunk - axis_size
 
-        out = lax.map(lambda vs: jax.vmap(member)(*vs), [blocks(v) for v in values])
-        out = jax.tree_util.tree_map(lambda o: o.reshape((n_chunks * chunk,) + o.shape[2:])[:axis_size], out)
-        return out, every(out)
+                def blocks(v):
+                    v = jnp.concatenate([v, jnp.broadcast_to(v[:1], (pad,) + v.shape[1:])]) if pad else v
+                    return v.reshape((n_chunks, chunk) + v.shape[1:])
 
-    return wrapped
+                out = lax.map(lambda vs: jax.vmap(member)(*vs), [blocks(v) for v in values])
+                out = jax.tree_util.tree_map(lambda o: o.reshape((n_chunks * chunk,) + o.shape[2:])[:axis_size], out)
+            return out, jax.tree_util.tree_map(lambda _: True, out)
+
+        return wrapped(x, args, tuple(consts))
+
+    return call
 
 
 class SolveResult(NamedTuple):
@@ -166,6 +172,20 @@ class SolveResult(NamedTuple):
     converged: Array
     multipliers: Array
     residual: Array
+
+
+class _LMState(NamedTuple):
+    """Levenberg-Marquardt iterate: residuals, Jacobians and their Gram matrices at ``x``."""
+
+    x: Array  # (n,)
+    r: Array  # (m,) cost residuals
+    c: Array  # (p,) constraint residuals
+    Jr: Array  # (m, n)
+    Jc: Array  # (p, n)
+    Hr: Array  # (n, n) Jr^T Jr
+    Hc: Array  # (n, n) Jc^T Jc
+    mu: Array  # () damping
+    f: Array  # () merit
 
 
 def _sq(v: Array) -> Array:
@@ -247,28 +267,30 @@ def solve(
     def merit(r, c, lam, rho):
         return _sq(r) + rho * _sq(c + lam / rho)
 
-    # The state carries the residuals and Jacobians at the current iterate, so each
-    # step costs one evaluation (at the trial point) and one traced copy of the model.
-    def lm_step(state, _unused, lam, rho):
-        x, r, c, Jr, Jc, mu, f_cur = state
-        sr = jnp.sqrt(rho)
-        F = jnp.concatenate([r, sr * (c + lam / rho)])
-        J = jnp.concatenate([Jr, sr * Jc], 0)
-        g = J.T @ F
+    def gram(J):
+        return J.T @ J
+
+    # The state carries the residuals, Jacobians and Gram matrices at the current iterate,
+    # so each step costs one evaluation (at the trial point) and one traced copy of the model.
+    def lm_step(st: _LMState, lam, rho) -> _LMState:
+        x, r, c, Jr, Jc = st.x, st.r, st.c, st.Jr, st.Jc
+        # The step of the stacked least squares F = [r; sqrt(rho) (c + lam / rho)],
+        # J = [Jr; sqrt(rho) Jc]: J^T F and J^T J from the blocks (Gram matrices kept in
+        # the state; rho changes only between multiplier updates).
+        g = Jr.T @ r + rho * (Jc.T @ (c + lam / rho))
         at_low = (x <= lower) & (g > 0)
         at_high = (x >= upper) & (g < 0)
         free = ~(at_low | at_high)
-        Jf = J * free[None, :]
-        H = Jf.T @ Jf
+        H = (st.Hr + rho * st.Hc) * (free[:, None] & free[None, :])
         diag = jnp.diagonal(H)
         # Marquardt scaling plus a small absolute floor keeps H + D positive definite.
-        D = mu * (diag + 1e-9 * (1.0 + jnp.max(diag)))
+        D = st.mu * (diag + 1e-9 * (1.0 + jnp.max(diag)))
         A = H + jnp.diag(D + (~free).astype(dtype))
         # A is symmetric positive definite (the damping floor; frozen variables get a unit
         # diagonal): Cholesky costs about two thirds of a pivoted LU on the batched CPU path.
         # A factorization that fails on a numerically indefinite A yields a non-finite step,
         # which is zeroed below (the step is then rejected and the damping grows).
-        step = -cho_solve(cho_factor(A), (Jf.T @ F)[:, None])[:, 0]
+        step = -cho_solve(cho_factor(A), (g * free)[:, None])[:, 0]
         step = jnp.where(free & jnp.isfinite(step), step, 0.0)
         x_new = jnp.clip(x + step, lower, upper)
         if settings.broyden:
@@ -276,44 +298,57 @@ def solve(
             f_new = merit(r_new, c_new, lam, rho)
             finite = jnp.isfinite(f_new)
             # Secant correction of the Jacobian at x from the trial step, accepted or not:
-            # a rejected step still tells how the residuals change along it.
+            # a rejected step still tells how the residuals change along it. The Gram
+            # matrices follow by the matching rank-two updates instead of being rebuilt:
+            # (J + u s^T)^T (J + u s^T) = J^T J + (J^T u) s^T + s (J^T u)^T + (u.u) s s^T.
             s_ = x_new - x
             ss = jnp.sum(s_ * s_)
             upd = finite & (ss > 0)
             inv_ss = 1.0 / jnp.where(ss > 0, ss, 1.0)
-            Jr = Jr + jnp.outer(jnp.where(upd, r_new - r - Jr @ s_, 0.0) * inv_ss, s_)
-            Jc = Jc + jnp.outer(jnp.where(upd, c_new - c - Jc @ s_, 0.0) * inv_ss, s_)
-            Jr_new, Jc_new = Jr, Jc  # the corrected Jacobian is kept whether the step is or not
+
+            def secant(J, Hm, new, old):
+                u = jnp.where(upd, new - old - J @ s_, 0.0) * inv_ss
+                Ju = J.T @ u
+                Hm = Hm + jnp.outer(Ju, s_) + jnp.outer(s_, Ju) + jnp.sum(u * u) * jnp.outer(s_, s_)
+                return J + jnp.outer(u, s_), Hm
+
+            Jr, Hr = secant(Jr, st.Hr, r_new, r)
+            Jc, Hc = secant(Jc, st.Hc, c_new, c)
+            # the corrected Jacobian is kept whether the step is or not
+            Jr_new, Jc_new, Hr_new, Hc_new = Jr, Jc, Hr, Hc
         else:
             r_new, c_new, Jr_new, Jc_new = evaluate(x_new)
+            Hr_new, Hc_new = gram(Jr_new), gram(Jc_new)
+            Hr, Hc = st.Hr, st.Hc
             f_new = merit(r_new, c_new, lam, rho)
             finite = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(Jr_new)) & jnp.all(jnp.isfinite(Jc_new))
-        ok = finite & (f_new < f_cur)
+        ok = finite & (f_new < st.f)
         keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
-        mu = jnp.clip(jnp.where(ok, mu * 0.3, mu * 5.0), 1e-12, 1e12)
-        new_state = (
-            keep(x_new, x),
-            keep(r_new, r),
-            keep(c_new, c),
-            keep(Jr_new, Jr),
-            keep(Jc_new, Jc),
-            mu,
-            keep(f_new, f_cur),
+        return _LMState(
+            x=keep(x_new, x),
+            r=keep(r_new, r),
+            c=keep(c_new, c),
+            Jr=keep(Jr_new, Jr),
+            Jc=keep(Jc_new, Jc),
+            Hr=keep(Hr_new, Hr),
+            Hc=keep(Hc_new, Hc),
+            mu=jnp.clip(jnp.where(ok, st.mu * 0.3, st.mu * 5.0), 1e-12, 1e12),
+            f=keep(f_new, st.f),
         )
-        return new_state, None
 
-    def outer(carry, _unused):
-        state, lam, rho, viol_prev = carry
+    def outer(carry):
+        st, lam, rho, viol_prev = carry
         if settings.broyden:
             # A fresh exact Jacobian at the current iterate (the first outer iteration
             # evaluates x0 here: its state holds zero placeholders).
-            r0, c0, Jr0, Jc0 = evaluate(state[0])
+            r0, c0, Jr0, Jc0 = evaluate(st.x)
             f0 = merit(r0, c0, lam, rho)
-            state = (state[0], r0, c0, Jr0, Jc0, state[5], jnp.where(jnp.isfinite(f0), f0, jnp.inf))
-        state = _repeat(lambda st: lm_step(st, None, lam, rho)[0], state, settings.inner_iterations, n_inner)
-        c = state[2]
-        viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
-        lam = lam + rho * c
+            st = st._replace(
+                r=r0, c=c0, Jr=Jr0, Jc=Jc0, Hr=gram(Jr0), Hc=gram(Jc0), f=jnp.where(jnp.isfinite(f0), f0, jnp.inf)
+            )
+        st = _repeat(lambda s_: lm_step(s_, lam, rho), st, settings.inner_iterations, n_inner)
+        viol = jnp.max(jnp.abs(st.c)) if st.c.shape[0] else jnp.zeros((), dtype)
+        lam = lam + rho * st.c
         # The penalty grows only while the violation is above (a tenth of) the tolerance:
         # near machine precision it cannot drop 4x any more, and a penalty grown without
         # need makes the subproblem stiff (steps along curved constraints shrink to nothing).
@@ -321,9 +356,9 @@ def solve(
         rho = jnp.where(grow, jnp.minimum(rho * settings.rho_growth, settings.rho_max), rho)
         # A fresh damping after each multiplier update (the subproblem changed), and
         # the merit of the kept iterate under the new multipliers.
-        f_cur = merit(state[1], state[2], lam, rho)
-        state = state[:5] + (_tied(jnp.asarray(settings.damping0, dtype), f_cur), f_cur)
-        return (state, lam, rho, viol), None
+        f_cur = merit(st.r, st.c, lam, rho)
+        st = st._replace(mu=_tied(jnp.asarray(settings.damping0, dtype), f_cur), f=f_cur)
+        return st, lam, rho, viol
 
     # The first step starts from NaN placeholder residuals with an infinite merit: its step
     # is zeroed, so it only evaluates x0 (keeping a single traced copy of the model). NaN,
@@ -339,18 +374,20 @@ def solve(
     def tied(shape, value=0.0):
         return _tied(jnp.full(shape, value, dtype), x0[0])
 
-    state0 = (
-        x0,
-        tied(r_shape.shape, jnp.nan),
-        tied(c_shape.shape, jnp.nan),
-        tied(r_shape.shape + (n,)),
-        tied(c_shape.shape + (n,)),
-        tied((), settings.damping0),
-        tied((), jnp.inf),
+    state0 = _LMState(
+        x=x0,
+        r=tied(r_shape.shape, jnp.nan),
+        c=tied(c_shape.shape, jnp.nan),
+        Jr=tied(r_shape.shape + (n,)),
+        Jc=tied(c_shape.shape + (n,)),
+        Hr=tied((n, n)),
+        Hc=tied((n, n)),
+        mu=tied((), settings.damping0),
+        f=tied((), jnp.inf),
     )
     init = (state0, tied(c_shape.shape), tied((), settings.rho0), tied((), jnp.inf))
-    state, lam, _rho, _v = _repeat(lambda cr: outer(cr, None)[0], init, settings.outer_iterations, n_outer)
-    x, r, c = state[0], state[1], state[2]
+    st, lam, _rho, _v = _repeat(outer, init, settings.outer_iterations, n_outer)
+    x, r, c = st.x, st.r, st.c
     cost = _sq(r)
     viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
     converged = (viol <= settings.tol) & jnp.isfinite(cost) & jnp.all(jnp.isfinite(x))
