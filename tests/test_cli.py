@@ -194,12 +194,16 @@ def test_ergonomics_one_human_two_heights(tmp_path, capsys):
     )
     out = tmp_path / "ergo"
     args = ["ergonomics", str(path), "--heights", "0.8:1.2:0.4", "--load-mass", "2", "--out", str(out)]
-    assert cli.main([*args, "--continuation", "1"]) == 0
+    assert cli.main([*args, "--continuation", "1", "--continuation-offsets", "1,-1"]) == 0
     table = pd.read_csv(out / "profile.csv")
     rep = json.loads((out / "profile.json").read_text())
     assert rep["continuation_passes"] == 1 and rep["polish_passes"] >= 1
+    assert rep["continuation_offsets"] == [1, -1]
     assert cli.main([*args, "--continuation", "-1"]) == 2
     assert "--continuation must be >= 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main([*args, "--continuation-offsets", "1,0"])
+    assert "non-zero integers" in capsys.readouterr().err
     assert (out / "profile.png").stat().st_size > 1000
     assert list(table["height"]) == [0.8, 1.2] and list(table["human"]) == ["gs04", "gs04"]
     assert (

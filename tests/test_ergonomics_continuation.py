@@ -31,6 +31,11 @@ def test_continuation_keeps_the_better_posture_per_height():
     assert_never_worse(base, cont, SMALL.tol)
     with pytest.raises(CodesignError, match="continuation_passes"):
         ergonomics_profile(human, heights, continuation_passes=-1, **kw)
+    with pytest.raises(CodesignError, match="continuation offsets"):
+        ergonomics_profile(human, heights, continuation_passes=1, continuation_offsets=(1, 0), **kw)
+    # offset -1: every height re-solved from the posture kept one grid step above it
+    up = ergonomics_profile(human, heights, continuation_passes=1, continuation_offsets=(-1,), **kw)
+    assert_never_worse(base, up, SMALL.tol)
 
 
 @pytest.fixture(scope="module")

@@ -76,8 +76,26 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="continuation passes: each height re-solved from the best postures of the heights 1/2/4/8 grid steps "
         "away, kept when better (lower costs at up to 8 more solves per problem and pass; default 0)",
     )
+    p.add_argument(
+        "--continuation-offsets",
+        type=parse_offsets,
+        default=None,
+        metavar="O1,O2,...",
+        help="grid offsets each height is re-solved from in a continuation pass (default 1,-1,2,-2,4,-4,8,-8)",
+    )
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/ergonomics)")
     p.set_defaults(func=run)
+
+
+def parse_offsets(text: str) -> tuple[int, ...]:
+    """``--continuation-offsets``: comma-separated non-zero integers."""
+    try:
+        offsets = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        offsets = ()
+    if not offsets or 0 in offsets:
+        raise argparse.ArgumentTypeError(f"expected comma-separated non-zero integers (grid steps), got '{text}'")
+    return offsets
 
 
 def resolve_humans(humans, reference_dir):
@@ -141,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
     from ..model import stack_models
     from ..optim.least_squares import SolverSettings
     from ..sweep.evaluators import build_humans
-    from ..tasks.ergonomics import ergonomics_profile
+    from ..tasks.ergonomics import CONTINUATION_OFFSETS, ergonomics_profile
 
     console = Console()
     t0 = time.perf_counter()
@@ -155,6 +173,7 @@ def run(args: argparse.Namespace) -> int:
     names = tuple(label for label, _ in built)
     s = config.solver
     settings = SolverSettings.from_config(s)
+    offsets = CONTINUATION_OFFSETS if args.continuation_offsets is None else args.continuation_offsets
     log(
         f"solving {len(names)} humans x {len(heights)} heights x {s.restarts} restarts in one batched call "
         f"(load {load_mass:g} kg; compile + solve, no intermediate progress)"
@@ -170,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
         # continuation and polish from kept postures, with the same settings: one compiled solve serves all
         continuation_passes=args.continuation,
         continuation_settings=settings,
+        continuation_offsets=offsets,
         polish_settings=settings,
     )
     n_ok = int(prof.converged.sum())
@@ -203,6 +223,7 @@ def run(args: argparse.Namespace) -> int:
         "seconds_total": time.perf_counter() - t0,
         "solver": dataclasses.asdict(s),
         "continuation_passes": args.continuation,
+        "continuation_offsets": list(offsets),
         "polish_passes": prof.polish_passes,
     }
     (dest / "profile.json").write_text(json.dumps(payload, indent=1))

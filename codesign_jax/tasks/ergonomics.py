@@ -184,6 +184,7 @@ def ergonomics_profile(
     seed: int = 0,
     continuation_passes: int = 0,
     continuation_settings: SolverSettings = CONTINUATION_SETTINGS,
+    continuation_offsets: tuple[int, ...] = CONTINUATION_OFFSETS,
     polish_settings: SolverSettings | None = POLISH_SETTINGS,
     polish_passes: int = POLISH_PASSES,
 ) -> ErgonomicsProfile:
@@ -202,6 +203,8 @@ def ergonomics_profile(
             postures of the heights ``CONTINUATION_OFFSETS`` grid steps away (one start
             each, kept when better); 0 = independent solves per height.
         continuation_settings: solver settings of the warm-started continuation solves.
+        continuation_offsets: the grid offsets (non-zero integers, in order) each height is
+            re-solved from in a continuation pass; offsets beyond the grid are left out.
         polish_settings: settings of the final re-solves of every problem from its kept
             posture (fresh multipliers and penalty; kept when better); None = no polish.
         polish_passes: most polish passes; they stop early once no problem's cost drops
@@ -220,6 +223,9 @@ def ergonomics_profile(
         raise CodesignError(f"continuation_passes must be >= 0, got {continuation_passes}")
     if polish_passes < 0:
         raise CodesignError(f"polish_passes must be >= 0, got {polish_passes}")
+    offsets = tuple(continuation_offsets)
+    if any(not isinstance(o, (int, np.integer)) or isinstance(o, bool) or o == 0 for o in offsets):
+        raise CodesignError(f"continuation offsets must be non-zero integers (grid steps), got {offsets}")
     dtype = humans.params.mass.dtype
     task, bar = human_only_task(index_model(humans, 0), load_mass, hand_separation)
     n_h = len(heights)
@@ -235,7 +241,7 @@ def ergonomics_profile(
         best = _keep_better(best, solver.solve(humans, starts[k], settings))
     # Continuation: every height re-solved from the kept postures of the heights
     # CONTINUATION_OFFSETS grid steps away (clipped at the grid's ends), kept when better.
-    offsets = [o for o in CONTINUATION_OFFSETS if abs(o) < n_h]
+    offsets = [int(o) for o in offsets if abs(o) < n_h]
     for _ in range(continuation_passes if offsets else 0):
         z = best.z.reshape(n, n_h, -1)
         for o in offsets:
