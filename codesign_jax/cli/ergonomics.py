@@ -73,8 +73,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=int,
         default=0,
         metavar="N",
-        help="continuation passes: each height re-solved from the best postures of the heights 1/2/4/8 grid steps "
-        "away, kept when better (lower costs at up to 8 more solves per problem and pass; default 0)",
+        help="continuation passes: each height re-solved from the best postures of the heights "
+        "--continuation-offsets grid steps away, kept when better (lower costs at one more solve per problem, "
+        "offset and pass; default 0)",
     )
     p.add_argument(
         "--continuation-offsets",

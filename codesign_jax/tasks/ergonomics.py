@@ -200,7 +200,7 @@ def ergonomics_profile(
         settings: posture solver settings.
         seed: random seed of the restarts.
         continuation_passes: passes in which every height is re-solved from the best
-            postures of the heights ``CONTINUATION_OFFSETS`` grid steps away (one start
+            postures of the heights ``continuation_offsets`` grid steps away (one start
             each, kept when better); 0 = independent solves per height.
         continuation_settings: solver settings of the warm-started continuation solves.
         continuation_offsets: the grid offsets (non-zero integers, in order) each height is
@@ -240,7 +240,7 @@ def ergonomics_profile(
     for k in range(restarts):
         best = _keep_better(best, solver.solve(humans, starts[k], settings))
     # Continuation: every height re-solved from the kept postures of the heights
-    # CONTINUATION_OFFSETS grid steps away (clipped at the grid's ends), kept when better.
+    # ``continuation_offsets`` grid steps away (clipped at the grid's ends), kept when better.
     offsets = [int(o) for o in offsets if abs(o) < n_h]
     for _ in range(continuation_passes if offsets else 0):
         z = best.z.reshape(n, n_h, -1)
