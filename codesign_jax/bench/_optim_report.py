@@ -17,8 +17,33 @@ def _polish(rec: dict) -> str:
     p = rec.get("polish")
     if not p:
         return ""
-    passes = f" x {p['passes']} passes" if "passes" in p else ""  # runs before passes had one
+    n = p.get("passes")  # runs before passes had one
+    passes = "" if n is None else f" x {n} pass{'' if n == 1 else 'es'}"
     return f" + polish {p['outer']}x{p['inner']}{' Broyden' if p['broyden'] else ''}{passes}"
+
+
+def _pipeline(rec: dict) -> str:
+    """The size column's note of the profile's pipeline: restarts, continuation, polish."""
+    cont = rec.get("continuation_passes") or 0
+    offs = rec.get("continuation_offsets")
+    c = f" + {cont} continuation passes" + (f" over {','.join(map(str, offs))}" if offs else "") if cont else ""
+    return f"K={rec['restarts']}{c}{_polish(rec)}"
+
+
+# The second profile of a run and its (d) rows: restarts alone (runs since the continuation
+# default), or with continuation passes (earlier runs, whose default was restarts alone).
+VARIANTS = (
+    ("profile_restarts_only", "jax_restarts_only", "comparison_restarts_only", "restarts only"),
+    ("profile_continuation", "jax_with_continuation", "comparison_continuation", "with continuation"),
+)
+
+
+def _variant(pl: dict):
+    """(profile record, (d) rows, comparison, label) of the run's second profile, or Nones."""
+    for prof_key, rows_key, cmp_key, label in VARIANTS:
+        if pl.get(prof_key):
+            return pl[prof_key], (pl.get("reference") or {}).get(rows_key), pl.get(cmp_key) or {}, label
+    return None, None, {}, None
 
 
 def markdown(payloads: Sequence[dict]) -> str:
@@ -27,7 +52,8 @@ def markdown(payloads: Sequence[dict]) -> str:
         MARK_START,
         "## optim",
         "",
-        "`codesign bench optim`: (a) ergonomics profile (8 humans x 29 hand heights, K restarts), "
+        "`codesign bench optim`: (a) ergonomics profile (8 humans x 29 hand heights; K restarts, "
+        "continuation passes across heights, polish), "
         "(b) the paper's hardware problem (subject 04, loads at 0.8/1.0/1.2/1.5 m, 5 kg box), "
         "(c) genetic search (P x G x 8 humans x 4 heights, warm-started posture solves), "
         "(d) the same human-only posture problem by CasADi + IPOPT on the same CPU. "
@@ -52,13 +78,13 @@ def markdown(payloads: Sequence[dict]) -> str:
             "",
             "| part | size | compile s | run s | total s | process CPU s | result |",
             "|---|---|---|---|---|---|---|",
-            f"| (a) profile | {pr['humans']} x {pr['heights']} x K={pr['restarts']}{_polish(pr)} | {_s(pr['compile_s'])} | {_s(pr['run_s'])} "
+            f"| (a) profile | {pr['humans']} x {pr['heights']}, {_pipeline(pr)} | {_s(pr['compile_s'])} | {_s(pr['run_s'])} "
             f"| {_s(pr['total_s'])} | {_s(pr.get('process_cpu_s'))} | {pr['converged']}/{pr['problems']} converged, {pr['per_problem_run_s'] * 1e3:.3g} ms/problem |",
         ]
-        pc = pl.get("profile_continuation")
+        pc, jc, comparison_v, label = _variant(pl)
         if pc:
             L.append(
-                f"| (a) + {pc['continuation_passes']} continuation passes | same | {_s(pc['compile_s'])} | {_s(pc['run_s'])} "
+                f"| (a) {label} | {_pipeline(pc)} | {_s(pc['compile_s'])} | {_s(pc['run_s'])} "
                 f"| {_s(pc['total_s'])} | {_s(pc.get('process_cpu_s'))} | {pc['converged']}/{pc['problems']} converged, {pc['per_problem_run_s'] * 1e3:.3g} ms/problem |"
             )
         if hw:
@@ -94,9 +120,8 @@ def markdown(payloads: Sequence[dict]) -> str:
                 "| height m | JAX (batched) | " + " | ".join(f"IPOPT {n}" for n in ref["ipopt"]) + " |",
                 "|---|---|" + "---|" * len(ref["ipopt"]),
             ]
-            jc = ref.get("jax_with_continuation")
             if jc:
-                L[-2] = L[-2].replace("| JAX (batched) |", "| JAX (batched) | JAX + continuation |")
+                L[-2] = L[-2].replace("| JAX (batched) |", f"| JAX (batched) | JAX, {label} |")
                 L[-1] += "---|"
             for k, j in enumerate(ref["jax"]):
                 cells = [f"{j['cost']:.4g} / {j['violation']:.1e}{'' if j['converged'] else ' (not converged)'}"]
@@ -125,9 +150,9 @@ def markdown(payloads: Sequence[dict]) -> str:
                     else ""
                 )
             )
-        for name, c in (pl.get("comparison_continuation") or {}).items():
+        for name, c in comparison_v.items():
             L.append(
-                f"- with continuation, vs IPOPT {name}: JAX {c['jax_per_problem_s'] * 1e3:.3g} ms per problem: "
+                f"- {label}, vs IPOPT {name}: JAX {c['jax_per_problem_s'] * 1e3:.3g} ms per problem: "
                 f"**{c['speedup']:.0f}x**; JAX cost equal or lower on {c['jax_cost_equal_or_lower']}/{c['problems']}"
             )
         for name, t in pl["targets"].items():

@@ -3,7 +3,8 @@
 Four parts, compile and run timed separately (compile = tracing, lowering and
 XLA compilation, summed from JAX's own compile events during the call):
 
-(a) the ergonomics profile (8 humans x 29 hand heights 0.4-1.8 m, K restarts);
+(a) the ergonomics profile (8 humans x 29 hand heights 0.4-1.8 m) with its default pipeline
+    (restarts, continuation across heights, polish), and again from restarts alone;
 (b) the paper's hardware problem (:func:`~codesign_jax.tasks.hardware.optimize_hardware`,
     subject 04, load heights 0.8/1.0/1.2/1.5 m, the 5 kg box);
 (c) a genetic search, population P x G generations, fitness = the mean over
@@ -41,8 +42,9 @@ from ._optim_reference import bench_reference, compare, jax_on_reference
 from ._optim_report import MARK_END, MARK_START, write_readme_section  # noqa: F401
 
 REFERENCE_HEIGHTS, QUICK_REFERENCE_HEIGHTS = (0.6, 0.8, 1.0, 1.2, 1.4), (0.8, 1.2)
-RESTARTS = 4
-CONTINUATION_PASSES = 2  # the quality variant of (a)
+# (a) runs the profile's default pipeline (codesign_jax.tasks.ergonomics); beside it, for
+# quality against time, restarts alone: 4 restarts and up to 4 polish passes, no continuation.
+RESTARTS_ONLY = {"restarts": 4, "continuation_passes": 0, "polish_passes": 4}
 GA_TARGET = {"population": 1024, "generations": 100}
 GA_BUDGET_S = {"cpu": 60.0, "gpu": 150.0}  # generations are cut (and extrapolated) beyond this
 COMPILE_EVENTS = (
@@ -109,31 +111,41 @@ def humans_for(ref: Path):
 # ---- (a) ergonomics profile --------------------------------------------------------------
 
 
-def bench_profile(humans, names, heights, restarts: int, continuation_passes: int = 0) -> tuple[dict, object]:
-    from ..tasks.ergonomics import POLISH_PASSES, POLISH_SETTINGS, ergonomics_profile
+def bench_profile(humans, names, heights, **pipeline) -> tuple[dict, object]:
+    """(a): the profile of ``humans`` x ``heights`` timed; ``pipeline``: restarts,
+    continuation_passes, polish_passes (default: those of ``ergonomics_profile``)."""
+    from ..tasks import ergonomics as E
 
+    pipeline = {
+        "restarts": E.PROFILE_RESTARTS,
+        "continuation_passes": E.CONTINUATION_PASSES,
+        "polish_passes": E.POLISH_PASSES,
+        **pipeline,
+    }
     rec: dict = {}
     with _clock().measure(rec):
-        prof = ergonomics_profile(
+        prof = E.ergonomics_profile(
             humans,
             heights,
             names=names,
-            restarts=restarts,
-            continuation_passes=continuation_passes,
-            polish_settings=POLISH_SETTINGS,  # recorded below
-            polish_passes=POLISH_PASSES,
+            restarts=pipeline["restarts"],
+            continuation_passes=pipeline["continuation_passes"],
+            continuation_offsets=E.CONTINUATION_OFFSETS,
+            polish_settings=E.POLISH_SETTINGS,  # recorded below
+            polish_passes=pipeline["polish_passes"],
         )
     n = prof.converged.size
     rec.update(
         humans=len(names),
         heights=len(prof.heights),
-        restarts=restarts,
-        continuation_passes=continuation_passes,
+        restarts=pipeline["restarts"],
+        continuation_passes=pipeline["continuation_passes"],
+        continuation_offsets=list(E.CONTINUATION_OFFSETS) if pipeline["continuation_passes"] else [],
         polish={
-            "outer": POLISH_SETTINGS.outer_iterations,
-            "inner": POLISH_SETTINGS.inner_iterations,
-            "broyden": POLISH_SETTINGS.broyden,
-            "passes_max": POLISH_PASSES,
+            "outer": E.POLISH_SETTINGS.outer_iterations,
+            "inner": E.POLISH_SETTINGS.inner_iterations,
+            "broyden": E.POLISH_SETTINGS.broyden,
+            "passes_max": pipeline["polish_passes"],
             "passes": prof.polish_passes,
         },
         problems=int(n),
@@ -314,9 +326,8 @@ def main(args) -> dict:
         # with a filled cache compile_s measures a repeated run, not a cold one.
         "compile_cache_entries": cache_entries(),
         "humans_source": source,
-        "restarts": RESTARTS,
-        "profile_continuation": None,
-        "comparison_continuation": {},
+        "profile_restarts_only": None,
+        "comparison_restarts_only": {},
         "hardware": None,
         "genetic": None,
     }
@@ -328,7 +339,6 @@ def main(args) -> dict:
             payload["genetic"],
             payload["comparison"],
             kind,
-            payload["comparison_continuation"],
             cold=not payload["compile_cache_entries"],
         )
         payload["wall_s"] = time.perf_counter() - t_start
@@ -339,22 +349,19 @@ def main(args) -> dict:
         return json.loads(path.read_text())
 
     print(f"humans: {source}; (a) ergonomics profile {len(names)} x {len(heights)}", flush=True)
-    profile, prof = bench_profile(humans, names, heights, RESTARTS)
+    profile, prof = bench_profile(humans, names, heights)
     payload["profile"] = profile
     print(
         f"  {profile['total_s']:.1f} s (compile {profile['compile_s']:.1f} s), {profile['converged']} converged",
         flush=True,
     )
-    # Quality beside speed: the same profile with continuation passes (each height re-solved
-    # from its neighbours' best postures), the run time these local minima cost.
-    prof_c = None
-    # CODESIGN_BENCH_CONTINUATION=0 drops this variant (a shorter run on a time limit)
-    if not quick and os.environ.get("CODESIGN_BENCH_CONTINUATION", "1") != "0":
-        print(f"(a) again with {CONTINUATION_PASSES} continuation passes", flush=True)
-        payload["profile_continuation"], prof_c = bench_profile(
-            humans, names, heights, RESTARTS, continuation_passes=CONTINUATION_PASSES
-        )
-        print(f"  {payload['profile_continuation']['total_s']:.1f} s", flush=True)
+    # Quality against time: the same profile from restarts alone (no continuation across heights).
+    prof_r = None
+    # CODESIGN_BENCH_RESTARTS_ONLY=0 drops this variant (a shorter run on a time limit)
+    if not quick and os.environ.get("CODESIGN_BENCH_RESTARTS_ONLY", "1") != "0":
+        print(f"(a) again from restarts alone {RESTARTS_ONLY}", flush=True)
+        payload["profile_restarts_only"], prof_r = bench_profile(humans, names, heights, **RESTARTS_ONLY)
+        print(f"  {payload['profile_restarts_only']['total_s']:.1f} s", flush=True)
 
     if importlib.util.find_spec("casadi") is None:
         # The reference is a CPU solver; an accelerator machine without CasADi times the JAX side only.
@@ -369,15 +376,15 @@ def main(args) -> dict:
         )
         payload["reference"] = {"subject": SUBJECT, "heights": list(ref_heights), "ipopt": reference, "jax": jax_rows}
         payload["comparison"] = compare(jax_rows, reference)
-        if prof_c is not None:
-            rows_c = jax_on_reference(
-                prof_c,
+        if prof_r is not None:
+            rows_r = jax_on_reference(
+                prof_r,
                 ref_heights,
                 list(REFERENCE_SUBJECTS).index(SUBJECT),
-                payload["profile_continuation"]["per_problem_run_s"],
+                payload["profile_restarts_only"]["per_problem_run_s"],
             )
-            payload["reference"]["jax_with_continuation"] = rows_c
-            payload["comparison_continuation"] = compare(rows_c, reference)
+            payload["reference"]["jax_restarts_only"] = rows_r
+            payload["comparison_restarts_only"] = compare(rows_r, reference)
     out = save()
     if quick:
         # Each of (b) and (c) compiles the coupled robot + human posture solver: minutes on a 2-core CPU.
@@ -410,7 +417,6 @@ def targets(
     genetic: dict,
     comparison: dict,
     kind: str,
-    comparison_continuation: dict | None = None,
     *,
     cold: bool = True,
 ) -> dict:
@@ -430,11 +436,6 @@ def targets(
     for name, c in comparison.items():
         out[f"speedup_vs_ipopt_{name}"] = {"value": c["speedup"], "min": 100.0}
         out[f"cost_equal_or_lower_vs_{name}"] = {"value": c["jax_cost_equal_or_lower"], "min": c["problems"]}
-    for name, c in (comparison_continuation or {}).items():
-        out[f"cost_equal_or_lower_vs_{name}_with_continuation"] = {
-            "value": c["jax_cost_equal_or_lower"],
-            "min": c["problems"],
-        }
     for name, t in out.items():
         t["pass"] = bool(t["value"] <= t["limit"]) if "limit" in t else bool(t["value"] >= t["min"])
         if not cold and name in ("profile_total_s_cpu", "hardware_total_s", "genetic_1024x100_s"):

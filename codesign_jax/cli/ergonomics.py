@@ -71,18 +71,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--continuation",
         type=int,
-        default=0,
+        default=None,
         metavar="N",
         help="continuation passes: each height re-solved from the best postures of the heights "
         "--continuation-offsets grid steps away, kept when better (lower costs at one more solve per problem, "
-        "offset and pass; default 0)",
+        "offset and pass; default: the profile's CONTINUATION_PASSES, 0 = restarts alone)",
     )
     p.add_argument(
         "--continuation-offsets",
         type=parse_offsets,
         default=None,
         metavar="O1,O2,...",
-        help="grid offsets each height is re-solved from in a continuation pass (default 1,-1,2,-2,4,-4,8,-8)",
+        help="grid offsets each height is re-solved from in a continuation pass "
+        "(default: the profile's CONTINUATION_OFFSETS)",
     )
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/ergonomics)")
     p.set_defaults(func=run)
@@ -151,16 +152,20 @@ def run(args: argparse.Namespace) -> int:
     load_mass = config.task.load_masses[0] if args.load_mass is None else args.load_mass
     if not load_mass >= 0:
         raise ConfigError(f"--load-mass must be >= 0 kg, got {load_mass}")
-    if args.continuation < 0:
+    if args.continuation is not None and args.continuation < 0:
         raise ConfigError(f"--continuation must be >= 0 passes, got {args.continuation}")
     import jax
 
     if config.run.precision == "float64":
         jax.config.update("jax_enable_x64", True)
+    # imported after the precision is set
     from ..model import stack_models
     from ..optim.least_squares import SolverSettings
     from ..sweep.evaluators import build_humans
-    from ..tasks.ergonomics import CONTINUATION_OFFSETS, ergonomics_profile
+    from ..tasks.ergonomics import CONTINUATION_OFFSETS, CONTINUATION_PASSES, ergonomics_profile
+
+    if args.continuation is None:
+        args.continuation = CONTINUATION_PASSES
 
     console = Console()
     t0 = time.perf_counter()

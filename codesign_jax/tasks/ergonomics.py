@@ -38,7 +38,14 @@ DEFAULT_HEIGHTS = tuple(np.round(np.arange(0.4, 1.8001, 0.05), 4))
 # at these neighbours. The posture problem has many local minima (random restarts around
 # the nominal posture land in poor ones); a good basin found at one height is usually a
 # good basin at nearby heights, and the multi-scale offsets carry it across the grid.
-CONTINUATION_OFFSETS = (1, -1, 2, -2, 4, -4, 8, -8)
+# The default pipeline (restarts, passes, offsets, polish) was chosen on the 8 reference
+# subjects x 29 heights (massless bar) in four seeds: 3 restarts + 2 passes over these
+# offsets + 1 polish pass ran about as long as 4 restarts + 4 polish passes, lowered the
+# geometric-mean cost by 28-32 % and reached IPOPT's cost at the 5 reference heights of
+# subject 04 in every seed (results/bench/README.md, optim (a)).
+CONTINUATION_OFFSETS = (1, -1, 2, -2, 4, -4)
+PROFILE_RESTARTS = 3
+CONTINUATION_PASSES = 2
 CONTINUATION_SETTINGS = SolverSettings(outer_iterations=6, inner_iterations=8, broyden=True)
 # Cold starts from the nominal posture: quasi-Newton inner steps converge more of the
 # problems than exact ones at a third of the time (one Jacobian per multiplier update;
@@ -48,11 +55,13 @@ PROFILE_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=12, broy
 # penalty. The first solve ends with a large penalty weight, under which Gauss-Newton steps
 # along the curved constraint manifold are tiny (the merit's model misses the constraints'
 # curvature), so it stops short of stationarity; a fresh augmented Lagrangian started at a
-# feasible point moves on. Each restart moves it on again, so the polish repeats until no
+# feasible point moves on. Each restart moves it on again, so the polish may repeat until no
 # problem of the batch improves by more than POLISH_RTOL (at most ``polish_passes`` times).
-# Measured on subject 04 (results/bench/README.md, optim (a)).
+# Continuation solves are such fresh starts too: after two continuation passes a second
+# polish pass lowered the geometric-mean cost by only 2-5 % more, for 2-4 s more run time
+# (a sixth to a third), so the default is one (results/bench/README.md, optim).
 POLISH_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=20, broyden=True)
-POLISH_PASSES = 4
+POLISH_PASSES = 1
 POLISH_RTOL = 1e-3
 
 
@@ -179,10 +188,10 @@ def ergonomics_profile(
     names: tuple[str, ...] | None = None,
     load_mass: float = 0.0,
     hand_separation: float = 0.4,
-    restarts: int = 4,
+    restarts: int = PROFILE_RESTARTS,
     settings: SolverSettings = PROFILE_SETTINGS,
     seed: int = 0,
-    continuation_passes: int = 0,
+    continuation_passes: int = CONTINUATION_PASSES,
     continuation_settings: SolverSettings = CONTINUATION_SETTINGS,
     continuation_offsets: tuple[int, ...] = CONTINUATION_OFFSETS,
     polish_settings: SolverSettings | None = POLISH_SETTINGS,
@@ -201,7 +210,9 @@ def ergonomics_profile(
         seed: random seed of the restarts.
         continuation_passes: passes in which every height is re-solved from the best
             postures of the heights ``continuation_offsets`` grid steps away (one start
-            each, kept when better); 0 = independent solves per height.
+            each, kept when better; each offset reads the postures kept so far, so a good
+            posture travels the sum of the offsets in one pass); 0 = independent solves
+            per height.
         continuation_settings: solver settings of the warm-started continuation solves.
         continuation_offsets: the grid offsets (non-zero integers, in order) each height is
             re-solved from in a continuation pass; offsets beyond the grid are left out.
@@ -241,10 +252,13 @@ def ergonomics_profile(
         best = _keep_better(best, solver.solve(humans, starts[k], settings))
     # Continuation: every height re-solved from the kept postures of the heights
     # ``continuation_offsets`` grid steps away (clipped at the grid's ends), kept when better.
+    # The sources are read after every offset's solve, not once per pass: a basin carried
+    # one step is carried on by the next offset, so offsets 1, 2, 4, 8 move a good posture
+    # up to 15 grid steps in one pass (pass-start sources move it at most 8).
     offsets = [int(o) for o in offsets if abs(o) < n_h]
     for _ in range(continuation_passes if offsets else 0):
-        z = best.z.reshape(n, n_h, -1)
         for o in offsets:
+            z = best.z.reshape(n, n_h, -1)
             src = np.clip(np.arange(n_h) - o, 0, n_h - 1)
             best = _keep_better(best, solver.solve(humans, z[:, src].reshape(n * n_h, -1), continuation_settings))
     # Polish passes until none lowers any cost by more than POLISH_RTOL.
