@@ -63,6 +63,17 @@ def test_every_subcommand_has_help(command, capsys):
     assert text.startswith("usage: codesign " + command)
 
 
+def test_ergonomics_help_states_the_profile_defaults(capsys):
+    """The parser is built without importing JAX, so the help text spells the defaults out."""
+    from codesign_jax.tasks.ergonomics import CONTINUATION_OFFSETS, CONTINUATION_PASSES
+
+    with pytest.raises(SystemExit):
+        cli.main(["ergonomics", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"default {CONTINUATION_PASSES}, the profile's CONTINUATION_PASSES" in text
+    assert f"default {','.join(map(str, CONTINUATION_OFFSETS))}, the profile's CONTINUATION_OFFSETS" in text
+
+
 def test_generated_humans_of_reference_subjects():
     from codesign_jax.robots.human import REFERENCE_SUBJECTS
     from codesign_jax.sweep.evaluators import human_specs

@@ -75,7 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="continuation passes: each height re-solved from the best postures of the heights "
         "--continuation-offsets grid steps away, kept when better (lower costs at one more solve per problem, "
-        "offset and pass; default: the profile's CONTINUATION_PASSES, 0 = restarts alone)",
+        "offset and pass; default 2, the profile's CONTINUATION_PASSES; 0 = restarts alone)",
     )
     p.add_argument(
         "--continuation-offsets",
@@ -83,7 +83,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         metavar="O1,O2,...",
         help="grid offsets each height is re-solved from in a continuation pass "
-        "(default: the profile's CONTINUATION_OFFSETS)",
+        "(default 1,-1,2,-2,4,-4, the profile's CONTINUATION_OFFSETS)",
     )
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/ergonomics)")
     p.set_defaults(func=run)
