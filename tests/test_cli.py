@@ -69,9 +69,9 @@ def test_ergonomics_help_states_the_profile_defaults(capsys):
 
     with pytest.raises(SystemExit):
         cli.main(["ergonomics", "--help"])
-    text = " ".join(capsys.readouterr().out.split())
-    assert f"default {CONTINUATION_PASSES}, the profile's CONTINUATION_PASSES" in text
-    assert f"default {','.join(map(str, CONTINUATION_OFFSETS))}, the profile's CONTINUATION_OFFSETS" in text
+    text = "".join(capsys.readouterr().out.split())  # the wrapping depends on the terminal's width
+    assert f"default{CONTINUATION_PASSES},theprofile'sCONTINUATION_PASSES" in text
+    assert f"default{','.join(map(str, CONTINUATION_OFFSETS))},theprofile'sCONTINUATION_OFFSETS" in text
 
 
 def test_generated_humans_of_reference_subjects():
