@@ -164,8 +164,7 @@ def run(args: argparse.Namespace) -> int:
     from ..sweep.evaluators import build_humans
     from ..tasks.ergonomics import CONTINUATION_OFFSETS, CONTINUATION_PASSES, ergonomics_profile
 
-    if args.continuation is None:
-        args.continuation = CONTINUATION_PASSES
+    passes = CONTINUATION_PASSES if args.continuation is None else args.continuation
 
     console = Console()
     t0 = time.perf_counter()
@@ -193,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
         settings=settings,
         seed=config.run.seed,
         # continuation and polish from kept postures, with the same settings: one compiled solve serves all
-        continuation_passes=args.continuation,
+        continuation_passes=passes,
         continuation_settings=settings,
         continuation_offsets=offsets,
         polish_settings=settings,
@@ -228,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
         "seconds_solve": prof.seconds,
         "seconds_total": time.perf_counter() - t0,
         "solver": dataclasses.asdict(s),
-        "continuation_passes": args.continuation,
+        "continuation_passes": passes,
         "continuation_offsets": list(offsets),
         "polish_passes": prof.polish_passes,
     }
