@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="Shorter runs on a time limit, through the environment: "
         "CODESIGN_BENCH_SIZES=1,4096,65536 (batch sizes), CODESIGN_BENCH_DTYPES=float32 (statics); "
         "CODESIGN_BENCH_GA_BUDGET_S=60 (genetic search seconds before extrapolating), "
-        "CODESIGN_BENCH_CONTINUATION=0 (no continuation variant of the profile) (optim).",
+        "CODESIGN_BENCH_RESTARTS_ONLY=0 (skip the restarts-only variant of the ergonomics profile) (optim).",
     )
     p.add_argument("target", choices=_targets(), help="what to benchmark")
     p.add_argument("--quick", action="store_true", help="small batches only (a smoke run)")
