@@ -45,3 +45,48 @@ def test_targets_judge_wall_times_only_from_a_cold_compile():
     assert warm["profile_total_s_cpu"]["value"] == 25.0
     # Ratios and costs do not depend on the compile: still judged.
     assert warm["speedup_vs_ipopt_paper"]["pass"] is True and warm["cost_equal_or_lower_vs_paper"]["pass"] is False
+
+
+def test_bench_parts_come_from_the_environment(monkeypatch):
+    from codesign_jax.bench.optim import PARTS, parts
+    from codesign_jax.errors import CodesignError
+
+    monkeypatch.delenv("CODESIGN_BENCH_PARTS", raising=False)
+    assert parts() == set(PARTS)
+    monkeypatch.setenv("CODESIGN_BENCH_PARTS", " hardware, genetic ")
+    assert parts() == {"hardware", "genetic"}
+    for bad in ("hardwear", ",", "profile,walking"):
+        monkeypatch.setenv("CODESIGN_BENCH_PARTS", bad)
+        with pytest.raises(CodesignError, match="CODESIGN_BENCH_PARTS"):
+            parts()
+
+
+def test_report_of_a_run_of_one_part_names_the_parts_left_out():
+    from codesign_jax.bench._optim_report import markdown
+
+    hardware = dict(heights=[0.8, 1.0], converged=[True, False], compile_s=2.0, run_s=1.0, total_s=3.0, cost=12.5)
+    run = dict(
+        device="gpu: test card",
+        jax="0.0",
+        time="t",
+        humans_source="generated",
+        compile_cache_entries=7,
+        parts=["hardware"],
+        profile=None,
+        comparison={},
+        targets={"hardware_total_s": {"value": 3.0, "limit": 10.0, "pass": None}},
+        hardware=hardware,
+        genetic=None,
+        reference=None,
+    )
+    md = markdown([run])
+    assert "| (b) hardware | 2 heights | 2 | 1 | 3 |" in md
+    assert "| (a), (c) | - | - | - | - | - | not run (not in CODESIGN_BENCH_PARTS) |" in md
+    assert "(a) profile" not in md and "CasADi is not installed" not in md
+    assert "7 files at the start" in md
+    assert "target hardware_total_s: not judged, warm compile cache (3 <= 10)" in md
+    # A full run stopped after (a): the rest reads as stopped, not as left out.
+    stopped = dict(run, parts=None, hardware=None)
+    assert "| (b), (c) | - | - | - | - | - | not run (run stopped before this part) |" in markdown([stopped]).replace(
+        "(a), ", ""
+    )

@@ -46,6 +46,25 @@ def _variant(pl: dict):
     return None, None, {}, None
 
 
+_PART_LABELS = {"profile": "(a)", "hardware": "(b)", "genetic": "(c)"}
+
+
+def _not_run(pl: dict, chosen: set, records: dict) -> dict[str, list[str]]:
+    """{reason: ["(a)", ...]} for the parts without a record in run ``pl``."""
+    out: dict[str, list[str]] = {}
+    for part, rec in records.items():
+        if rec:
+            continue
+        if part not in chosen:
+            why = "not in CODESIGN_BENCH_PARTS"
+        elif pl.get("quick") and part != "profile":
+            why = "--quick"
+        else:
+            why = "run stopped before this part"
+        out.setdefault(why, []).append(_PART_LABELS[part])
+    return out
+
+
 def markdown(payloads: Sequence[dict]) -> str:
     """The block between the optim markers."""
     L = [
@@ -78,9 +97,12 @@ def markdown(payloads: Sequence[dict]) -> str:
             "",
             "| part | size | compile s | run s | total s | process CPU s | result |",
             "|---|---|---|---|---|---|---|",
-            f"| (a) profile | {pr['humans']} x {pr['heights']}, {_pipeline(pr)} | {_s(pr['compile_s'])} | {_s(pr['run_s'])} "
-            f"| {_s(pr['total_s'])} | {_s(pr.get('process_cpu_s'))} | {pr['converged']}/{pr['problems']} converged, {pr['per_problem_run_s'] * 1e3:.3g} ms/problem |",
         ]
+        if pr:
+            L.append(
+                f"| (a) profile | {pr['humans']} x {pr['heights']}, {_pipeline(pr)} | {_s(pr['compile_s'])} | {_s(pr['run_s'])} "
+                f"| {_s(pr['total_s'])} | {_s(pr.get('process_cpu_s'))} | {pr['converged']}/{pr['problems']} converged, {pr['per_problem_run_s'] * 1e3:.3g} ms/problem |"
+            )
         pc, jc, comparison_v, label = _variant(pl)
         if pc:
             L.append(
@@ -100,17 +122,18 @@ def markdown(payloads: Sequence[dict]) -> str:
                 f"| {_s(ga['per_generation_s'])} s/generation, best fitness "
                 f"{ga['best_fitness_first']:.4g} -> {ga['best_fitness_last']:.4g} |"
             )
-        if not hw or not ga:
-            why = "--quick" if pl.get("quick") else "run stopped before this part"
-            missing = ", ".join(n for n, v in (("(c)", ga), ("(b)", hw)) if not v)
-            L.append(f"| {missing} | - | - | - | - | - | not run ({why}) |")
+        chosen = set(pl.get("parts") or ("profile", "hardware", "genetic"))
+        for why, names in _not_run(pl, chosen, {"profile": pr, "hardware": hw, "genetic": ga}).items():
+            L.append(f"| {', '.join(names)} | - | - | - | - | - | not run ({why}) |")
         ex = (ga or {}).get("extrapolated_to_target")
         if ex:
             L += [
                 "",
                 f"(c) **extrapolated** to P={ex['population']} x G={ex['generations']}: {_s(ex['run_s'])} s ({ex['basis']}).",
             ]
-        if ref is None:
+        if ref is None and not pr:
+            L.append("")
+        elif ref is None:
             L += ["", "(d) not run here: CasADi is not installed on this machine (the reference is a CPU solver).", ""]
         else:
             L += [

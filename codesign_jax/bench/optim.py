@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..compile_cache import cache_entries
+from ..errors import CodesignError
 from ..tasks.paper_hardware import HEIGHTS as HARDWARE_HEIGHTS
 from ..tasks.paper_hardware import SUBJECT  # the paper's human (182 cm, 72.7 kg)
 from . import _common
@@ -304,6 +305,26 @@ def extrapolate_ga(rec: dict, population: int, generations: int) -> dict:
 
 # ---- entry point -------------------------------------------------------------------------
 
+#: The parts :func:`main` can run (``CODESIGN_BENCH_PARTS``); the reference (d) runs with the profile.
+PARTS = ("profile", "hardware", "genetic")
+
+
+def parts() -> set[str]:
+    """The parts named in ``$CODESIGN_BENCH_PARTS`` (comma-separated, e.g. "hardware"), else all.
+
+    A shorter run on a time limit, or a second run of one part (e.g. (b) again with a filled
+    compile cache)."""
+    text = os.environ.get("CODESIGN_BENCH_PARTS", "").strip()
+    if not text:
+        return set(PARTS)
+    named = {p.strip() for p in text.split(",") if p.strip()}
+    unknown = sorted(named - set(PARTS))
+    if unknown or not named:
+        raise CodesignError(
+            f"CODESIGN_BENCH_PARTS: unknown part(s) {unknown or [text]}; choose from {', '.join(PARTS)}"
+        )
+    return named
+
 
 def main(args) -> dict:
     """Entry point of ``codesign bench optim``: (a), (d), (b), (c), the JSON rewritten after each part."""
@@ -326,6 +347,9 @@ def main(args) -> dict:
         # with a filled cache compile_s measures a repeated run, not a cold one.
         "compile_cache_entries": cache_entries(),
         "humans_source": source,
+        "profile": None,
+        "reference": None,
+        "comparison": {},
         "profile_restarts_only": None,
         "comparison_restarts_only": {},
         "hardware": None,
@@ -348,6 +372,11 @@ def main(args) -> dict:
         write_readme_section(Path(args.out) / "README.md", markdown(payloads))
         return json.loads(path.read_text())
 
+    run_parts = parts()
+    payload["parts"] = sorted(run_parts)
+    if "profile" not in run_parts:
+        print("(a), (d) skipped: CODESIGN_BENCH_PARTS has no 'profile'", flush=True)
+        return _hardware_and_genetic(args, payload, save, humans, names, subject, kind, run_parts)
     print(f"humans: {source}; (a) ergonomics profile {len(names)} x {len(heights)}", flush=True)
     profile, prof = bench_profile(humans, names, heights)
     payload["profile"] = profile
@@ -391,10 +420,20 @@ def main(args) -> dict:
         print("(b), (c) skipped with --quick", flush=True)
         return out
 
-    print("(b) hardware problem", flush=True)
-    payload["hardware"] = bench_hardware(subject, HARDWARE_HEIGHTS)
-    print(f"  {payload['hardware']['total_s']:.1f} s (compile {payload['hardware']['compile_s']:.1f} s)", flush=True)
-    save()
+    return _hardware_and_genetic(args, payload, save, humans, names, subject, kind, run_parts)
+
+
+def _hardware_and_genetic(args, payload, save, humans, names, subject, kind, run_parts) -> dict:
+    """Parts (b) and (c) of :func:`main`, each when ``run_parts`` names it; the JSON is saved after each."""
+    out = None
+    if "hardware" in run_parts:
+        print("(b) hardware problem", flush=True)
+        payload["hardware"] = bench_hardware(subject, HARDWARE_HEIGHTS)
+        hw = payload["hardware"]
+        print(f"  {hw['total_s']:.1f} s (compile {hw['compile_s']:.1f} s)", flush=True)
+        out = save()
+    if "genetic" not in run_parts:
+        return out if out is not None else save()
 
     ga_p, ga_g = (GA_TARGET["population"], GA_TARGET["generations"]) if kind == "gpu" else (2, 1)
     if getattr(args, "max_batch", None):
