@@ -46,7 +46,8 @@ def _variant(pl: dict):
     return None, None, {}, None
 
 
-_PART_LABELS = {"profile": "(a)", "hardware": "(b)", "genetic": "(c)"}
+#: The benchmark's parts (``CODESIGN_BENCH_PARTS`` names) and their labels in the report.
+PART_LABELS = {"profile": "(a)", "hardware": "(b)", "genetic": "(c)"}
 
 
 def _not_run(pl: dict, chosen: set, records: dict) -> dict[str, list[str]]:
@@ -61,7 +62,7 @@ def _not_run(pl: dict, chosen: set, records: dict) -> dict[str, list[str]]:
             why = "--quick"
         else:
             why = "run stopped before this part"
-        out.setdefault(why, []).append(_PART_LABELS[part])
+        out.setdefault(why, []).append(PART_LABELS[part])
     return out
 
 
@@ -122,7 +123,7 @@ def markdown(payloads: Sequence[dict]) -> str:
                 f"| {_s(ga['per_generation_s'])} s/generation, best fitness "
                 f"{ga['best_fitness_first']:.4g} -> {ga['best_fitness_last']:.4g} |"
             )
-        chosen = set(pl.get("parts") or ("profile", "hardware", "genetic"))
+        chosen = set(pl.get("parts") or PART_LABELS)
         for why, names in _not_run(pl, chosen, {"profile": pr, "hardware": hw, "genetic": ga}).items():
             L.append(f"| {', '.join(names)} | - | - | - | - | - | not run ({why}) |")
         ex = (ga or {}).get("extrapolated_to_target")

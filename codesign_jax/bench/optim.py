@@ -40,7 +40,7 @@ from ..tasks.paper_hardware import HEIGHTS as HARDWARE_HEIGHTS
 from ..tasks.paper_hardware import SUBJECT  # the paper's human (182 cm, 72.7 kg)
 from . import _common
 from ._optim_reference import bench_reference, compare, jax_on_reference
-from ._optim_report import MARK_END, MARK_START, write_readme_section  # noqa: F401
+from ._optim_report import MARK_END, MARK_START, PART_LABELS, write_readme_section  # noqa: F401
 
 REFERENCE_HEIGHTS, QUICK_REFERENCE_HEIGHTS = (0.6, 0.8, 1.0, 1.2, 1.4), (0.8, 1.2)
 # (a) runs the profile's default pipeline (codesign_jax.tasks.ergonomics); beside it, for
@@ -306,7 +306,7 @@ def extrapolate_ga(rec: dict, population: int, generations: int) -> dict:
 # ---- entry point -------------------------------------------------------------------------
 
 #: The parts :func:`main` can run (``CODESIGN_BENCH_PARTS``); the reference (d) runs with the profile.
-PARTS = ("profile", "hardware", "genetic")
+PARTS = tuple(PART_LABELS)
 
 
 def parts() -> set[str]:
@@ -328,10 +328,10 @@ def parts() -> set[str]:
 
 def main(args) -> dict:
     """Entry point of ``codesign bench optim``: (a), (d), (b), (c), the JSON rewritten after each part."""
-    from ..robots.human import REFERENCE_SUBJECTS
     from ..tasks.ergonomics import DEFAULT_HEIGHTS
     from ._optim_report import markdown
 
+    run_parts = parts()  # before any work: a bad name fails at once
     jax.config.update("jax_enable_x64", True)  # the posture solver's tolerances are float64 ones
     quick = bool(getattr(args, "quick", False))
     kind = "cpu" if jax.devices()[0].platform == "cpu" else "gpu"
@@ -342,6 +342,7 @@ def main(args) -> dict:
     heights = ref_heights if quick else DEFAULT_HEIGHTS
     payload: dict = {
         "quick": quick,
+        "parts": sorted(run_parts),
         # Files in the persistent compile cache at the start (``codesign --compile-cache DIR
         # bench optim``; None: off). Programs found there are loaded instead of compiled, so
         # with a filled cache compile_s measures a repeated run, not a cold one.
@@ -372,12 +373,48 @@ def main(args) -> dict:
         write_readme_section(Path(args.out) / "README.md", markdown(payloads))
         return json.loads(path.read_text())
 
-    run_parts = parts()
-    payload["parts"] = sorted(run_parts)
-    if "profile" not in run_parts:
+    out = None  # the payload as last saved
+    if "profile" in run_parts:
+        print(f"humans: {source}; (a) ergonomics profile {len(names)} x {len(heights)}", flush=True)
+        profile_and_reference(payload, humans, names, heights, ref_heights, subject, quick)
+        out = save()
+    else:
         print("(a), (d) skipped: CODESIGN_BENCH_PARTS has no 'profile'", flush=True)
-        return _hardware_and_genetic(args, payload, save, humans, names, subject, kind, run_parts)
-    print(f"humans: {source}; (a) ergonomics profile {len(names)} x {len(heights)}", flush=True)
+    if quick:
+        # Each of (b) and (c) compiles the coupled robot + human posture solver: minutes on a 2-core CPU.
+        print("(b), (c) skipped with --quick", flush=True)
+        return out or save()
+
+    if "hardware" in run_parts:
+        print("(b) hardware problem", flush=True)
+        payload["hardware"] = hw = bench_hardware(subject, HARDWARE_HEIGHTS)
+        print(f"  {hw['total_s']:.1f} s (compile {hw['compile_s']:.1f} s)", flush=True)
+        out = save()
+
+    if "genetic" in run_parts:
+        ga_p, ga_g = (GA_TARGET["population"], GA_TARGET["generations"]) if kind == "gpu" else (2, 1)
+        if getattr(args, "max_batch", None):
+            ga_p = min(ga_p, int(args.max_batch))
+        print(f"(c) genetic search P={ga_p} x G={ga_g} x {len(names)} humans x 4 heights", flush=True)
+        # CODESIGN_BENCH_GA_BUDGET_S: a shorter run on a time limit
+        budget = float(os.environ.get("CODESIGN_BENCH_GA_BUDGET_S", GA_BUDGET_S[kind]))
+        genetic = bench_genetic(humans, ga_p, ga_g, budget, chunk=256, warm_passes=2 if kind == "gpu" else 1)
+        done = (genetic["population"], genetic["generations_run"]) == tuple(GA_TARGET.values())
+        genetic["extrapolated_to_target"] = None if done else extrapolate_ga(genetic, **GA_TARGET)
+        payload["genetic"] = genetic
+        print(
+            f"  {genetic['per_generation_s']:.2f} s per generation (compile {genetic['compile_s']:.1f} s)", flush=True
+        )
+        out = save()
+    print(f"updated {Path(args.out) / 'README.md'} ({payload['wall_s']:.0f} s)")
+    return out or save()
+
+
+def profile_and_reference(payload: dict, humans, names, heights, ref_heights, subject, quick: bool) -> None:
+    """Parts (a) and (d) into ``payload``: the profile (and, unless ``quick``, the restarts-only
+    variant), then the CasADi + IPOPT reference beside the JAX solutions where CasADi is installed."""
+    from ..robots.human import REFERENCE_SUBJECTS
+
     profile, prof = bench_profile(humans, names, heights)
     payload["profile"] = profile
     print(
@@ -395,59 +432,18 @@ def main(args) -> dict:
     if importlib.util.find_spec("casadi") is None:
         # The reference is a CPU solver; an accelerator machine without CasADi times the JAX side only.
         print("(d) CasADi not installed: the IPOPT reference is skipped", flush=True)
-        payload["reference"], payload["comparison"] = None, {}
-    else:
-        print(f"(d) CasADi + IPOPT reference, subject {SUBJECT:02d}, heights {list(ref_heights)}", flush=True)
-        variants = {"paper": ("quaternion", "limited-memory"), "exact_hessian": ("quaternion", "exact")}
-        reference = bench_reference(subject, ref_heights, 20.0 if quick else 60.0, variants)
-        jax_rows = jax_on_reference(
-            prof, ref_heights, list(REFERENCE_SUBJECTS).index(SUBJECT), profile["per_problem_run_s"]
-        )
-        payload["reference"] = {"subject": SUBJECT, "heights": list(ref_heights), "ipopt": reference, "jax": jax_rows}
-        payload["comparison"] = compare(jax_rows, reference)
-        if prof_r is not None:
-            rows_r = jax_on_reference(
-                prof_r,
-                ref_heights,
-                list(REFERENCE_SUBJECTS).index(SUBJECT),
-                payload["profile_restarts_only"]["per_problem_run_s"],
-            )
-            payload["reference"]["jax_restarts_only"] = rows_r
-            payload["comparison_restarts_only"] = compare(rows_r, reference)
-    out = save()
-    if quick:
-        # Each of (b) and (c) compiles the coupled robot + human posture solver: minutes on a 2-core CPU.
-        print("(b), (c) skipped with --quick", flush=True)
-        return out
-
-    return _hardware_and_genetic(args, payload, save, humans, names, subject, kind, run_parts)
-
-
-def _hardware_and_genetic(args, payload, save, humans, names, subject, kind, run_parts) -> dict:
-    """Parts (b) and (c) of :func:`main`, each when ``run_parts`` names it; the JSON is saved after each."""
-    out = None
-    if "hardware" in run_parts:
-        print("(b) hardware problem", flush=True)
-        payload["hardware"] = bench_hardware(subject, HARDWARE_HEIGHTS)
-        hw = payload["hardware"]
-        print(f"  {hw['total_s']:.1f} s (compile {hw['compile_s']:.1f} s)", flush=True)
-        out = save()
-    if "genetic" not in run_parts:
-        return out if out is not None else save()
-
-    ga_p, ga_g = (GA_TARGET["population"], GA_TARGET["generations"]) if kind == "gpu" else (2, 1)
-    if getattr(args, "max_batch", None):
-        ga_p = min(ga_p, int(args.max_batch))
-    print(f"(c) genetic search P={ga_p} x G={ga_g} x {len(names)} humans x 4 heights", flush=True)
-    budget = float(os.environ.get("CODESIGN_BENCH_GA_BUDGET_S", GA_BUDGET_S[kind]))  # a shorter run on a time limit
-    genetic = bench_genetic(humans, ga_p, ga_g, budget, chunk=256, warm_passes=2 if kind == "gpu" else 1)
-    done = (genetic["population"], genetic["generations_run"]) == tuple(GA_TARGET.values())
-    genetic["extrapolated_to_target"] = None if done else extrapolate_ga(genetic, **GA_TARGET)
-    payload["genetic"] = genetic
-    print(f"  {genetic['per_generation_s']:.2f} s per generation (compile {genetic['compile_s']:.1f} s)", flush=True)
-    out = save()
-    print(f"updated {Path(args.out) / 'README.md'} ({payload['wall_s']:.0f} s)")
-    return out
+        return
+    print(f"(d) CasADi + IPOPT reference, subject {SUBJECT:02d}, heights {list(ref_heights)}", flush=True)
+    variants = {"paper": ("quaternion", "limited-memory"), "exact_hessian": ("quaternion", "exact")}
+    reference = bench_reference(subject, ref_heights, 20.0 if quick else 60.0, variants)
+    index = list(REFERENCE_SUBJECTS).index(SUBJECT)
+    jax_rows = jax_on_reference(prof, ref_heights, index, profile["per_problem_run_s"])
+    payload["reference"] = {"subject": SUBJECT, "heights": list(ref_heights), "ipopt": reference, "jax": jax_rows}
+    payload["comparison"] = compare(jax_rows, reference)
+    if prof_r is not None:
+        rows_r = jax_on_reference(prof_r, ref_heights, index, payload["profile_restarts_only"]["per_problem_run_s"])
+        payload["reference"]["jax_restarts_only"] = rows_r
+        payload["comparison_restarts_only"] = compare(rows_r, reference)
 
 
 def targets(
