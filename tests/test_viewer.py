@@ -23,12 +23,12 @@ from codesign_jax.viewer.postures import (
     HUMAN,
     ROBOT,
     NeutralPostures,
-    default_provider,
     humans_from_config,
     torque_vector,
 )
 from codesign_jax.viewer.results import front_ranks
 from codesign_jax.viewer.scene import colormap, convex_hull, link_torques
+from codesign_jax.viewer.solved import default_provider
 
 # Jitted core functions (the viewer computes the same quantities through its own combined jitted function).
 fk = jax.jit(forward_kinematics)

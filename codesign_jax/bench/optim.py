@@ -5,7 +5,7 @@ XLA compilation, summed from JAX's own compile events during the call):
 
 (a) the ergonomics profile (8 humans x 29 hand heights 0.4-1.8 m) with its default pipeline
     (restarts, continuation across heights, polish), and again from restarts alone;
-(b) the paper's hardware problem (:func:`~codesign_jax.tasks.hardware.optimize_hardware`,
+(b) the paper's hardware problem (:func:`~codesign_jax.problem.joint.optimize_hardware`,
     subject 04, load heights 0.8/1.0/1.2/1.5 m, the 5 kg box);
 (c) a genetic search, population P x G generations, fitness = the mean over
     8 humans of the 4-height lifting cost with warm-started posture solves;
@@ -36,8 +36,8 @@ import numpy as np
 
 from ..compile_cache import cache_entries
 from ..errors import CodesignError
-from ..tasks.paper_hardware import HEIGHTS as HARDWARE_HEIGHTS
-from ..tasks.paper_hardware import SUBJECT  # the paper's human (182 cm, 72.7 kg)
+from ..paper import HEIGHTS as HARDWARE_HEIGHTS
+from ..paper import SUBJECT  # the paper's human (182 cm, 72.7 kg)
 from . import _common
 from ._optim_reference import bench_reference, compare, jax_on_reference
 from ._optim_report import MARK_END, MARK_START, PART_LABELS, write_readme_section  # noqa: F401
@@ -161,25 +161,27 @@ def bench_profile(humans, names, heights, **pipeline) -> tuple[dict, object]:
 
 
 def bench_hardware(human, heights) -> dict:
+    from ..problem import aggregate, make_problem
+    from ..problem.joint import optimize_hardware
     from ..robots import stickbot, stickbot_design_space
-    from ..robots.box import box_load
-    from ..tasks.hardware import hardware_task, optimize_hardware
 
     space = stickbot_design_space(stickbot(dtype=np.float64))
-    load = box_load(dtype=np.float64)
-    task = hardware_task(space, human, load, heights)
+    problem = make_problem(space, [("human", human)], heights=heights)
     rec: dict = {}
     with _clock().measure(rec):
-        res = optimize_hardware(task, human, load)
-    ev = res.evaluation
+        res = optimize_hardware(problem)
+    s = res.scores
+    conv = np.asarray(s.converged)[0, :, 0, 0]
+    l5 = np.asarray(s.l5s1)[0, :, 0, 0]
+    cost = float(np.asarray(aggregate(s, problem.aggregation)["cost"])[0])
     rec.update(
         heights=list(heights),
-        design=dict(zip(space.names, np.round(ev.design, 4).tolist())),
-        cost=ev.cost,
-        converged=ev.converged.tolist(),
-        l5s1=[None if not np.isfinite(v) else float(v) for v in ev.l5s1],
-        robot_height_m=ev.robot_height,
-        robot_mass_kg=ev.robot_mass,
+        design=dict(zip(space.names, np.round(res.design, 4).tolist())),
+        cost=cost,
+        converged=conv.tolist(),
+        l5s1=[float(v) if c else None for v, c in zip(l5, conv)],
+        robot_height_m=float(s.robot_height[0]),
+        robot_mass_kg=float(s.robot_mass[0]),
         joint_converged=res.joint_converged,
         joint_violation=res.joint_violation,
     )

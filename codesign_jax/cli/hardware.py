@@ -13,7 +13,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "joint design + postures optimization, and score the original robot, the paper's design C and the "
         "optimized design: first with the paper's cost, then with the ergonomic requirement that the human's "
         "|L5-S1 torque| stays below the original robot's at every height it reaches. Writes "
-        "paper_problem.json and README.md (float64; minutes on a laptop CPU).",
+        "paper_problem.json and README.md (float64; minutes on a laptop CPU). With --render, only rewrites "
+        "README.md from the folder's paper_problem.json.",
     )
     p.add_argument(
         "--reference-dir",
@@ -26,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--restarts", type=int, default=4, help="posture restarts per height when scoring a design")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="results/hardware", help="output folder (default: results/hardware)")
+    p.add_argument("--render", action="store_true", help="no solve: re-render README.md from <out>/paper_problem.json")
     p.set_defaults(func=run, force_x64=True)
 
 
@@ -35,22 +37,32 @@ def run(args: argparse.Namespace) -> int:
 
     from rich.console import Console
 
-    from ..bench._common import device_name, reference_dir
-    from ..tasks.paper_hardware import compare_designs, markdown
+    from ..errors import ConfigError
+    from ..paper import compare_designs, markdown, screen_lines
 
     console = Console(stderr=True)
-    result = compare_designs(
-        reference_dir(args),
-        margin=args.margin,
-        restarts=args.restarts,
-        seed=args.seed,
-        log=lambda msg: console.log(msg, markup=False),
-    )
-    result["device"] = device_name()
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "paper_problem.json").write_text(json.dumps(result, indent=1) + "\n")
-    text = markdown(result, result["device"])
+    if args.render:
+        path = out / "paper_problem.json"
+        if not path.is_file():
+            raise ConfigError(f"--render: no {path} to render (run `codesign hardware --out {out}` first)")
+        result = json.loads(path.read_text())
+    else:
+        from ..bench._common import device_name, reference_dir
+
+        result = compare_designs(
+            reference_dir(args),
+            margin=args.margin,
+            restarts=args.restarts,
+            seed=args.seed,
+            log=lambda msg: console.log(msg, markup=False),
+        )
+        result["device"] = device_name()
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "paper_problem.json").write_text(json.dumps(result, indent=1) + "\n")
+    text = markdown(result)
     (out / "README.md").write_text(text)
     print(text)
+    for line in screen_lines(result):
+        console.print(line, markup=False)
     return 0

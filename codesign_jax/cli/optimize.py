@@ -53,12 +53,17 @@ def _num(v, fmt: str = ".4g", infeasible: str = "infeasible") -> str:
 
 
 def report(problem, out: dict) -> dict:
-    """JSON-ready summary of :func:`~codesign_jax.tasks.design_search.optimize_design`'s output."""
+    """JSON-ready summary of :func:`~codesign_jax.search.optimize_design`'s output.
+
+    Per-problem arrays are (heights, humans, load masses). ``checks`` compare the optimized
+    design with the original and design C on quantities the search did not constrain
+    (fitness, |L5-S1|); ``reasons`` says in one line per failed check why it failed.
+    """
     import math
 
     import numpy as np
 
-    from ..tasks.design_search import l5s1_per_height
+    from ..problem import aggregate
 
     def clean(x):
         x = np.asarray(x, float)
@@ -69,31 +74,46 @@ def report(problem, out: dict) -> dict:
         )
 
     cfg = problem.config
-    designs = {}
+    designs, aggs = {}, {}
     for label, s in out["scores"].items():
+        a = {k: np.asarray(v)[0] for k, v in aggregate(s, problem.aggregation).items()}
+        aggs[label] = a
         designs[label] = {
-            "multipliers": dict(zip(problem.space.names, np.asarray(s["design"], float).tolist())),
-            "fitness": clean(s["fitness"]),
-            "cost": clean(s["total_cost"]),
-            "feasible": bool(s["feasible"]),
-            "robot_height_m": float(s["robot_height"]),
-            "robot_mass_kg": float(s["robot_mass"]),
-            "z_com0_m": float(s["z_com0"]),
-            "l5s1_per_height": clean(l5s1_per_height(problem, s)),
-            "l5s1": np.where(s["converged"], s["l5s1"], np.nan).tolist(),
-            "converged": np.asarray(s["converged"]).tolist(),
-            "posture_cost": np.asarray(s["cost"]).tolist(),
-            "violation": np.asarray(s["violation"]).tolist(),
+            "multipliers": dict(zip(problem.space.names, np.asarray(s.design[0], float).tolist())),
+            "fitness": clean(a["fitness"]),
+            "cost": clean(a["cost"]),
+            "feasible": bool(a["feasible"]),
+            "robot_height_m": float(s.robot_height[0]),
+            "robot_mass_kg": float(s.robot_mass[0]),
+            "z_com0_m": float(s.z_com0[0]),
+            "l5s1_per_height": clean(a["l5s1_h"]),
+            "l5s1": np.where(s.converged[0], s.l5s1[0], np.nan).tolist(),
+            "converged": np.asarray(s.converged[0]).tolist(),
+            "posture_cost": np.asarray(s.cost[0]).tolist(),
+            "violation": np.asarray(s.violation[0]).tolist(),
         }
-    opt, orig = out["scores"]["optimized"], out["scores"]["original"]
-    lo, lopt = l5s1_per_height(problem, orig), l5s1_per_height(problem, opt)
+    opt, orig = aggs["optimized"], aggs["original"]
+    lo, lopt = orig["l5s1_h"], opt["l5s1_h"]
     reach = np.isfinite(lo)
+    reasons = []
+    cost_ok = bool(float(opt["fitness"]) <= float(orig["fitness"]))
+    if not cost_ok:
+        reasons.append(f"fitness: optimized {float(opt['fitness']):.6g} vs original {float(orig['fitness']):.6g}")
+    for k in np.flatnonzero(reach):
+        if not lopt[k] < lo[k]:
+            got = "infeasible" if not np.isfinite(lopt[k]) else f"{lopt[k]:.3g} N m"
+            reasons.append(f"{problem.heights[k]:g} m: |L5-S1| {got} vs original {lo[k]:.3g} N m")
     checks = {
-        "cost_not_above_original": bool(float(opt["fitness"]) <= float(orig["fitness"])),
+        "cost_not_above_original": cost_ok,
         "l5s1_below_original_where_reachable": bool(np.all(lopt[reach] < lo[reach])) if reach.any() else None,
     }
-    if "design_C" in out["scores"]:
-        checks["cost_not_above_design_C"] = bool(float(opt["fitness"]) <= float(out["scores"]["design_C"]["fitness"]))
+    if "design_C" in aggs:
+        c_ok = bool(float(opt["fitness"]) <= float(aggs["design_C"]["fitness"]))
+        checks["cost_not_above_design_C"] = c_ok
+        if not c_ok:
+            reasons.append(
+                f"fitness: optimized {float(opt['fitness']):.6g} vs design C {float(aggs['design_C']['fitness']):.6g}"
+            )
     return {
         "config": cfg.source,
         "name": cfg.run.name,
@@ -104,8 +124,10 @@ def report(problem, out: dict) -> dict:
         "load_masses_kg": list(cfg.task.load_masses),
         "aggregation_humans": cfg.task.aggregation_humans,
         "weights": dict(zip(("W1", "W2", "W3"), cfg.task.weights)),
+        "axes": ["heights", "humans", "load_masses"],
         "designs": designs,
         "checks": checks,
+        "reasons": reasons,
         "genetic": out.get("genetic"),
         "gradient": out.get("gradient"),
         "seconds": out["seconds"],
@@ -146,7 +168,8 @@ def run(args: argparse.Namespace) -> int:
 
     if config.run.precision == "float64":
         jax.config.update("jax_enable_x64", True)
-    from ..tasks.design_search import design_problem, optimize_design
+    from ..problem import build_problem
+    from ..search import optimize_design
 
     console = Console()
     t0 = time.perf_counter()
@@ -154,8 +177,8 @@ def run(args: argparse.Namespace) -> int:
     def log(msg: str) -> None:
         console.print(f"[dim]{time.perf_counter() - t0:7.1f} s[/dim]  {msg}")
 
-    problem = design_problem(config, reference_dir=args.reference_dir)
-    N, L, H = problem.shape
+    problem = build_problem(config, reference_dir=args.reference_dir)
+    H, N, L = problem.shape
     log(
         f"{config.run.name}: {len(problem.vary)} design parameters, {H} heights x {N} humans "
         f"({', '.join(problem.human_labels)}) x {L} load masses, method {args.method}"
@@ -187,6 +210,8 @@ def run(args: argparse.Namespace) -> int:
         t.add_row(*r)
     console.print(t)
     for k, v in rep["checks"].items():
-        console.print(f"{k.replace('_', ' ')}: {v}")
+        console.print(f"{k.replace('_', ' ')}: {v}", markup=False)
+    for r in rep["reasons"]:
+        console.print(f"  {r}", markup=False)
     console.print(f"total {rep['seconds']['total']:.1f} s; wrote {dest / 'optimize.json'} and {dest / 'optimize.csv'}")
     return 0

@@ -5,16 +5,12 @@ Cost over the load heights ``h_i`` (DESIGN.md §4)::
     sum_i [ W1 ||tau_R(h_i)||^2 + W2 ||tau_H(h_i)||^2 ] + W3 (1 / z_CoM0)^2
 
 with ``z_CoM0`` the robot CoM height above its soles at the zero joint
-configuration. Two ways to get a design:
-
-* :func:`optimize_hardware` — one joint constrained least-squares problem over
-  ``x = [pi, z_1, ..., z_H]`` (design and every height's posture). The gradient
-  w.r.t. the design flows directly through the joint problem (autodiff of the
-  statics and kinematics w.r.t. ``pi`` via :meth:`DesignSpace.apply`), so no
-  implicit differentiation is needed;
-* :func:`evaluate_design` — the postures solved height by height for a fixed
-  design (what a genetic search evaluates per candidate, and how a given
-  design such as the paper's design C is scored).
+configuration. :func:`solve_joint` solves one joint constrained least-squares
+problem over ``x = [pi, z_1, ..., z_H]`` (design and every height's posture). The
+gradient w.r.t. the design flows directly through the joint problem (autodiff of the
+statics and kinematics w.r.t. ``pi`` via :meth:`DesignSpace.apply`), so no implicit
+differentiation is needed. Fixed designs are scored, and the joint solve is seeded and
+re-scored, by :mod:`codesign_jax.problem`.
 
 An ergonomic requirement can join the formulation: ``l5s1_limits`` bounds the
 human's |L5-S1 torque| at each height (e.g. "no worse than today's robot"),
@@ -24,9 +20,6 @@ as the lifting task's exact penalty (:mod:`codesign_jax.tasks.lifting`).
 from __future__ import annotations
 
 import dataclasses
-import functools
-import time
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -195,36 +188,6 @@ def hardware_task(
     return HardwareTask(space, posture, heights, limits)
 
 
-class DesignEvaluation(NamedTuple):
-    """A fixed design scored under the lifting formulation (numpy, one entry per height).
-
-    Attributes:
-        design: (n,) design vector.
-        cost: total cost (inf when a height is infeasible).
-        height_cost: (H,) ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` per height.
-        converged: (H,) posture found with the constraints met.
-        violation: (H,) constraint violation.
-        l5s1: (H,) human L5-S1 torque (N m), NaN where infeasible.
-        robot_torque_norm, human_torque_norm: (H,) N m.
-        z_com0: robot CoM height at zero configuration (m).
-        robot_height: standing height (m); robot_mass: kg.
-        postures: (H, n_z) solved postures.
-    """
-
-    design: np.ndarray
-    cost: float
-    height_cost: np.ndarray
-    converged: np.ndarray
-    violation: np.ndarray
-    l5s1: np.ndarray
-    robot_torque_norm: np.ndarray
-    human_torque_norm: np.ndarray
-    z_com0: float
-    robot_height: float
-    robot_mass: float
-    postures: np.ndarray
-
-
 def _solve_heights(task: HardwareTask, pi, human, load, keys, restarts, settings, starts=None):
     """Every height's posture from ``restarts`` starts: (PostureSolution (H,), metrics (H,))."""
     hs, limits = task.height_inputs(pi.dtype)
@@ -258,133 +221,33 @@ def design_fitness(
     return jnp.sum(sol.cost + penalty) + com, sol, metrics
 
 
-#: One compiled program per (task, restarts, settings) serves every design and every start
-#: set: scoring several designs, and optimize_hardware's seeding and re-scoring, compile once.
-_fitness = jax.jit(design_fitness, static_argnames=("task", "restarts", "settings", "infeasible_penalty"))
-
-
-def evaluate_design(
-    task: HardwareTask, pi, human: Model, load: Model, *, restarts=4, settings=SolverSettings(), seed=0
-) -> DesignEvaluation:
-    """Score a fixed design: postures solved per height, cost, L5-S1, feasibility."""
-    pi = jnp.asarray(task.space.validate(pi, check_bounds=False), human.params.mass.dtype)
-    starts = jax.jit(task.nominal_postures)(pi, human, load)
-    _, sol, metrics = _fitness(
-        task, pi, human, load, jax.random.PRNGKey(seed), restarts=restarts, settings=settings, starts=starts
-    )
-    return _evaluation(task, pi, sol, metrics)
-
-
-@functools.partial(jax.jit, static_argnums=0)
-def _design_summary(task: HardwareTask, pi: jax.Array):
-    """(z_CoM0 (m), standing height (m), mass (kg)) of design ``pi``: one compiled program
-    instead of some two hundred eagerly dispatched (and compiled) small operations."""
-    robot = task.robot(pi)
-    return com_height_zero(robot), standing_height(robot), jnp.sum(robot.params.mass)
-
-
-def _evaluation(task, pi, sol, metrics) -> DesignEvaluation:
-    conv = np.asarray(sol.converged)
-    w = task.posture.weights
-    zc, height, mass = (float(v) for v in _design_summary(task, pi))
-    hc = np.asarray(sol.cost)
-    total = float(np.sum(hc) + w.com / zc**2) if conv.all() else float("inf")
-    return DesignEvaluation(
-        design=np.asarray(pi),
-        cost=total,
-        height_cost=hc,
-        converged=conv,
-        violation=np.asarray(sol.violation),
-        l5s1=np.where(conv, np.asarray(metrics["l5s1_torque"]), np.nan),
-        robot_torque_norm=np.asarray(metrics["robot_torque_norm"]),
-        human_torque_norm=np.asarray(metrics["human_torque_norm"]),
-        z_com0=zc,
-        robot_height=height,
-        robot_mass=mass,
-        postures=np.asarray(sol.z),
-    )
-
-
-class HardwareResult(NamedTuple):
-    """Outcome of :func:`optimize_hardware`."""
-
-    evaluation: DesignEvaluation
-    joint_converged: bool
-    joint_violation: float
-    seconds: float
-
-
-def optimize_hardware(
-    task: HardwareTask,
-    human: Model,
-    load: Model,
-    *,
-    initial_design=None,
-    restarts: int = 4,
-    posture_settings: SolverSettings = SolverSettings(),
-    joint_settings: SolverSettings = SolverSettings(outer_iterations=15, inner_iterations=20),
-    seed: int = 0,
-) -> HardwareResult:
-    """Joint optimization of the design and the postures at every height.
-
-    Postures are first solved height by height at ``initial_design`` (default:
-    the space's default, the original robot); where a height is out of reach the
-    best-effort posture still seeds the joint problem, whose design variables
-    can then grow the robot until it reaches. The final design is re-scored
-    with :func:`evaluate_design`'s per-height solve (``restarts`` around the joint
-    solution, the first start being that solution itself), so the reported numbers
-    use the same formulation as any other design.
-    """
-    t0 = time.perf_counter()
-    space = task.space
-    pi0 = jnp.asarray(
-        space.default if initial_design is None else space.validate(initial_design), human.params.mass.dtype
-    )
-    key = jax.random.PRNGKey(seed)
-    k1, k2, k3 = jax.random.split(key, 3)
-
-    # One compiled per-height solve serves the seeding (from the nominal postures) and the
-    # re-scoring (from the joint solution), and evaluate_design's scoring of other designs.
-    def fit(p, k, s):
-        return _fitness(task, p, human, load, k, restarts=restarts, settings=posture_settings, starts=s)
-
-    _, sol0, _ = fit(pi0, k1, jax.jit(task.nominal_postures)(pi0, human, load))
-    x0 = jnp.concatenate([pi0, sol0.z.reshape(-1)])
+def _joint(task: HardwareTask, x0: jax.Array, human: Model, load: Model, settings: SolverSettings):
     lo, hi = task.bounds()
-
-    @jax.jit
-    def joint(x):
-        res = solve(
-            task.residual_and_constraint,
-            None,
-            x,
-            lo,
-            hi,
-            (human, load),
-            joint_settings,
-            jacobian=task.residual_jacobian,
-        )
-        return res, task.split(res.x)
-
-    res, (pi, zs) = joint(x0)
-    _, sol, metrics = fit(pi, k3, zs)
-    return HardwareResult(
-        evaluation=_evaluation(task, pi, sol, metrics),
-        joint_converged=bool(res.converged),
-        joint_violation=float(res.violation),
-        seconds=time.perf_counter() - t0,
+    res = solve(
+        task.residual_and_constraint, None, x0, lo, hi, (human, load), settings, jacobian=task.residual_jacobian
     )
+    return res, task.split(res.x)
+
+
+#: Module level, the task and settings static: solving the same task again never recompiles.
+_joint_jit = jax.jit(_joint, static_argnames=("task", "settings"))
+
+
+def solve_joint(task: HardwareTask, x0, human: Model, load: Model, settings: SolverSettings = SolverSettings()):
+    """The joint design + postures problem from ``x0 = [pi, z_1, ..., z_H]``: one constrained
+    least-squares solve (compiled once per task and settings).
+
+    Returns (SolveResult, (pi (n,), postures (H, n_z))).
+    """
+    return _joint_jit(task, jnp.asarray(x0), human, load, settings)
 
 
 __all__ = [
-    "DesignEvaluation",
-    "HardwareResult",
     "HardwareTask",
     "best_of",
     "com_height_zero",
     "design_fitness",
-    "evaluate_design",
     "hardware_task",
-    "optimize_hardware",
+    "solve_joint",
     "standing_height",
 ]

@@ -23,9 +23,10 @@ from ..design import DesignSpace
 from ..errors import CodesignError
 from ..model import Model
 from .playback import Rollout, find_rollouts, load_rollout
-from .postures import HUMAN, ROBOT, HumanChoice, Provider, default_provider, humans_from_config, torque_vector
+from .postures import HUMAN, ROBOT, HumanChoice, Provider, humans_from_config, torque_vector
 from .results import Results, ResultsError, safe_path
 from .scene import GREY, AgentMarkers, ModelNodes, colormap, kinematics, link_torques
+from .solved import default_provider
 
 LOOPBACK = ("localhost",)
 AGENT_COLORS = {"robot": (225, 225, 230), "human": (235, 200, 170), "box": (170, 120, 70)}
@@ -88,7 +89,7 @@ class ViewerApp:
         self.provider, self.provider_name = (
             (provider, getattr(provider, "__name__", type(provider).__name__))
             if provider
-            else default_provider(self.design_space, self.humans)
+            else default_provider(self.design_space, self.humans, self.results.heights)
         )
         if hasattr(self.provider, "on_ready"):  # a background provider: redraw when a solve ends
             self.provider.on_ready = self.refresh

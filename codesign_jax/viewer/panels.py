@@ -5,15 +5,16 @@ from __future__ import annotations
 import math
 import threading
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from ..errors import CodesignError
 from .scene import legend_html
 
-if TYPE_CHECKING:
-    from .app import ViewerApp
+# The panels drive a ViewerApp (codesign_jax.viewer.app), which imports this module: typed as
+# Any here so that the two modules do not import each other.
+ViewerApp = Any
 
 MAX_FILTERS = 8  # objective sliders shown (the first objectives of the table)
 NO_MATCH = "(no candidate matches the filters)"

@@ -192,20 +192,3 @@ def torque_vector(model: Model, value: Any) -> np.ndarray | None:
         return out
     arr = np.asarray(value, dtype=float).reshape(-1)
     return arr if arr.shape == (topo.num_dofs,) else None
-
-
-def default_provider(design_space: DesignSpace, humans: Sequence[HumanChoice]) -> tuple[Provider, str]:
-    """The default posture provider and its name.
-
-    The lifting posture solver (:class:`~codesign_jax.viewer.solved.SolvedPostures`)
-    run in the background, showing :class:`NeutralPostures` until each solve ends;
-    only the neutral postures when :mod:`codesign_jax.tasks.lifting` is not installed.
-    """
-    fallback = NeutralPostures(design_space, humans)
-    try:
-        import codesign_jax.tasks.lifting  # noqa: F401
-    except ImportError:
-        return fallback, "neutral postures (not solved)"
-    from .solved import Background, SolvedPostures
-
-    return Background(SolvedPostures(design_space, humans), fallback), "lifting posture solver"

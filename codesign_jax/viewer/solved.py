@@ -1,4 +1,4 @@
-"""Posture provider backed by the lifting posture solver (:func:`codesign_jax.tasks.lifting.solve_postures`)."""
+"""Posture provider backed by the lifting posture solver, through :func:`codesign_jax.problem.score`."""
 
 from __future__ import annotations
 
@@ -19,51 +19,86 @@ CACHE_SIZE = 64  # solved scenes kept, so toggling display options never re-solv
 class SolvedPostures(NeutralPostures):
     """Solved lifting postures of robot and human holding the load at the chosen height.
 
-    The first solve of a topology compiles the solver (minutes on a 2-core CPU);
-    later candidates, heights and humans reuse it. Torques and foot wrenches are
-    the coupled statics of the solved scene (robot, human and load together).
+    Designs are scored by :func:`codesign_jax.problem.score` from the problem's warm starts
+    (the path of sweep rows), so a candidate shows the postures and numbers its row has when
+    the solver settings match. One problem holds every human and the given heights; its
+    first solve compiles the solver (minutes on a 2-core CPU), later candidates, heights
+    and humans reuse it (a height not in ``heights`` gets a problem of its own). Torques and
+    foot wrenches are the coupled statics of the solved scene (robot, human and load together).
 
     Args:
         design_space: the design space of the candidates.
         humans: the human selector's entries.
+        heights: load heights (m) of the problem (the results' heights).
         restarts: solver restarts per problem (the best converged one is kept).
         seed: random seed of the restarts.
+        settings: posture solver settings.
     """
 
     solved = True
 
     def __init__(
-        self, design_space: DesignSpace, humans: Sequence[HumanChoice], restarts: int = 4, seed: int = 0
+        self,
+        design_space: DesignSpace,
+        humans: Sequence[HumanChoice],
+        heights: Sequence[float] = (),
+        restarts: int = 4,
+        seed: int = 0,
+        settings=None,
     ) -> None:
         super().__init__(design_space, humans)
+        self.heights = tuple(float(h) for h in heights)
         self.restarts, self.seed = int(restarts), int(seed)
-        self._tasks: dict[Any, Any] = {}
+        self.settings = settings
+        self._problems: dict[tuple, Any] = {}
         self._cache: OrderedDict[tuple, dict[str, Any]] = OrderedDict()
 
-    def _task(self, robot, human):
-        from ..tasks.lifting import lifting_task
+    def _problem(self, height: float):
+        from ..optim.least_squares import SolverSettings
+        from ..problem import make_problem
 
-        key = (robot.topology, human.topology)
-        if key not in self._tasks:  # tasks hash by identity: one per topology pair keeps one compiled solver
-            task = lifting_task(robot, human, self.box)
-            # Configurations and coupled statics of a solution, jitted once per task (eager is far slower).
-            post = jax.jit(lambda z, data: (task.configurations(z, data.height), task.statics(z, data)))
-            self._tasks[key] = (task, post)
-        return self._tasks[key]
+        heights = self.heights if height in self.heights else (height,)
+        if heights not in self._problems:
+            humans = [(c.label, self.human_model(i)) for i, c in enumerate(self.humans)]
+            problem = make_problem(
+                self.design_space,
+                humans,
+                heights=heights,
+                load_masses=(float(np.sum(np.asarray(self.box.params.mass))),),
+                settings=self.settings or SolverSettings(),
+                restarts=self.restarts,
+                seed=self.seed,
+            )
+            posture = problem.task.posture
+            # Configurations and coupled statics of a solution, jitted once per problem (eager is far slower).
+            post = jax.jit(lambda z, data: (posture.configurations(z, data.height), posture.statics(z, data)))
+            self._problems[heights] = (problem, post)
+        return self._problems[heights]
+
+    def scores(self, design: np.ndarray, height: float):
+        """(problem, :class:`~codesign_jax.problem.Scores` of one row) of ``design`` at the problem
+        holding ``height``."""
+        from ..problem import score_designs
+
+        problem, _ = self._problem(float(height))
+        return problem, score_designs(problem, {"design": (np.asarray(design, float), [])})["design"]
 
     def __call__(self, design: np.ndarray, height: float, human_index: int) -> dict[str, Any]:
-        from ..tasks.lifting import PostureData, solve_postures_jit
+        from ..tasks.lifting import PostureData
 
         key = (tuple(np.asarray(design, float).round(12)), float(height), int(human_index))
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key]
+        problem, post = self._problem(float(height))
+        _, s = self.scores(design, height)
+        i, n = problem.heights.index(float(height)), int(human_index)
+        pick = lambda v: np.asarray(v)[0, i, n, 0]  # noqa: E731
         robot, human = self.robot_model(design), self.human_model(human_index)
-        task, post = self._task(robot, human)
         dtype = robot.params.mass.dtype
-        data = PostureData(robot, human, self.box, jnp.asarray(height, dtype))
-        sol = solve_postures_jit(task, data, jax.random.PRNGKey(self.seed), restarts=self.restarts)
-        qs, res = post(sol.z, data)
+        load = jax.tree_util.tree_map(lambda x: x[0], problem.loads)
+        data = PostureData(robot, human, load, jnp.asarray(height, dtype))
+        qs, res = post(jnp.asarray(pick(s.z), dtype), data)
         out: dict[str, Any] = {
             "robot": np.asarray(qs["robot"]),
             "human": np.asarray(qs["human"]),
@@ -78,17 +113,30 @@ class SolvedPostures(NeutralPostures):
             }
             for spec in (ROBOT, HUMAN)
         }
-        converged = bool(sol.converged)
+        names = ("cost", "converged", "violation", "l5s1", "robot_torque_norm", "human_torque_norm")
+        out["scores"] = {k: pick(getattr(s, k)).item() for k in names}
+        converged = bool(pick(s.converged))
+        cost, violation = float(pick(s.cost)), float(pick(s.violation))
         out["solved"] = converged
         out["label"] = (
-            f"solved (cost {float(sol.cost):.4g}, constraint violation {float(sol.violation):.2g}, static residual {float(res.residual):.2g})"
+            f"solved (cost {cost:.4g}, constraint violation {violation:.2g}, static residual {float(res.residual):.2g})"
             if converged
-            else f"NOT converged: constraint violation {float(sol.violation):.3g} (best of {self.restarts} restarts)"
+            else f"NOT converged: constraint violation {violation:.3g} (best of {self.restarts} restarts)"
         )
         self._cache[key] = out
         if len(self._cache) > CACHE_SIZE:
             self._cache.popitem(last=False)
         return out
+
+
+def default_provider(
+    design_space: DesignSpace, humans: Sequence[HumanChoice], heights: Sequence[float] = ()
+) -> tuple[Any, str]:
+    """The default posture provider and its name: the lifting posture solver
+    (:class:`SolvedPostures`) run in the background, showing :class:`NeutralPostures`
+    until each solve ends."""
+    fallback = NeutralPostures(design_space, humans)
+    return Background(SolvedPostures(design_space, humans, heights), fallback), "lifting posture solver"
 
 
 class Background:

@@ -1,0 +1,77 @@
+"""The evaluator type of the sweep engine and the registry of task kinds -> evaluator factories."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+
+import jax
+
+from ..config import SweepConfig
+from ..errors import ConfigError
+
+
+@dataclasses.dataclass(frozen=True)
+class Evaluator:
+    """A batched evaluation of design candidates.
+
+    Attributes:
+        design_names: names of the design vector's entries (the columns of its input).
+        metric_names: names of the metrics ``fn`` returns.
+        fn: jittable ``fn(designs (B, n)) -> {name: (B, *extra)}``; float, int or bool arrays.
+            It must be row-wise (row ``b`` of each output depends only on row ``b`` of
+            the input), so chunks, padding and sharding cannot change a row.
+        labels: per metric with extra axes, one tuple of labels per extra axis
+            (e.g. ``(("h0.8", "h1.0"), ("s04",))``); columns become ``name__h0.8__s04``.
+            Missing labels are the axis indices.
+        dtype: float dtype of the designs fed to ``fn`` (``"float32"`` or ``"float64"``).
+        description: one line for metadata and summaries.
+        host_batch: largest compiled batch per CPU device (None: the chunk size). Heavy
+            evaluators set it: on the CPU their throughput is flat beyond a few hundred
+            rows, while compile time and memory keep growing with the batch.
+        device_batch: the same bound per accelerator (None: the chunk size). The runner
+            also shrinks a batch that does not fit the device's memory, but only after
+            compiling it once: a known bound saves that compile.
+        shard_cpu_devices: False keeps the sweep on the first device when the devices are
+            CPU devices split by ``--xla_force_host_platform_device_count`` (one CPU device
+            already uses every core). Evaluators that call LAPACK through XLA set it:
+            sharded over forced CPU devices such programs hung in their first run
+            (jax 0.10.2; docs/sweeps.md).
+    """
+
+    design_names: tuple[str, ...]
+    metric_names: tuple[str, ...]
+    fn: Callable[[jax.Array], Mapping[str, jax.Array]]
+    labels: Mapping[str, tuple[tuple[str, ...], ...]] = dataclasses.field(default_factory=dict)
+    dtype: str = "float32"
+    description: str = ""
+    host_batch: int | None = None
+    device_batch: int | None = None
+    shard_cpu_devices: bool = True
+
+    def columns(self, name: str, extra_shape: tuple[int, ...]) -> list[str]:
+        """Flat column names of metric ``name`` with per-candidate shape ``extra_shape``."""
+        if not extra_shape:
+            return [name]
+        labels = self.labels.get(name, ())
+        axes = [
+            tuple(labels[k]) if k < len(labels) else tuple(str(i) for i in range(s)) for k, s in enumerate(extra_shape)
+        ]
+        for k, (lab, s) in enumerate(zip(axes, extra_shape)):
+            if len(lab) != s:
+                raise ConfigError(f"evaluator metric '{name}': axis {k} has {s} entries but {len(lab)} labels")
+        out = [name]
+        for lab in axes:
+            out = [f"{o}__{label}" for o in out for label in lab]
+        return out
+
+
+EvaluatorFactory = Callable[[SweepConfig], Evaluator]
+_REGISTRY: dict[str, EvaluatorFactory] = {}
+
+
+def register_evaluator(kind: str, factory: EvaluatorFactory, *, replace: bool = False) -> None:
+    """Register ``factory(config) -> Evaluator`` for ``[task] kind = kind``."""
+    if kind in _REGISTRY and not replace and _REGISTRY[kind] is not factory:
+        raise ConfigError(f"an evaluator is already registered for task kind '{kind}' (pass replace=True)")
+    _REGISTRY[kind] = factory
