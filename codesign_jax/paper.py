@@ -143,6 +143,31 @@ def acceptance(rows: dict[str, dict], heights, limits=None) -> dict[str, Any]:
     return out
 
 
+def paper_problem(space, human, *, heights=HEIGHTS, limits=None, restarts=4, seed=0, settings=None):
+    """The paper's problem for one human and the 5 kg box (``limits``: the L5-S1 requirement's
+    bounds per height, N m, inf where free; None: the paper formulation)."""
+    from .optim.least_squares import SolverSettings
+    from .problem import make_problem
+
+    return make_problem(
+        space,
+        [(f"s{SUBJECT:02d}", human)],
+        heights=heights,
+        restarts=restarts,
+        seed=seed,
+        l5s1_limits=limits,
+        settings=settings or SolverSettings(),
+    )
+
+
+def score_rows(problem, designs: dict[str, tuple]) -> dict[str, dict]:
+    """JSON rows (:func:`record`) of named designs ``{label: (pi, [starts, ...])}`` scored by
+    :func:`codesign_jax.problem.score_designs` (no start sets: the problem's warm starts)."""
+    from .problem import score_designs
+
+    return {label: record(problem, s) for label, s in score_designs(problem, designs).items()}
+
+
 def compare_designs(
     reference_dir,
     *,
@@ -163,7 +188,7 @@ def compare_designs(
         ``{"heights", "subject", "margin", "formulations": {name: {"l5s1_limits", "rows":
         {original, C, optimized}, "acceptance", "seconds"}}}``.
     """
-    from .problem import make_problem, score
+    from .problem import warm_starts
     from .problem.joint import optimize_hardware
     from .robots import stickbot, stickbot_design_space
     from .robots.human import reference_human
@@ -180,15 +205,14 @@ def compare_designs(
     limits = None
     for name in ("paper", "l5s1_requirement"):
         t0 = time.perf_counter()
-        problem = make_problem(
-            space, [(f"s{SUBJECT:02d}", human)], heights=HEIGHTS, restarts=restarts, seed=seed, l5s1_limits=limits
-        )
-        log(f"[{name}] scoring the original design and design C")
-        s = score(problem, np.stack(list(designs.values())))
-        rows = {label: record(problem, type(s)(*(v[i : i + 1] for v in s))) for i, label in enumerate(designs)}
+        problem = paper_problem(space, human, limits=limits, restarts=restarts, seed=seed)
+        log(f"[{name}] scoring the original design and design C (compiles the posture problem)")
+        rows = score_rows(problem, {label: (pi, []) for label, pi in designs.items()})
         log(f"[{name}] joint design + postures optimization from the original design")
-        res = optimize_hardware(problem)
-        rows["optimized"] = record(problem, res.scores)
+        warm = warm_starts(problem)
+        res = optimize_hardware(problem, starts=warm)
+        # Scored like the search's gradient result: from the warm starts and from its own postures.
+        rows.update(score_rows(problem, {"optimized": (res.design, [warm, res.scores.z[0]])}))
         rows["optimized"]["joint_converged"] = bool(res.joint_converged)
         json_limits = None if limits is None else [None if not np.isfinite(v) else v for v in limits]
         out["formulations"][name] = {
@@ -298,6 +322,8 @@ __all__ = [
     "constraint_satisfaction",
     "design_c_multipliers",
     "markdown",
+    "paper_problem",
     "record",
+    "score_rows",
     "screen_lines",
 ]

@@ -104,7 +104,7 @@ def _roundtrip(cfg) -> str:
 
 def test_shipped_objectives_are_evaluator_metrics():
     from codesign_jax.sweep.evaluators import SCREEN_METRICS
-    from codesign_jax.tasks.evaluators import LIFTING_METRICS
+    from codesign_jax.sweep.lifting import LIFTING_METRICS
 
     known = {"lifting": LIFTING_METRICS, "screen": SCREEN_METRICS, "ergonomics": ("human_l5s1_torque",)}
     for path in sorted(SWEEPS.glob("*.toml")):

@@ -131,6 +131,9 @@ def make_problem(
     n = space.size
     vary = np.arange(n) if vary is None else np.asarray(vary, np.int64)
     base = np.asarray(space.default, float) if base is None else np.asarray(base, float)
+    # Bounds of the varying parameters where the space bounds them (its length multipliers).
+    lo, hi = np.asarray(space.lower, float), np.asarray(space.upper, float)
+    bounds = (lo[vary], hi[vary]) if np.all(vary < lo.shape[0]) else (None, None)
     return Problem(
         task=task,
         humans=human,
@@ -144,8 +147,8 @@ def make_problem(
         aggregation=aggregation,
         vary=vary,
         base=base,
-        lower=np.asarray(space.lower, float)[vary] if len(vary) <= len(space.lower) else None,
-        upper=np.asarray(space.upper, float)[vary] if len(vary) <= len(space.upper) else None,
+        lower=bounds[0],
+        upper=bounds[1],
         config=config,
     )
 
