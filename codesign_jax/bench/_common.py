@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -11,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import jax
+import numpy as np
 
 
 def load_average() -> float | None:
@@ -37,6 +39,20 @@ def env_sizes(default):
     return type(default)(int(v) for v in text.split(",")) if text else default
 
 
+@contextlib.contextmanager
+def precision(dtype: str):
+    """Trace, compile and run under float64 (x64 on) or float32 (x64 off); restores the setting.
+
+    The caller chooses the precision of a benchmark part; nothing here changes it for good.
+    """
+    old = bool(jax.config.jax_enable_x64)
+    jax.config.update("jax_enable_x64", str(dtype) == "float64")
+    try:
+        yield np.dtype(dtype)
+    finally:
+        jax.config.update("jax_enable_x64", old)
+
+
 def device_name() -> str:
     """Human-readable name of the default JAX device (e.g. 'NVIDIA H100 80GB HBM3' or 'cpu (2 cores)')."""
     d = jax.devices()[0]
@@ -58,11 +74,14 @@ def block(x):
     return jax.block_until_ready(x)
 
 
-def time_compile_and_run(fn: Callable, *args, repeats: int = 5, min_time: float = 0.2) -> dict:
+def time_compile_and_run(
+    fn: Callable, *args, repeats: int = 5, min_time: float = 0.2, keep_compiled: bool = False
+) -> dict:
     """Compile ``fn`` (already jitted) on ``args``, then time calls; returns seconds.
 
     Returns ``{"compile_s", "run_s" (median over repeats), "runs"}``; each repeat
     loops until at least ``min_time`` so that tiny batches are timed reliably.
+    ``keep_compiled`` adds the compiled program under ``"compiled"`` (for its cost analysis).
     """
     t0 = time.perf_counter()
     compiled = fn.lower(*args).compile()
@@ -78,7 +97,10 @@ def time_compile_and_run(fn: Callable, *args, repeats: int = 5, min_time: float 
             if dt >= min_time:
                 break
         samples.append(dt / n)
-    return {"compile_s": compile_s, "run_s": statistics.median(samples), "runs": len(samples)}
+    out = {"compile_s": compile_s, "run_s": statistics.median(samples), "runs": len(samples)}
+    if keep_compiled:
+        out["compiled"] = compiled
+    return out
 
 
 def write_json(out_dir: str | Path, name: str, payload: dict) -> Path:
@@ -90,7 +112,7 @@ def write_json(out_dir: str | Path, name: str, payload: dict) -> Path:
         "platform": jax.devices()[0].platform,
         "jax": jax.__version__,
         "python": platform.python_version(),
-        "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),  # UTC
         **payload,
     }
     path = out / f"{name}_{device_tag()}.json"

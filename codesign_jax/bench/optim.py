@@ -215,7 +215,22 @@ def nominal_starts(task, humans, load, pi0):
     return jax.jit(jax.vmap(lambda hm: task.nominal_postures(pi0, hm, load)))(humans)
 
 
-def bench_genetic(humans, population: int, generations: int, budget_s: float, chunk: int, warm_passes: int = 2) -> dict:
+def bench_genetic(
+    humans,
+    population: int,
+    generations: int,
+    budget_s: float | None = None,
+    chunk: int = 256,
+    warm_passes: int = 2,
+    *,
+    deadline: float | None = None,
+    save=None,
+) -> dict:
+    """(c): the genetic search timed; generations cut to fit ``budget_s`` (generations only) or
+    ``deadline`` (a ``time.perf_counter()`` instant for the whole call, compile included).
+
+    ``save(record)``, when given, receives the record after the compile and warm-up and after
+    every generation, so that a run killed at a time limit keeps what it measured."""
     from ..model import index_model
     from ..optim.genetic import GeneticSettings, genetic_search
     from ..optim.least_squares import SolverSettings
@@ -248,25 +263,11 @@ def bench_genetic(humans, population: int, generations: int, budget_s: float, ch
         fit0, zs = compiled(copies, starts)
         starts = jax.block_until_ready(zs[0])
     per_gen = (time.perf_counter() - t0) / warm_passes
-    run_gens = int(max(1, min(generations, (budget_s - per_gen) // per_gen)))
-    res = genetic_search(
-        lambda p: compiled(p, starts)[0],
-        lo,
-        hi,
-        GeneticSettings(
-            population=population,
-            generations=run_gens,
-            tournament=min(3, population),
-            elite=min(2, population - 1),
-            seed=0,
-        ),
-        initial=np.asarray(space.default)[None],
-    )
-    per_gen_measured = res.seconds / (run_gens + 1)
+    left = budget_s - per_gen if deadline is None else deadline - time.perf_counter()
+    run_gens = int(max(1, min(generations, left // per_gen - (1 if deadline is not None else 0))))
     problems = population * n_h * len(HARDWARE_HEIGHTS)
-    return {
+    rec = {
         "population": population,
-        "generations_run": run_gens,
         "generations_requested": generations,
         "humans": n_h,
         "heights": len(HARDWARE_HEIGHTS),
@@ -281,9 +282,39 @@ def bench_genetic(humans, population: int, generations: int, budget_s: float, ch
         "warm_start_passes": warm_passes,
         "original_design_fitness": float(fit0[0]),
         "compile_s": comp["total_s"],
+        "posture_problems_per_generation": problems,
+        "generations_run": 0,
+    }
+    if save is not None:
+        save(dict(rec))
+    t_search = time.perf_counter()
+
+    def progress(gen, *_):
+        if save is not None:
+            done = gen + 1
+            dt = time.perf_counter() - t_search
+            save({**rec, "generations_run": done, "run_s": dt, "per_generation_s": dt / (done + 1), "partial": True})
+
+    res = genetic_search(
+        lambda p: compiled(p, starts)[0],
+        lo,
+        hi,
+        GeneticSettings(
+            population=population,
+            generations=run_gens,
+            tournament=min(3, population),
+            elite=min(2, population - 1),
+            seed=0,
+        ),
+        initial=np.asarray(space.default)[None],
+        callback=progress,
+    )
+    per_gen_measured = res.seconds / (run_gens + 1)
+    return {
+        **rec,
+        "generations_run": run_gens,
         "run_s": res.seconds,
         "per_generation_s": per_gen_measured,
-        "posture_problems_per_generation": problems,
         "per_posture_problem_s": per_gen_measured / problems,
         "best_fitness_first": float(res.history[0]),
         "best_fitness_last": float(res.history[-1]),

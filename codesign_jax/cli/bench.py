@@ -25,8 +25,23 @@ def register(sub: argparse._SubParsersAction) -> None:
         "CODESIGN_BENCH_RESTARTS_ONLY=0 (skip the restarts-only variant of the ergonomics profile) (optim).",
     )
     p.add_argument("target", choices=_targets(), help="what to benchmark")
-    p.add_argument("--quick", action="store_true", help="small batches only (a smoke run)")
-    p.add_argument("--out", default="results/bench", help="output folder (default: results/bench)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="small batches only (a smoke run; written to a scratch folder unless --out)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        help="output folder (default: results/bench; with --quick a scratch folder, so that a smoke run never "
+        "overwrites the committed results)",
+    )
+    p.add_argument(
+        "--budget-s",
+        type=float,
+        default=None,
+        help="gpu: total seconds of all parts (default 480; each part's budget scales with it)",
+    )
     p.add_argument("--max-batch", type=int, default=None, help="largest batch size to time")
     p.add_argument(
         "--workers", type=int, default=None, help="host processes for per-design model builds (default: all cores)"
@@ -39,7 +54,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def scratch_dir() -> str:
+    """Where a ``--quick`` run writes without ``--out``: a folder under the system's temporary directory."""
+    import tempfile
+    from pathlib import Path
+
+    return str(Path(tempfile.gettempdir()) / "codesign_bench_scratch")
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.out is None:
+        args.out = scratch_dir() if args.quick else "results/bench"
+        if args.quick:
+            print(f"--quick without --out: writing to {args.out}")
     module = importlib.import_module(f"codesign_jax.bench.{args.target}")
     module.main(args)
     return 0

@@ -1,0 +1,425 @@
+"""``codesign bench gpu --out DIR``: every accelerator figure in one command, each part on its own time budget.
+
+Parts, in order, each in its own process (a crash or a hard time limit in one leaves the
+others' files) and each writing its JSON after every row, so a run cut short keeps every
+finished row:
+
+- ``statics``: the coupled statics fast path in float32 at batches up to 65 536, its
+  ``inverse="sweep"`` variant and the N_Lambda path; XLA cost analysis per evaluation and the
+  fraction of the roofline bound; the optimized HLO's op counts and a profiler trace's device
+  time by kernel at the largest batch (``statics_ops_<device>.txt``).
+- ``dynamics``: g(q) of the default robot in float32 (the 20 M evaluations/s target).
+- ``lifting``: the lifting sweep of ``sweeps/random_large.toml`` (its evaluator, chunk by chunk,
+  without Parquet output) for as many candidates as the budget allows: candidates/s, compile
+  apart, converged fraction, paper-cost distribution; then, if time is left, the same evaluator
+  with a one-iteration posture solver for its cost analysis (loops counted exactly).
+- ``genetic``: the genetic search at population 1024 x 8 humans x 4 heights, as many
+  generations as the budget allows (per-generation time measured; 100 generations only if run).
+- ``walking``: N designs x 10 s of MJX walking.
+
+Files (flat, at most 7): ``gpu_<device>.json`` (the run: parts, budgets, exit status, wall
+times), ``statics_``, ``dynamics_``, ``lifting_``, ``genetic_``, ``walking_<device>.json`` and
+``statics_ops_<device>.txt``. Each JSON names its device and UTC time. Imports are lazy: a part
+loads only what it needs (walking alone needs mujoco and mujoco-mjx).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+#: Seconds per part (scaled together by ``--budget-s``); the sum leaves room for process starts.
+BUDGETS = {"statics": 100.0, "dynamics": 40.0, "lifting": 140.0, "genetic": 130.0, "walking": 70.0}
+QUICK_BUDGETS = {"statics": 60.0, "dynamics": 20.0, "lifting": 240.0, "genetic": 240.0, "walking": 240.0}
+GRACE_S = 30.0  # past its budget a part is killed (its JSON keeps the rows written so far)
+PARTS = tuple(BUDGETS)
+
+
+class Clock:
+    """Time left in a part's budget, and whether a step of an expected length still fits."""
+
+    def __init__(self, budget_s: float) -> None:
+        self.t0, self.budget = time.perf_counter(), float(budget_s)
+
+    def left(self) -> float:
+        return self.budget - (time.perf_counter() - self.t0)
+
+    def fits(self, expected_s: float) -> bool:
+        return self.left() >= expected_s
+
+
+# ---- statics --------------------------------------------------------------------------
+
+
+def part_statics(out: Path, clock: Clock, quick: bool, ref) -> dict:
+    import jax
+    import numpy as np
+
+    from . import _common, _roofline
+    from . import statics as S
+
+    rates = _roofline.peak()
+    big = 16 if quick else 65536
+    # the headline batch first, then the others while time is left
+    plan = [("fast", {}, big), ("fast", {"inverse": "sweep"}, big), ("nlambda", {}, 4 if quick else 256)]
+    plan += [("fast", {}, b) for b in ((4,) if quick else (4096, 16384, 1024))]
+    plan += [("fast", {"inverse": "sweep"}, b) for b in ((4,) if quick else (4096, 16384))]
+    plan += [("nlambda", {}, b) for b in (() if quick else (16,))]
+    rows, skipped = [], []
+    payload = {
+        "benchmark": "statics",
+        "source": "codesign bench gpu",
+        "peak": rates,
+        "rows": rows,
+        "not_measured": skipped,
+    }
+    last = 10.0
+    ops_text = ""
+    with _common.precision("float32"):
+        for method, options, b in plan:
+            name = method + "".join(f"_{k}_{v}" for k, v in options.items())
+            if not clock.fits(1.5 * last):
+                skipped.append({"method": name, "batch": b, "why": "time budget"})
+                continue
+            t0 = time.perf_counter()
+            scene, models, space, designs, qs = S.paper_inputs(np.float32, b)
+            fn = S.batched_function(scene, space, method, **options)
+            call = (designs, models["human"], models["load"], qs)
+            t = _common.time_compile_and_run(fn, *call, repeats=3, keep_compiled=True)
+            compiled = t.pop("compiled")
+            row = {"method": name, "dtype": "float32", "batch": b, **t, "evals_per_s": b / t["run_s"]}
+            row["per_eval_s"] = t["run_s"] / b
+            _roofline.annotate(row, compiled, b, rates)
+            rows.append(row)
+            frac = row["fraction_of_bound"]
+            print(
+                f"statics {name:18s} B={b:6d}: {row['evals_per_s']:12.0f} evals/s, compile {t['compile_s']:.1f} s"
+                + (f", {100 * frac:.2f} % of bound ({row['bound_by']})" if frac else ""),
+                flush=True,
+            )
+            if b == big and method == "fast":
+                ops_text += f"\n== statics {name}, float32, B={b}\n" + _roofline.op_summary(compiled)
+                try:
+                    ops_text += _roofline.trace_summary(compiled, call)
+                except Exception as e:  # the profiler is optional: its absence must not cost the rows
+                    ops_text += f"(no profiler trace: {type(e).__name__}: {e})\n"
+                header = f"# codesign bench gpu: statics ops on {_common.device_name()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}\n"
+                (out / f"statics_ops_{_common.device_tag()}.txt").write_text(header + ops_text)
+            last = time.perf_counter() - t0
+            _common.write_json(out, "statics", payload)
+    best = {}
+    for r in rows:
+        if r["method"] not in best or r["evals_per_s"] > best[r["method"]]["evals_per_s"]:
+            best[r["method"]] = {k: r[k] for k in ("batch", "evals_per_s", "fraction_of_bound")}
+    payload["best"] = best
+    payload["targets"] = {}
+    if "fast" in best and jax.default_backend() != "cpu":
+        v = best["fast"]["evals_per_s"]
+        payload["targets"]["gpu_fast_f32_evals_per_s"] = {"value": v, "min": 5e6, "pass": v >= 5e6}
+    _common.write_json(out, "statics", payload)
+    return payload
+
+
+# ---- dynamics --------------------------------------------------------------------------
+
+
+def part_dynamics(out: Path, clock: Clock, quick: bool, ref) -> dict:
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from . import _common, _roofline
+    from . import dynamics as D
+
+    rates = _roofline.peak()
+    batches = (16, 256) if quick else (65536, 262144, 1048576, 4096)
+    records: list[dict] = []
+    payload = {"benchmark": "dynamics", "source": "codesign bench gpu", "peak": rates, "records": records}
+    payload["pinocchio"] = {"robot": {"unavailable": "not timed by 'codesign bench gpu' (see the CPU table)"}}
+    last = 5.0
+    with _common.precision("float32") as dt:
+        model, frames, _ = D.load_case("robot", dt, Path(ref))
+        fn, inputs = D.batched_function("gravity", model, frames)
+        q_all = D.random_configurations(model, max(batches), np.random.default_rng(0))
+        for b in batches:
+            rec = {"case": "robot", "quantity": "gravity", "dtype": "float32", "batch": b}
+            if not clock.fits(1.5 * last):
+                records.append({**rec, "skipped": "time budget"})
+                continue
+            t0 = time.perf_counter()
+            args = inputs(jnp.asarray(q_all[:b], dt))
+            t = _common.time_compile_and_run(fn, *args, repeats=3, min_time=0.1, keep_compiled=True)
+            compiled = t.pop("compiled")
+            rec.update(compile_s=t["compile_s"], run_s=t["run_s"], evals_per_s=b / t["run_s"], ratio_to_pinocchio=None)
+            _roofline.annotate(rec, compiled, b, rates)
+            records.append(rec)
+            print(f"dynamics gravity float32 B={b:8d}: {rec['evals_per_s']:14.0f} evals/s", flush=True)
+            last = time.perf_counter() - t0
+            _common.write_json(out, "dynamics", payload)
+    done = [r for r in records if "evals_per_s" in r]
+    payload["batches"] = sorted({r["batch"] for r in records})
+    payload["targets"] = {}
+    if done and jax.default_backend() != "cpu":
+        v = max(r["evals_per_s"] for r in done)
+        payload["targets"]["gpu_gravity_f32_evals_per_s"] = {"value": v, "min": 20e6, "pass": v >= 20e6}
+    _common.write_json(out, "dynamics", payload)
+    return payload
+
+
+# ---- lifting sweep ---------------------------------------------------------------------
+
+
+def lifting_config(ref, quick: bool, **solver):
+    """sweeps/random_large.toml, with generated humans where the reference subjects are absent."""
+    import dataclasses
+
+    from ..config import load_config
+
+    path = Path(__file__).resolve().parents[2] / "sweeps" / "random_large.toml"
+    cfg = load_config(path)
+    humans = cfg.humans
+    have_ref = all((Path(ref) / "human" / f"humanSubject{s:02d}_48dof.urdf").is_file() for s in humans.subjects)
+    if not have_ref:  # generated humans of the same (height, mass) pairs: no reference files needed
+        humans = dataclasses.replace(humans, subjects=(), generated=tuple(humans.subjects))
+    task = cfg.task
+    if quick:  # one height, one human: the CPU smoke run
+        humans = dataclasses.replace(humans, subjects=humans.subjects[:1], generated=humans.generated[:1])
+        task = dataclasses.replace(task, heights=task.heights[:1])
+    s = dataclasses.replace(cfg.solver, **solver) if solver else cfg.solver
+    return dataclasses.replace(cfg, humans=humans, task=task, solver=s), (
+        "reference subjects" if have_ref else "generated humans of the reference (height, mass) pairs"
+    )
+
+
+def _compile_evaluator(evaluator, batch: int):
+    import jax
+    import numpy as np
+
+    t0 = time.perf_counter()
+    spec = jax.ShapeDtypeStruct((batch, len(evaluator.design_names)), np.dtype(evaluator.dtype))
+    compiled = jax.jit(evaluator.fn).lower(spec).compile()
+    return compiled, time.perf_counter() - t0
+
+
+def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
+    import jax
+    import numpy as np
+
+    from .. import tasks  # noqa: F401  registers the lifting evaluator
+    from ..sweep.evaluators import make_evaluator
+    from ..sweep.samplers import Sampler
+    from . import _common, _roofline
+
+    os.environ.setdefault("CODESIGN_REFERENCE_DIR", str(Path(ref) / "human"))
+    rates = _roofline.peak()
+    cfg, humans_source = lifting_config(ref, quick)
+    chunk = 4 if quick else (256 if jax.default_backend() == "cpu" else 512)
+    payload: dict = {
+        "benchmark": "lifting",
+        "source": "codesign bench gpu",
+        "config": "sweeps/random_large.toml" + (" (1 height x 1 human: --quick)" if quick else ""),
+        "humans_source": humans_source,
+        "heights": list(cfg.task.heights),
+        "humans": cfg.humans.count,
+        "solver": {
+            k: getattr(cfg.solver, k) for k in ("outer_iterations", "inner_iterations", "restarts", "tol", "broyden")
+        },
+        "precision": cfg.run.precision,
+        "chunk": chunk,
+        "peak": rates,
+    }
+    with _common.precision(cfg.run.precision):
+        t0 = time.perf_counter()
+        evaluator = make_evaluator(cfg)
+        payload["build_s"] = time.perf_counter() - t0  # the nominal design's solves included
+        compiled, payload["compile_s"] = _compile_evaluator(evaluator, chunk)
+        print(f"lifting: build {payload['build_s']:.1f} s, compile {payload['compile_s']:.1f} s", flush=True)
+        sampler = Sampler(cfg.design, cfg.sampler)
+        dtype = np.dtype(evaluator.dtype)
+        first = sampler.designs(np.arange(chunk)).astype(dtype)
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled(first))
+        payload["first_call_s"] = time.perf_counter() - t0  # one-off set-up of the first execution included
+        _common.write_json(out, "lifting", payload)
+        conv, cost, feas, done, eval_s = [], [], [], 0, 0.0
+        per_chunk = payload["first_call_s"]
+        total = 2 * chunk if quick else sampler.n
+        while done < total and clock.fits(1.2 * per_chunk + 5):
+            x = sampler.designs(np.arange(done, min(done + chunk, sampler.n)))
+            pad = np.concatenate([x, np.repeat(x[-1:], chunk - len(x), axis=0)]).astype(dtype)
+            t0 = time.perf_counter()
+            res = jax.device_get(compiled(pad))
+            per_chunk = time.perf_counter() - t0
+            eval_s += per_chunk
+            m = len(x)
+            conv.append(np.asarray(res["converged"])[:m].reshape(m, -1))
+            cost.append(np.asarray(res["cost"])[:m])
+            feas.append(np.asarray(res["feasible"])[:m])
+            done += m
+            c = np.concatenate(cost)
+            finite = c[np.isfinite(c)]
+            payload["sweep"] = {
+                "candidates": done,
+                "evaluate_s": eval_s,
+                "candidates_per_s": done / eval_s,
+                "problems_per_candidate": int(conv[0].shape[1]),
+                "problems_converged_fraction": float(np.concatenate(conv).mean()),
+                "feasible_fraction": float(np.concatenate(feas).mean()),
+                "cost_percentiles": {f"p{q}": float(np.percentile(finite, q)) for q in (0, 10, 50, 90, 100)}
+                if finite.size
+                else None,
+                # the first candidates' costs, for a float64 CPU reference on the same designs
+                "first_costs": [float(v) for v in c[:64]],
+                "full_sweep_run": done >= sampler.n,  # all 100 000 candidates
+            }
+            _common.write_json(out, "lifting", payload)
+        s = payload.get("sweep")
+        if s:
+            print(
+                f"lifting: {s['candidates']} candidates, {s['candidates_per_s']:.1f} cand/s, converged {s['problems_converged_fraction']:.3f}",
+                flush=True,
+            )
+        # One-iteration posture solver: XLA counts a loop body once, so with one multiplier update of
+        # one quasi-Newton step its cost analysis is exact, and its time is measured on the same batch.
+        if clock.fits(2.0 * payload["compile_s"] + payload["build_s"] + 10):
+            cfg1, _ = lifting_config(ref, quick, outer_iterations=1, inner_iterations=1)
+            ev1 = make_evaluator(cfg1)
+            f1 = jax.jit(ev1.fn)
+            t = _common.time_compile_and_run(f1, first, repeats=3, min_time=0.1, keep_compiled=True)
+            row = {"batch": chunk, "compile_s": t["compile_s"], "run_s": t["run_s"], "evals_per_s": chunk / t["run_s"]}
+            _roofline.annotate(row, t["compiled"], chunk, rates)
+            payload["one_iteration"] = {
+                "what": "the lifting evaluator with 1 multiplier update x 1 quasi-Newton step per posture problem "
+                "(evaluation = one candidate, all its posture problems)",
+                **row,
+            }
+        else:
+            payload["one_iteration"] = {"not_measured": "time budget"}
+    _common.write_json(out, "lifting", payload)
+    return payload
+
+
+# ---- genetic search --------------------------------------------------------------------
+
+
+def part_genetic(out: Path, clock: Clock, quick: bool, ref) -> dict:
+    import jax
+
+    from . import _common
+    from . import optim as O
+
+    with _common.precision("float64"):  # the posture solver's tolerances are float64 ones
+        humans, names, source, _ = O.humans_for(Path(ref))
+        if quick:
+            humans = jax.tree_util.tree_map(lambda x: x[:1], humans)
+        population = 2 if quick else O.GA_TARGET["population"]
+        payload = {"benchmark": "genetic", "source": "codesign bench gpu", "humans_source": source}
+
+        def save(rec: dict) -> None:
+            payload["genetic"] = rec
+            _common.write_json(out, "genetic", payload)
+
+        save({"population": population, "status": "compiling (a run cut here measured nothing)"})
+        rec = O.bench_genetic(
+            humans,
+            population,
+            1 if quick else O.GA_TARGET["generations"],
+            deadline=time.perf_counter() + clock.left() - 5.0,
+            chunk=256,
+            warm_passes=1,
+            save=save,
+        )
+        done = (rec["population"], rec["generations_run"]) == tuple(O.GA_TARGET.values())
+        rec["target_run"] = done  # 1024 x 100 measured only when run in full; never extrapolated here
+        save(rec)
+    print(
+        f"genetic: P={rec['population']}, {rec['generations_run']} generations, {rec['per_generation_s']:.2f} s each",
+        flush=True,
+    )
+    return payload
+
+
+# ---- walking ---------------------------------------------------------------------------
+
+
+def part_walking(out: Path, clock: Clock, quick: bool, ref) -> dict:
+    import argparse
+
+    from . import walking
+
+    size = 2 if quick else (1024 if clock.left() >= 60 else 256)
+    os.environ["CODESIGN_BENCH_SIZES"] = str(size)
+    walking.main(argparse.Namespace(quick=quick, max_batch=None, out=str(out), workers=None))
+    return {}
+
+
+# ---- the run ---------------------------------------------------------------------------
+
+
+def _budgets(args) -> dict:
+    base = QUICK_BUDGETS if getattr(args, "quick", False) else BUDGETS
+    total = getattr(args, "budget_s", None)
+    scale = float(total) / sum(base.values()) if total else 1.0
+    return {k: v * scale for k, v in base.items()}
+
+
+def main(args) -> dict:
+    """Run every part in its own process, in order; the run's own JSON after each part."""
+    from . import _common
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    budgets = _budgets(args)
+    only = [p.strip() for p in os.environ.get("CODESIGN_BENCH_PARTS", "").split(",") if p.strip()] or list(PARTS)
+    unknown = sorted(set(only) - set(PARTS))
+    if unknown:
+        from ..errors import CodesignError
+
+        raise CodesignError(f"CODESIGN_BENCH_PARTS: unknown part(s) {unknown}; choose from {', '.join(PARTS)}")
+    ref = str(_common.reference_dir(args))
+    index: dict = {"benchmark": "gpu", "quick": bool(args.quick), "budgets_s": budgets, "parts": {}}
+    t_start = time.perf_counter()
+    for name in PARTS:
+        if name not in only:
+            index["parts"][name] = {"status": "not run (CODESIGN_BENCH_PARTS)"}
+            continue
+        cmd = [
+            sys.executable,
+            "-m",
+            "codesign_jax.bench.gpu",
+            name,
+            str(out),
+            str(budgets[name]),
+            "1" if args.quick else "0",
+            ref,
+        ]
+        print(f"== {name} (budget {budgets[name]:.0f} s)", flush=True)
+        t0 = time.perf_counter()
+        try:
+            rc = subprocess.run(cmd, timeout=budgets[name] + GRACE_S).returncode
+            status = "done" if rc == 0 else f"failed (exit status {rc})"
+        except subprocess.TimeoutExpired:
+            status = "killed at its time limit (rows written before are kept)"
+        index["parts"][name] = {"status": status, "wall_s": time.perf_counter() - t0}
+        index["wall_s"] = time.perf_counter() - t_start
+        _common.write_json(out, "gpu", index)
+    print(f"wrote {out} ({index['wall_s']:.0f} s)")
+    return index
+
+
+def _child(argv: list[str]) -> int:
+    name, out, budget, quick, ref = argv
+    clock = Clock(float(budget))
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
+    globals()[f"part_{name}"](Path(out), clock, quick == "1", ref)
+    # What this part needed beyond the standard library (results/bench/README.md lists it).
+    top = {m.split(".")[0] for m in list(sys.modules)} - set(sys.stdlib_module_names) - {"codesign_jax"}
+    print(f"{name}: imported packages: {', '.join(sorted(t for t in top if not t.startswith('_')))}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_child(sys.argv[1:]))
