@@ -10,7 +10,6 @@ and ``pin.rneaInParallel`` (its batched call; v = a = 0 gives g) separately.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import statistics
@@ -36,15 +35,7 @@ WORK_BYTES = 2 * 2**30  # skip a point whose working set (rough estimate) would 
 MARK_START, MARK_END = "<!-- dynamics:start -->", "<!-- dynamics:end -->"
 
 
-@contextlib.contextmanager
-def precision(dtype: str):
-    """Trace, compile and run under float64 (x64 on) or float32 (x64 off); restores the setting."""
-    old = bool(jax.config.jax_enable_x64)
-    jax.config.update("jax_enable_x64", dtype == "float64")
-    try:
-        yield np.dtype(dtype)
-    finally:
-        jax.config.update("jax_enable_x64", old)
+precision = _common.precision  # trace, compile and run in one precision; restored after
 
 
 # ---- models and inputs ------------------------------------------------------------------
@@ -292,39 +283,8 @@ def run(
                             f"{case:8s} {quantity:13s} {dtype} B={batch:6d}: {rec['evals_per_s']:12.0f} /s "
                             f"(x{rec['ratio_to_pinocchio'] or float('nan'):.2f} pinocchio), compile {t['compile_s']:.2f} s"
                         )
-    payload = {"batches": list(batches), "records": records, "pinocchio": reference, "skipped_cases": skipped_cases}
-    payload["targets"] = targets(records, reference)
-    return payload
-
-
-def targets(records: list[dict], reference: dict) -> dict:
-    """The issue's targets evaluated on this run's records (None where not measured)."""
-    done = [r for r in records if "evals_per_s" in r and r["case"] == "robot"]
-
-    def best(quantity, dtype):
-        rs = [r for r in done if r["quantity"] == quantity and r["dtype"] == dtype]
-        return max(rs, key=lambda r: r["evals_per_s"]) if rs else None
-
-    out = {}
-    g64 = best("gravity", "float64")
-    if g64 and "loop" in reference.get("robot", {}):
-        pin_rate = reference["robot"]["loop"]["gravity"]
-        out["gravity_f64_vs_pinocchio_loop"] = {
-            "ratio": g64["evals_per_s"] / pin_rate,
-            "pass": g64["evals_per_s"] >= pin_rate,
-        }
-    big = max((r["batch"] for r in done), default=None)
-    comp = {
-        q: [r["compile_s"] for r in done if r["quantity"] == q and r["batch"] == big]
-        for q in ("gravity", "fk_jacobians")
-    }
-    if comp["gravity"] and comp["fk_jacobians"]:
-        total = max(comp["gravity"]) + max(comp["fk_jacobians"])
-        out["compile_gravity_plus_jacobians_s"] = {"value": total, "batch": big, "pass": total < 5.0}
-    g32 = best("gravity", "float32")
-    if g32 and jax.devices()[0].platform == "gpu":
-        out["gpu_gravity_f32_evals_per_s"] = {"value": g32["evals_per_s"], "pass": g32["evals_per_s"] >= 20e6}
-    return out
+    # the targets are judged by the report (codesign bench report), not here
+    return {"batches": list(batches), "records": records, "pinocchio": reference, "skipped_cases": skipped_cases}
 
 
 # ---- report -----------------------------------------------------------------------------
@@ -336,8 +296,15 @@ def _rate(x: float | None) -> str:
     return f"{x / 1e6:.2f} M" if x >= 1e6 else f"{x / 1e3:.1f} k"
 
 
+def _fraction(rec: dict) -> str:
+    f = rec.get("fraction_of_bound")
+    return "-" if f is None else f"{100 * f:.3g} % ({rec.get('bound_by')})"
+
+
 def markdown(payloads: Sequence[dict]) -> str:
     """The README block: one table per device of evaluations per second by batch size."""
+    from . import _targets
+
     lines = [
         MARK_START,
         "## dynamics",
@@ -355,9 +322,9 @@ def markdown(payloads: Sequence[dict]) -> str:
         lines.append(
             "| case | quantity | dtype | "
             + " | ".join(f"B={b}" for b in batches)
-            + " | x pin | compile s (largest B) |"
+            + " | x pin | fraction of bound (best B) | compile s (largest B) |"
         )
-        lines.append("|---" * (len(batches) + 5) + "|")
+        lines.append("|---" * (len(batches) + 6) + "|")
         keys = sorted(
             {(r["case"], r["quantity"], r["dtype"]) for r in recs},
             key=lambda k: (CASES.index(k[0]), QUANTITIES.index(k[1]), k[2]),
@@ -368,7 +335,8 @@ def markdown(payloads: Sequence[dict]) -> str:
             last = rows[max(rows)]
             cells = [_rate(rows[b]["evals_per_s"]) if b in rows else "-" for b in batches]
             lines.append(
-                f"| {' | '.join(key)} | {' | '.join(cells)} | {top['ratio_to_pinocchio'] or float('nan'):.2f} | {last['compile_s']:.2f} |"
+                f"| {' | '.join(key)} | {' | '.join(cells)} | {top['ratio_to_pinocchio'] or float('nan'):.2f} "
+                f"| {_fraction(top)} | {last['compile_s']:.2f} |"
             )
         for name, ref in pl["pinocchio"].items():
             if "loop" not in ref:
@@ -379,7 +347,7 @@ def markdown(payloads: Sequence[dict]) -> str:
             loop = ", ".join(f"{k} {_rate(v)}" for k, v in ref["loop"].items())
             par = ", ".join(f"{k} {_rate(v)}" for k, v in ref["batched"].items())
             lines.append(f"\npinocchio {name}: loop (evals/s) {loop}; batched (B={ref['batched_size']}) {par}.")
-        for name, t in pl.get("targets", {}).items():
+        for name, t in _targets.dynamics(pl).items():
             lines.append(
                 f"- target {name}: {'PASS' if t['pass'] else 'FAIL'} ({', '.join(f'{k}={v:.3g}' for k, v in t.items() if k != 'pass')})"
             )
@@ -397,9 +365,7 @@ def write_readme_section(readme: Path, block: str) -> None:
 
 
 def main(args) -> None:
-    """Entry point of ``codesign bench dynamics``."""
-    import json
-
+    """Entry point of ``codesign bench dynamics``: the JSON only (``codesign bench report`` renders it)."""
     batches = QUICK_BATCHES if args.quick else BATCHES
     if args.max_batch:
         batches = tuple(b for b in batches if b <= args.max_batch) or (args.max_batch,)
@@ -407,8 +373,4 @@ def main(args) -> None:
     load_before = _common.load_average()
     payload = run(batches=batches, ref=_common.reference_dir(args), **kw)
     payload["load_average_1min"] = {"before": load_before, "after": _common.load_average()}
-    path = _common.write_json(args.out, "dynamics", payload)
-    payloads = [json.loads(p.read_text()) for p in sorted(Path(args.out).glob("dynamics_*.json")) if p != path]
-    payloads.append(json.loads(path.read_text()))
-    write_readme_section(Path(args.out) / "README.md", markdown(payloads))
-    print(f"updated {Path(args.out) / 'README.md'}")
+    _common.write_json(args.out, "dynamics", payload)

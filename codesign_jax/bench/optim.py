@@ -359,11 +359,14 @@ def parts() -> set[str]:
 
 def main(args) -> dict:
     """Entry point of ``codesign bench optim``: (a), (d), (b), (c), the JSON rewritten after each part."""
-    from ..tasks.ergonomics import DEFAULT_HEIGHTS
-    from ._optim_report import markdown
-
     run_parts = parts()  # before any work: a bad name fails at once
-    jax.config.update("jax_enable_x64", True)  # the posture solver's tolerances are float64 ones
+    with _common.precision("float64"):  # the posture solver's tolerances are float64 ones; restored after
+        return _main(args, run_parts)
+
+
+def _main(args, run_parts: set[str]) -> dict:
+    from ..tasks.ergonomics import DEFAULT_HEIGHTS
+
     quick = bool(getattr(args, "quick", False))
     kind = "cpu" if jax.devices()[0].platform == "cpu" else "gpu"
     load_before = _common.load_average()
@@ -389,19 +392,10 @@ def main(args) -> dict:
     }
 
     def save() -> dict:
-        payload["targets"] = targets(
-            None if quick else payload["profile"],
-            payload["hardware"],
-            payload["genetic"],
-            payload["comparison"],
-            kind,
-            cold=not payload["compile_cache_entries"],
-        )
+        # the JSON only: targets and the README come from codesign bench report
         payload["wall_s"] = time.perf_counter() - t_start
         payload["load_average_1min"] = {"before": load_before, "after": _common.load_average()}
         path = _common.write_json(args.out, "optim", payload)
-        payloads = [json.loads(p.read_text()) for p in sorted(Path(args.out).glob("optim_*.json"))]
-        write_readme_section(Path(args.out) / "README.md", markdown(payloads))
         return json.loads(path.read_text())
 
     out = None  # the payload as last saved
@@ -431,13 +425,14 @@ def main(args) -> dict:
         budget = float(os.environ.get("CODESIGN_BENCH_GA_BUDGET_S", GA_BUDGET_S[kind]))
         genetic = bench_genetic(humans, ga_p, ga_g, budget, chunk=256, warm_passes=2 if kind == "gpu" else 1)
         done = (genetic["population"], genetic["generations_run"]) == tuple(GA_TARGET.values())
-        genetic["extrapolated_to_target"] = None if done else extrapolate_ga(genetic, **GA_TARGET)
+        # the CPU's figure is extrapolated (labelled); an accelerator's never is: unmeasured stays so
+        genetic["extrapolated_to_target"] = None if done or kind != "cpu" else extrapolate_ga(genetic, **GA_TARGET)
         payload["genetic"] = genetic
         print(
             f"  {genetic['per_generation_s']:.2f} s per generation (compile {genetic['compile_s']:.1f} s)", flush=True
         )
         out = save()
-    print(f"updated {Path(args.out) / 'README.md'} ({payload['wall_s']:.0f} s)")
+    print(f"wrote {args.out} ({payload['wall_s']:.0f} s); codesign bench report renders the README")
     return out or save()
 
 
@@ -486,24 +481,19 @@ def targets(
     *,
     cold: bool = True,
 ) -> dict:
-    """The issue's targets, PASS/FAIL with the measured value (GA: extrapolated where scaled down).
+    """The issue's targets, PASS/FAIL with the measured value (``_targets.optim`` on these records).
 
     ``cold=False`` (programs loaded from a filled compile cache): the wall-time targets are
-    cold-start ones, so they are reported but not judged (``pass`` None)."""
-    out = {}
-    if kind == "cpu" and profile is not None:
-        out["profile_total_s_cpu"] = {"value": profile["total_s"], "limit": 30.0}
-    if hardware is not None:
-        out["hardware_total_s"] = {"value": hardware["total_s"], "limit": 60.0 if kind == "cpu" else 10.0}
-    if genetic is not None and kind == "gpu":
-        ga = genetic["extrapolated_to_target"] or {"run_s": genetic["run_s"]}
-        extrapolated = genetic["extrapolated_to_target"] is not None
-        out["genetic_1024x100_s"] = {"value": ga["run_s"], "limit": 600.0, "extrapolated": extrapolated}
-    for name, c in comparison.items():
-        out[f"speedup_vs_ipopt_{name}"] = {"value": c["speedup"], "min": 100.0}
-        out[f"cost_equal_or_lower_vs_{name}"] = {"value": c["jax_cost_equal_or_lower"], "min": c["problems"]}
-    for name, t in out.items():
-        t["pass"] = bool(t["value"] <= t["limit"]) if "limit" in t else bool(t["value"] >= t["min"])
-        if not cold and name in ("profile_total_s_cpu", "hardware_total_s", "genetic_1024x100_s"):
-            t["pass"] = None
-    return out
+    cold-start ones, so they are reported but not judged (``pass`` None). An accelerator's
+    genetic-search target is judged only when run in full, never from an extrapolation."""
+    from . import _targets
+
+    payload = {
+        "platform": "cpu" if kind == "cpu" else "gpu",
+        "profile": profile,
+        "hardware": hardware,
+        "genetic": genetic,
+        "comparison": comparison,
+        "compile_cache_entries": 0 if cold else 1,
+    }
+    return _targets.optim(payload)

@@ -1,0 +1,336 @@
+"""``codesign bench report``: ``results/bench/README.md`` rendered from the JSON files beside it.
+
+Every number in the README comes from a JSON file of this folder, written by the command
+named beside its table; targets are judged here (:mod:`._targets`), not by the timing code.
+Older JSON files (dated names, ``ab/``) keep the history; the report shows the newest run
+per device in full and one line per older run. Running the benchmarks writes JSON only;
+this command rewrites the README.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from . import _targets
+
+HEADER = """# Benchmarks
+
+Rendered by `codesign bench report` from the JSON files in this folder; do not edit by hand
+(each benchmark writes its JSON, then `codesign bench report` rewrites this file). Each table names
+the command that measured it, the device and the UTC time. Throughput rows carry the fraction of
+the roofline bound where the run recorded XLA's cost analysis (docs/bench_gpu.md says how it is
+derived); "-" where the run predates it. A row that was not run reads "not measured": figures are
+never extrapolated from another device.
+"""
+
+GPU_PACKAGES = (
+    "`codesign bench gpu` needs jax and numpy (and jax's own dependencies: scipy, ml_dtypes, opt_einsum) for "
+    "its statics, dynamics, lifting and genetic parts, and mujoco + mujoco-mjx for walking; it imports none "
+    "of cvxpy, viser, polars, pyarrow, pandas, rich, tqdm, tomli-w, matplotlib."
+)
+
+
+def _load(folder: Path, pattern: str) -> list[tuple[str, dict]]:
+    out = []
+    for p in sorted(folder.glob(pattern)):
+        try:
+            out.append((p.name, json.loads(p.read_text())))
+        except (OSError, json.JSONDecodeError):
+            continue
+    return out
+
+
+def _fmt(x, digits: int = 3) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if abs(x) >= 1e6:
+        return f"{x / 1e6:.{digits}g} M"
+    if abs(x) >= 1e4:
+        return f"{x / 1e3:.{digits}g} k"
+    return f"{x:.{digits}g}"
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.3g} %"
+
+
+def _title(name: str, pl: dict) -> str:
+    la = pl.get("load_average_1min") or {}
+    load = f", load average {la['before']:.2g} -> {la['after']:.2g}" if la.get("before") is not None else ""
+    return f"#### {pl.get('device', '?')} (jax {pl.get('jax', '?')}, {pl.get('time', '?')}{load}; `{name}`)"
+
+
+def _targets_lines(t: dict) -> list[str]:
+    out = []
+    for name, v in t.items():
+        bound = f"<= {v['limit']:g}" if "limit" in v else f">= {v['min']:g}"
+        verdict = "not judged, warm compile cache" if v["pass"] is None else ("PASS" if v["pass"] else "FAIL")
+        out.append(f"- target {name}: **{verdict}** ({_fmt(v['value'])} {bound})")
+    return out
+
+
+# ---- sections ----------------------------------------------------------------------------
+
+
+def gpu_section(folder: Path) -> list[str]:
+    L = [
+        "## gpu",
+        "",
+        "Command: `codesign bench gpu --out DIR` (docs/bench_gpu.md), files copied here.",
+        "",
+        GPU_PACKAGES,
+        "",
+    ]
+    runs = [(n, p) for n, p in _load(folder, "gpu_*.json") if p.get("platform") != "cpu"]
+    if not runs:
+        L += ["No accelerator run of `codesign bench gpu` in this folder: its rows are **not measured**.", ""]
+        return L
+    for name, pl in runs:
+        L += [_title(name, pl), "", "| part | budget s | status | wall s |", "|---|---|---|---|"]
+        for part, rec in pl.get("parts", {}).items():
+            L.append(
+                f"| {part} | {_fmt(pl.get('budgets_s', {}).get(part))} | {rec['status']} | {_fmt(rec.get('wall_s'))} |"
+            )
+        L.append("")
+    return L
+
+
+def statics_section(folder: Path) -> list[str]:
+    L = ["## statics", ""]
+    for name, pl in _load(folder, "statics_*.json"):
+        cmd = "codesign bench gpu" if pl.get("source") == "codesign bench gpu" else "codesign bench statics"
+        L += [
+            _title(name, pl),
+            "",
+            f"Command: `{cmd}`. Coupled robot (25 joints, random designs) + human + box scene, per evaluation."
+            + (" Ratio: the pinocchio + numpy N_Lambda loop on one thread, same run." if pl.get("reference") else ""),
+            "",
+            "| path | dtype | batch | µs/eval | evals/s | × pinocchio | FLOPs/eval | bytes/eval | fraction of bound | compile s |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in sorted(pl.get("rows", []), key=lambda r: (r["method"], r["dtype"], r["batch"])):
+            L.append(
+                f"| {r['method']} | {r['dtype']} | {r['batch']} | {_fmt(r['run_s'] / r['batch'] * 1e6)} | {_fmt(r['evals_per_s'])} "
+                f"| {_fmt(r.get('speedup_vs_pinocchio'))} | {_fmt(r.get('flops_per_eval'))} | {_fmt(r.get('bytes_per_eval'))} "
+                f"| {_pct(r.get('fraction_of_bound'))} ({r.get('bound_by') or '-'}) | {_fmt(r['compile_s'])} |"
+            )
+        for r in pl.get("not_measured", []):
+            L.append(f"| {r['method']} | float32 | {r['batch']} | not measured ({r['why']}) | | | | | | |")
+        ref = pl.get("reference")
+        if ref:
+            L += [
+                "",
+                f"pinocchio + numpy N_Lambda loop: {_fmt(ref['per_eval_s'] * 1e6)} µs per evaluation ({ref['count']} evaluations).",
+            ]
+        if pl.get("peak"):
+            pk = pl["peak"]
+            L += [
+                "",
+                f"Roofline figures: {_fmt(pk['flops_per_s'])}FLOP/s, {_fmt(pk['bytes_per_s'])}B/s ({pk['source']}).",
+            ]
+        for dtype, a in (pl.get("accuracy") or {}).items():
+            L.append(
+                f"- {dtype} fast path against float64 N_Lambda: median relative error {a['fast_vs_nlambda64_rel_median']:.2g}, max {a['fast_vs_nlambda64_rel_max']:.2g}"
+            )
+        if pl.get("breakdown"):
+            L += [
+                "",
+                "Breakdown at the largest batch (float32): "
+                + "; ".join(f"{b['part']} {_fmt(b['run_s'] / b['batch'] * 1e6)} µs/eval" for b in pl["breakdown"])
+                + ".",
+            ]
+        L += _targets_lines(_targets.statics(pl)) + [""]
+    return L
+
+
+def dynamics_section(folder: Path) -> list[str]:
+    from .dynamics import MARK_END, MARK_START, markdown
+
+    payloads = [p for _, p in _load(folder, "dynamics_*.json")]
+    for p in payloads:
+        p["targets"] = _targets.dynamics(p)
+        p.setdefault("skipped_cases", {})
+    text = markdown(payloads).replace(MARK_START + "\n", "").replace("\n" + MARK_END, "")
+    return text.replace(
+        "`codesign bench dynamics`:", "Command: `codesign bench dynamics` (GPU rows: `codesign bench gpu`):"
+    ).split("\n") + [""]
+
+
+def optim_section(folder: Path) -> list[str]:
+    from ._optim_report import MARK_END, MARK_START, markdown
+
+    runs = _load(folder, "optim_*.json")
+    newest: dict[str, tuple[str, dict]] = {}
+    for name, pl in runs:
+        if pl["device"] not in newest or pl["time"] > newest[pl["device"]][1]["time"]:
+            newest[pl["device"]] = (name, pl)
+    shown = []
+    for _, pl in newest.values():
+        pl["targets"] = _targets.optim(pl)
+        shown.append(pl)
+    text = markdown(shown).replace(MARK_START + "\n", "").replace("\n" + MARK_END, "")
+    L = text.replace("`codesign bench optim`:", "Command: `codesign bench optim` (newest run per device):").split("\n")
+    L += [
+        "",
+        "Older runs (their JSON files here):",
+        "",
+        "| file | time | (a) total s | (b) total s | (c) s/generation | × IPOPT paper |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, pl in sorted(runs, key=lambda r: r[1]["time"]):
+        pr, hw, ga = pl.get("profile") or {}, pl.get("hardware") or {}, pl.get("genetic") or {}
+        sp = (pl.get("comparison") or {}).get("paper", {}).get("speedup")
+        L.append(
+            f"| `{name}` | {pl['time']} | {_fmt(pr.get('total_s'))} | {_fmt(hw.get('total_s'))} | {_fmt(ga.get('per_generation_s'))} | {_fmt(sp)} |"
+        )
+    return L + [""]
+
+
+def lifting_section(folder: Path) -> list[str]:
+    L = ["## lifting sweep (sweeps/random_large.toml)", ""]
+    for name, pl in _load(folder, "lifting_*.json"):
+        s, one = pl.get("sweep"), pl.get("one_iteration") or {}
+        L += [
+            _title(name, pl),
+            "",
+            f"Command: `codesign bench gpu` (part lifting). {pl['config']}, {pl['humans_source']}, {pl['precision']}, chunks of {pl['chunk']}; solver {pl['solver']}.",
+            "",
+        ]
+        L += [
+            "| candidates | build s | compile s | candidates/s | problems converged | feasible | cost p10 / p50 / p90 |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        if s:
+            cp = s.get("cost_percentiles") or {}
+            L.append(
+                f"| {s['candidates']} | {_fmt(pl['build_s'])} | {_fmt(pl['compile_s'])} | {_fmt(s['candidates_per_s'])} | {_pct(s['problems_converged_fraction'])} "
+                f"| {_pct(s['feasible_fraction'])} | {_fmt(cp.get('p10'))} / {_fmt(cp.get('p50'))} / {_fmt(cp.get('p90'))} |"
+            )
+        else:
+            L.append("| not measured (the run stopped before a chunk finished) | | | | | | |")
+        if "evals_per_s" in one:
+            L += ["", f"One posture-solver iteration (1 multiplier update x 1 step, batch {one['batch']}): {_fmt(one['evals_per_s'])} candidates/s, "
+                  f"{_fmt(one['flops_per_eval'])} FLOPs and {_fmt(one['bytes_per_eval'])} bytes per candidate, {_pct(one['fraction_of_bound'])} of the roofline bound ({one['bound_by']})."]  # fmt: skip
+        else:
+            L += ["", f"One posture-solver iteration: not measured ({one.get('not_measured', 'not run')})."]
+        L += _targets_lines(_targets.lifting(pl)) + [""]
+    for name, pl in _load(folder, "sweep_random_large_*.json"):
+        t = pl["timings"]
+        L += [f"`{name}`: `{pl['command']}` on {pl['device']} ({pl['finished']}): {pl['n_candidates']} candidates in {_fmt(t['total_s'])} s "
+              f"(compile {_fmt(t['compile_s'])} s, {_fmt(t['candidates_per_s'])} candidates/s), {_pct(pl['problems_converged_fraction'])} of the problems converged.", ""]  # fmt: skip
+    return L
+
+
+def genetic_section(folder: Path) -> list[str]:
+    L = ["## genetic search (P x G x 8 humans x 4 heights)", ""]
+    for name, pl in _load(folder, "genetic_*.json"):
+        g = pl.get("genetic") or {}
+        L += [_title(name, pl), "", f"Command: `codesign bench gpu` (part genetic); {pl.get('humans_source')}.", ""]
+        if "per_generation_s" not in g:
+            L.append(f"Not measured: {g.get('status', 'the run stopped before a generation finished')}.")
+        else:
+            L.append(
+                f"P={g['population']}, {g['generations_run']} generations run ({g['humans']} humans x {g['heights']} heights): "
+                f"compile {_fmt(g['compile_s'])} s, **{_fmt(g['per_generation_s'])} s per generation** (measured), "
+                f"warm-start pass {_fmt(g['warm_start_s'])} s."
+                + ("" if g.get("target_run") else " The 100-generation figure: not measured (not run in full).")
+            )
+        L += _targets_lines(_targets.genetic(g, pl.get("platform", "cpu"))) + [""]
+    return L
+
+
+def walking_section(folder: Path) -> list[str]:
+    L = [
+        "## walking",
+        "",
+        "Command: `codesign bench walking` (GPU rows also from `codesign bench gpu`). N designs x simulated seconds of MJX walking; MuJoCo C: one design, one core, joint PD only.",
+        "",
+    ]
+    L += [
+        "| device | time | designs | simulated s | prepare s | compile s | run s | total s | physics steps/s | fell | × MuJoCo C |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, pl in _load(folder, "walking_*.json"):
+        for r in pl["rows"]:
+            L.append(
+                f"| {pl['device']} (`{name}`) | {pl['time']} | {r['designs']} | {_fmt(r['simulated_s'])} | {_fmt(r['prepare_s'])} | {_fmt(r['compile_s'])} "
+                f"| {_fmt(r['run_s'])} | {_fmt(r['total_s'])} | {_fmt(r['physics_steps_per_s'])} | {_pct(r['fell_fraction'])} | {_fmt(r.get('ratio_vs_mujoco_c_1core'))} |"
+            )
+    return L + [""]
+
+
+def sweep_section(folder: Path) -> list[str]:
+    L = ["## sweep engine", ""]
+    for name, pl in _load(folder, "sweep_*.json"):
+        if "screen" not in pl and "lifting" not in pl:
+            continue
+        L += [
+            _title(name, pl),
+            "",
+            "Command: `codesign bench sweep` (whole sweeps: sampling, evaluation, Parquet writes, merge).",
+            "",
+        ]
+        sc = pl.get("screen")
+        if sc:
+            L.append(
+                "screen: "
+                + ", ".join(f"{r['candidates']} candidates {_fmt(r['candidates_per_s'])}/s" for r in sc["sweeps"])
+                + f"; bare evaluator {_fmt(sc['bare_evaluator']['candidates_per_s'])}/s."
+            )
+        if pl.get("lifting"):
+            L += [
+                "",
+                "| heights x humans | candidates | compile s | evaluate s | candidates/s | problems converged | feasible |",
+                "|---|---|---|---|---|---|---|",
+            ]
+            for r in pl["lifting"]:
+                L.append(
+                    f"| {r['heights']} x {r['humans']} | {r['candidates']} | {_fmt(r['compile_s'])} | {_fmt(r['evaluate_s'])} | {_fmt(r['candidates_per_s'])} | {_pct(r.get('problems_converged_fraction'))} | {_pct(r.get('feasible_candidates_fraction'))} |"
+                )
+        L.append("")
+    return L
+
+
+def render(folder: Path) -> str:
+    """The README text of ``folder`` from its JSON files."""
+    folder = Path(folder)
+    L = [HEADER]
+    for section in (
+        gpu_section,
+        statics_section,
+        dynamics_section,
+        lifting_section,
+        genetic_section,
+        sweep_section,
+        optim_section,
+        walking_section,
+    ):
+        L += section(folder)
+    rendered = {"gpu", "statics", "dynamics", "lifting", "genetic", "sweep", "optim", "walking"}
+    other = sorted(
+        p.relative_to(folder).as_posix()
+        for p in folder.rglob("*")
+        if p.is_file()
+        and p.name != "README.md"
+        and (p.suffix != ".json" or p.name.split("_")[0] not in rendered or p.parent != folder)
+    )
+    if other:
+        L += [
+            "## other files",
+            "",
+            "Not rendered above (A/B runs, logs of runs cut short, other benchmarks): "
+            + ", ".join(f"`{o}`" for o in other)
+            + ".",
+            "",
+        ]
+    return "\n".join(L).rstrip("\n") + "\n"
+
+
+def main(args) -> None:
+    """Entry point of ``codesign bench report``: rewrite ``<out>/README.md``."""
+    folder = Path(args.out)
+    (folder / "README.md").write_text(render(folder))
+    print(f"wrote {folder / 'README.md'}")
