@@ -274,8 +274,3 @@ def inverse_dynamics_from_kinematics(
 def inverse_dynamics(model: Model, q: jax.Array, nu: jax.Array, nu_dot: jax.Array, gravity=None) -> jax.Array:
     """Generalized forces ``M(q) nu_dot + h(q, nu)`` (nv,)."""
     return inverse_dynamics_from_kinematics(model, forward_kinematics(model, q), nu, nu_dot, gravity)
-
-
-def bias_forces(model: Model, q: jax.Array, nu: jax.Array, gravity=None) -> jax.Array:
-    """Bias forces ``h(q, nu) = C(q, nu) nu + g(q)`` (nv,)."""
-    return inverse_dynamics(model, q, nu, jnp.zeros_like(nu), gravity)

@@ -183,29 +183,3 @@ def com_jacobian(model: Model, kin: Kinematics) -> jax.Array:
     """CoM Jacobian (3, nv) in world coordinates."""
     total = jnp.sum(model.params.mass)
     return mass_moment_jacobian(model, kin) / jnp.where(total > 0, total, 1.0)
-
-
-# ---- convenience wrappers taking q -----------------------------------------------------
-
-
-def link_poses(model: Model, q: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """(R (L,3,3), p (L,3)) of every link at ``q``."""
-    kin = forward_kinematics(model, q)
-    return kin.R, kin.p
-
-
-def frame_pose(model: Model, q: jax.Array, frame: str) -> tuple[jax.Array, jax.Array]:
-    """(R (3,3), p (3,)) of one named frame at ``q``."""
-    i = model.topology.link_index(frame)
-    kin = forward_kinematics(model, q)
-    return kin.R[i], kin.p[i]
-
-
-def frame_jacobian(model: Model, q: jax.Array, frame: str) -> jax.Array:
-    """Jacobian (6, nv) of one named frame at ``q``."""
-    return frame_jacobians(model, forward_kinematics(model, q), [frame])[0]
-
-
-def com_position(model: Model, q: jax.Array) -> jax.Array:
-    """Whole-body CoM (3,) at ``q``."""
-    return center_of_mass(model, forward_kinematics(model, q))

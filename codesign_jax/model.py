@@ -335,12 +335,6 @@ def stack_models(models: Sequence[Model]) -> Model:
     return Model(topo, params)
 
 
-def unstack_model(model: Model) -> list[Model]:
-    """Inverse of :func:`stack_models` for a model with one leading batch axis."""
-    n = model.batch_shape[0]
-    return [Model(model.topology, jax.tree_util.tree_map(lambda x, i=i: x[i], model.params)) for i in range(n)]
-
-
 def index_model(model: Model, i) -> Model:
     """Model ``i`` of a batched model."""
     return Model(model.topology, jax.tree_util.tree_map(lambda x: x[i], model.params))
@@ -439,11 +433,6 @@ def add_frame(model: Model, name: str, parent: str, xyz=(0.0, 0.0, 0.0), rot=Non
         visual_rot=app(p.visual_rot, np.eye(3)),
     )
     return Model(new_topo, new_params)
-
-
-def set_fixed_base(model: Model, fixed: bool = True) -> Model:
-    """The same tree with a fixed (``fixed=True``) or floating base."""
-    return Model(dataclasses.replace(model.topology, floating_base=not fixed), model.params)
 
 
 def configuration(

@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
+import casadi  # noqa: F401
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-pytest.importorskip("casadi")
-
-from codesign_jax.bench import _optim_casadi as oc  # noqa: E402
-from codesign_jax.robots.human import generate_human  # noqa: E402
-from codesign_jax.tasks.ergonomics import human_only_task  # noqa: E402
-from codesign_jax.tasks.lifting import PostureData  # noqa: E402
-from codesign_jax.tasks.posture import posture_to_q  # noqa: E402
+from codesign_jax.bench import _optim_casadi as oc
+from codesign_jax.robots.human import generate_human
+from codesign_jax.tasks.ergonomics import human_only_task
+from codesign_jax.tasks.lifting import PostureData
+from codesign_jax.tasks.posture import posture_to_q
 
 
 @pytest.fixture(scope="module")

@@ -270,3 +270,36 @@ def test_compile_cache_choice(monkeypatch, tmp_path):
     monkeypatch.setenv("CODESIGN_COMPILE_CACHE", str(tmp_path / "env"))
     assert resolve_cache_dir(None) == tmp_path / "env"
     assert resolve_cache_dir("off") is None  # the flag wins over the environment
+
+
+def test_demo_prints_robot_and_human_torques_at_a_solved_lift(monkeypatch, capsys):
+    """`codesign demo` solves the lifting posture and prints both agents' static torques; the
+    numbers are the N_Lambda statics (an independent formula) at the posture it returns."""
+    from codesign_jax.cli import demo
+    from codesign_jax.kinematics import forward_kinematics
+    from codesign_jax.robots import stickbot
+    from codesign_jax.robots.box import box_load
+    from codesign_jax.robots.human import generate_human
+    from codesign_jax.statics import evaluate, lifting_scene
+
+    out = demo.lifting_demo(1.0)
+    assert out["converged"] and out["violation"] < 1e-4
+    models = {"robot": stickbot(), "human": generate_human(1.82, 72.7), "load": box_load()}
+    qs = out["configurations"]
+    assert qs["load"][2] == pytest.approx(1.0)
+    for agent, sole in (("robot", "l_sole"), ("human", "LeftSole")):
+        kin = forward_kinematics(models[agent], qs[agent])
+        assert abs(float(kin.p[models[agent].topology.link_index(sole), 2])) < 1e-4  # feet on the ground
+    ref = evaluate(lifting_scene(models["robot"], models["human"], models["load"]), models, qs, method="nlambda")
+    for agent in ("robot", "human"):
+        expected = ref.torque_dict(agent)
+        assert list(out[agent]) == list(expected)
+        np.testing.assert_allclose(list(out[agent].values()), [float(v) for v in expected.values()], atol=1e-6)
+    monkeypatch.setattr(demo, "lifting_demo", lambda height: out)
+    assert cli.main(["demo"]) == 0
+    text = capsys.readouterr().out
+    assert "converged" in text and f"human L5-S1 flexion torque: {out['l5s1_torque']:.4f} N m" in text
+    for agent in ("robot", "human"):
+        for name, value in out[agent].items():
+            assert f"  {name:24s} {value:9.3f} N m" in text
+    assert cli.main(["demo", "--height", "-1"]) == 2

@@ -101,7 +101,8 @@ def _pin_l5s1_with_forces(human, q, forces):
 
 def test_l5s1_along_motion_matches_pinocchio(setup):
     """Human L5-S1 with the robot (simulated hand forces) and alone (the whole moving box) vs pinocchio."""
-    pytest.importorskip("pinocchio")
+    import pinocchio  # noqa: F401
+
     prep, human, box, out, _ = setup
     post = jax.tree_util.tree_map(lambda x: x[0], prep.scenario.postures)
     hz = float(box.params.joint_pos[box.topology.link_index("handle_human_left"), 2])  # handle above box centre

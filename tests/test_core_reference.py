@@ -13,6 +13,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import reference_path
 
@@ -24,8 +25,6 @@ from codesign_jax.model import Model, reduce_model
 from codesign_jax.robots import generate_human, stickbot
 from codesign_jax.spatial import quat_exp, quat_multiply
 from codesign_jax.urdf import read_urdf, write_urdf
-
-pin = pytest.importorskip("pinocchio")
 
 TOL = 1e-9  # relative, float64
 DUMMIES = ("base_link", "l_sole", "r_sole", "imu_frame")  # the reference file's 1 kg dummy masses

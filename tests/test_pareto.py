@@ -92,7 +92,8 @@ def test_hypervolume_3d_exact_vs_inclusion_exclusion_and_monte_carlo():
 
 
 def test_pareto_front_table():
-    pd = pytest.importorskip("pandas")
+    import pandas as pd
+
     rng = np.random.default_rng(6)
     df = pd.DataFrame({"candidate": np.arange(50), "a": rng.random(50), "b": rng.random(50)})
     front = pareto_front(df, ["a", "b"], maximize=["b"])

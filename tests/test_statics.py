@@ -76,8 +76,9 @@ def test_fast_equals_nlambda_random_postures_and_designs(setup):
     pis, qs = _samples(robot, human, box, space, 8, 0)
     fast, ref = fn(pis, qs, jnp.array([0.0, 0.0, -9.81]))
     assert fast.tau.shape == (8, robot.topology.num_dofs + human.topology.num_dofs)
-    assert _rel(fast.tau, ref.tau) < 1e-8
-    assert _rel(fast.f, ref.f) < 1e-8
+    # The claim in README.md and docs/statics.md: 5e-12 relative in float64 (1.0e-12 measured).
+    assert _rel(fast.tau, ref.tau) < 5e-12
+    assert _rel(fast.f, ref.f) < 5e-12
     assert float(jnp.max(fast.residual)) <= 1e-9
     assert float(jnp.max(ref.residual)) <= 1e-9
     assert not bool(jnp.any(fast.rank_deficient)) and not bool(jnp.any(ref.rank_deficient))
@@ -128,7 +129,8 @@ def test_sweep_inverse_matches_numpy_and_cholesky_pivots():
 
 
 def test_matches_pinocchio_numpy_reference(setup):
-    pytest.importorskip("pinocchio")
+    import pinocchio  # noqa: F401
+
     from codesign_jax.statics.reference import PinocchioScene
 
     robot, human, box, space, scene, fn = setup

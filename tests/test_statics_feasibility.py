@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cvxpy  # noqa: F401
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -10,8 +11,6 @@ from statics_helpers import paper_models
 
 from codesign_jax.statics import SceneError, evaluate, lifting_scene
 from codesign_jax.statics.feasibility import check_feasibility
-
-pytest.importorskip("cvxpy")
 
 
 @pytest.fixture(scope="module")
@@ -45,19 +44,45 @@ def test_inactive_constraints_give_the_closed_form(standing):
     np.testing.assert_allclose(out.f, np.asarray(res.f), rtol=0, atol=1e-6 * np.abs(np.asarray(res.f)).max())
 
 
-def test_binding_torque_limit_is_named(standing):
+def test_binding_torque_limit_is_named():
+    """Knees bent: the two feet can share the weight unevenly, so a limit of 0.9 x the left
+    knee's closed-form torque is met by shifting load to the right foot; the limit binds."""
+    _, human, _, _ = paper_models()
+    scene = lifting_scene(None, human, None)
+    names = human.topology.dof_names
+    q = human.neutral()
+    for side in ("Left", "Right"):
+        for joint, angle in (("Knee", 0.3), ("Hip", -0.15), ("Ankle", -0.15)):
+            q = q.at[7 + names.index(f"j{side}{joint}_roty")].set(angle)
+    res = evaluate(scene, {"human": human}, {"human": q})
+    tau = np.asarray(res.torques("human"))
+    j, right = names.index("jLeftKnee_roty"), names.index("jRightKnee_roty")
+    assert abs(tau[j]) > 10.0  # precondition: a torque well above the binding tolerance
+    limits = np.full(len(tau), 1e4)
+    limits[j] = 0.9 * abs(tau[j])
+    out = check_feasibility(scene, {"human": human}, {"human": q}, mu=0.8, torque_limits={"human": limits})
+    assert out.feasible and out.violated == ()
+    sign = "<=" if tau[j] > 0 else ">="
+    assert out.binding == (f"human.jLeftKnee_roty: torque {sign} {'' if tau[j] > 0 else '-'}{limits[j]:g} N m",)
+    assert abs(out.torques("human")[j]) == pytest.approx(limits[j], rel=1e-6)
+    # the right knee takes what the left one gives up
+    assert abs(out.torques("human")[right]) > abs(tau[right]) + 0.05 * abs(tau[j])
+
+
+def test_unreachable_torque_limit_is_violated_and_named(standing):
+    """An arm hangs free of every contact: its shoulder torque is fixed by gravity, so a limit
+    of 0.9 x that torque cannot be met and is the one violated constraint."""
     human, scene, qs, res = standing
     tau = np.asarray(res.torques("human"))
     j = int(np.argmax(np.abs(tau)))
+    name = human.topology.dof_names[j]
+    assert "Shoulder" in name  # precondition: the largest torque is an arm's
     limits = np.full(len(tau), 1e4)
     limits[j] = 0.9 * abs(tau[j])
     out = check_feasibility(scene, {"human": human}, qs, mu=0.8, torque_limits={"human": limits})
-    name = human.topology.dof_names[j]
-    if out.feasible:
-        assert any(name in b for b in out.binding), out.binding
-        assert abs(out.torques("human")[j]) <= limits[j] * (1 + 1e-6)
-    else:
-        assert any(name in v for v in out.violated), out.violated
+    sign = "<=" if tau[j] > 0 else ">="
+    assert not out.feasible and out.binding == ()
+    assert out.violated == (f"human.{name}: torque {sign} {'' if tau[j] > 0 else '-'}{limits[j]:g} N m",)
 
 
 def test_cop_outside_the_foot_is_infeasible_and_named():

@@ -86,8 +86,9 @@ def test_process_chunk_ranges_partition():
 
 # ---- the screen evaluator against independent references ----------------------------
 def test_screen_evaluator_against_pinocchio_and_cvxpy(screen_run):
-    pin = pytest.importorskip("pinocchio")
-    cp = pytest.importorskip("cvxpy")
+    import cvxpy as cp
+    import pinocchio as pin
+
     from codesign_jax.sweep.evaluators import design_space
     from codesign_jax.urdf import write_urdf
 
@@ -127,7 +128,8 @@ def test_screen_evaluator_against_pinocchio_and_cvxpy(screen_run):
 
 
 def test_screen_robot_height_by_surface_points(screen_run):
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
+
     from codesign_jax.sweep.evaluators import design_space
     from codesign_jax.urdf import write_urdf
 
@@ -259,7 +261,8 @@ def test_refuses_a_different_config(tmp_path):
 
 
 def test_results_pandas_polars_and_metadata(screen_run, tmp_path):
-    pl = pytest.importorskip("polars")
+    import polars as pl
+
     cfg, summary = screen_run
     a, b = load_results(summary.path), load_results(summary.path, backend="polars")
     assert isinstance(b, pl.DataFrame) and b.columns == list(a.columns)
@@ -277,10 +280,14 @@ def test_results_pandas_polars_and_metadata(screen_run, tmp_path):
         load_results(tmp_path / "half")
 
 
-def test_unregistered_task_kind_says_so():
+def test_unregistered_task_kind_says_so(monkeypatch):
+    from codesign_jax.sweep import evaluators
+
     cfg = load_config(SWEEPS / "ergocub.toml")
-    if "lifting" in registered_kinds():
-        pytest.skip("a lifting evaluator is registered")
+    assert "lifting" in registered_kinds()  # codesign_jax.tasks registers it
+    # Without the task modules (their import fails or registers nothing), the kind is unknown.
+    monkeypatch.delitem(evaluators._REGISTRY, "lifting")
+    monkeypatch.setattr(evaluators, "_import_tasks", lambda: None)
     with pytest.raises(ConfigError, match="no evaluator is registered for task kind 'lifting'"):
         make_evaluator(cfg)
 
@@ -320,12 +327,8 @@ def test_cli_pareto_and_export(screen_run, tmp_path, capsys):
     assert float(back.total_mass()) == pytest.approx(float(expected.total_mass()), rel=1e-12)
     assert main(["export", str(summary.path), "--candidate", "99999", "--out", str(tmp_path / "x.urdf")]) == 2
     assert "no candidate 99999" in capsys.readouterr().err
-    try:
-        import mujoco
+    import mujoco  # a dependency: the MJCF export must run
 
-        from codesign_jax.walking import mjcf  # noqa: F401
-    except ImportError:
-        return
     assert (
         main(
             ["export", str(summary.path), "--candidate", str(cid), "--format", "mjcf", "--out", str(tmp_path / "c.xml")]

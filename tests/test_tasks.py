@@ -106,10 +106,13 @@ def test_human_postures_meet_constraints_checked_by_pinocchio(human, human_task)
 
 def test_solution_improves_on_feasible_neighbours(human, human_task):
     """The returned posture beats nearby feasible postures: random moves projected back onto
-    the constraints (Gauss-Newton steps on c(z) = 0) never lower the cost noticeably."""
+    the constraints (Gauss-Newton steps on c(z) = 0) all land on the constraints and none has a
+    lower cost. At a constrained minimum a feasible move raises the cost at second order; the
+    only slack is the solver's own constraint violation (~1e-7), a 1e-6 relative margin."""
     task, bar, run = human_task
     h = jnp.asarray([1.0])
     sol, _ = run(h, jax.random.PRNGKey(2))
+    assert bool(sol.converged[0])
     z = sol.z[0]
     data = PostureData(None, human, bar, h[0])
     cons = jax.jit(lambda zz: task.residual_and_constraint(zz, data)[1])
@@ -118,12 +121,12 @@ def test_solution_improves_on_feasible_neighbours(human, human_task):
     base = float(cost(z))
     rng = np.random.default_rng(0)
     for _ in range(4):
-        zz = jnp.clip(z + 0.02 * jnp.asarray(rng.normal(size=z.shape)), task.lower, task.upper)
-        for _ in range(8):
-            C = cjac(zz)
-            zz = jnp.clip(zz - jnp.linalg.pinv(C) @ cons(zz), task.lower, task.upper)
-        if float(jnp.max(jnp.abs(cons(zz)))) < 1e-6:
-            assert float(cost(zz)) >= base * (1 - 0.05) - 1e-9
+        zz = jnp.clip(z + 0.005 * jnp.asarray(rng.normal(size=z.shape)), task.lower, task.upper)
+        for _ in range(12):
+            zz = jnp.clip(zz - jnp.linalg.pinv(cjac(zz)) @ cons(zz), task.lower, task.upper)
+        assert float(jnp.max(jnp.abs(cons(zz)))) < 1e-6, "the projection did not reach the constraints"
+        assert float(jnp.linalg.norm(zz - z)) > 1e-3, "the probe fell back onto the solution"
+        assert float(cost(zz)) >= base * (1 - 1e-6)
 
 
 def test_unreachable_height_is_not_converged_and_finite(human_task):
@@ -263,11 +266,18 @@ def test_structured_posture_jacobian_equals_forward_mode(human, agents):
     np.testing.assert_allclose(c, c_d, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(Jr, Jr_d, rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d))))
     np.testing.assert_allclose(Jc, Jc_d, rtol=1e-9, atol=1e-12)
-    if agents != "robot+human":
-        return
-    # Against central finite differences where the statics are well posed (four hands hold
-    # the box; with two point grasps the box's roll about the handle line is unbalanced and
-    # both Jacobians are those of the regularized answer).
+
+
+def test_structured_posture_jacobian_equals_finite_differences(human):
+    """Against central finite differences where the statics are well posed (four hands hold
+    the box; with two point grasps the box's roll about the handle line is unbalanced and
+    both Jacobians are those of the regularized answer)."""
+    box = box_load()
+    task = lifting_task(stickbot(), human, box)
+    data = PostureData(stickbot(), human, box, jnp.asarray(1.05))
+    rng = np.random.default_rng(11)
+    zs = jnp.asarray(rng.normal(scale=0.15, size=(3, task.size)))
+    Jr = jax.jit(lambda z: task.residual_jacobian(z, data)[2])(zs[0])[None]
     eps, k = 1e-6, 7
     e = jnp.zeros(task.size).at[k].set(eps)
     fd = jax.jit(
@@ -276,25 +286,6 @@ def test_structured_posture_jacobian_equals_forward_mode(human, agents):
         )
     )(zs[0])
     np.testing.assert_allclose(Jr[0, :, k], fd, rtol=1e-5, atol=1e-7)
-
-
-def test_candidate_key_in_float32_and_float64():
-    # the design hash must stay inside int32 with x64 off (float32 sweeps on accelerators)
-    from codesign_jax.tasks.keys import candidate_key
-
-    designs = (np.full(8, 1.8), np.full(8, 1.7))
-    with jax.enable_x64(False):
-        k32 = [
-            np.asarray(jax.random.key_data(jax.jit(candidate_key)(jax.random.PRNGKey(0), jnp.asarray(d, jnp.float32))))
-            for d in designs
-        ]
-    k64 = [np.asarray(jax.random.key_data(candidate_key(jax.random.PRNGKey(0), jnp.asarray(d)))) for d in designs]
-    assert not np.array_equal(k32[0], k32[1]) and not np.array_equal(k64[0], k64[1])
-    # float64: the same key as the integer modulus the sweeps used before (reproducible rows)
-    old = jax.random.fold_in(
-        jax.random.PRNGKey(0), jnp.asarray(jnp.sum(jnp.asarray(designs[0]) * 1e6) % 2**31, jnp.int32)
-    )
-    np.testing.assert_array_equal(k64[0], np.asarray(jax.random.key_data(old)))
 
 
 def test_l5s1_requirement_rows_equal_forward_mode(human):

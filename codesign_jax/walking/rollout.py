@@ -24,7 +24,7 @@ import numpy as np
 from mujoco import mjx
 
 from ..batching import fixed_batches
-from ..model import Model, index_model, stack_models
+from ..model import Model, index_model
 from . import batch as batch_lib
 from . import gait as gait_lib
 from . import mjcf
@@ -89,10 +89,6 @@ def prepare(
         timings.update(reference_s=t1 - t0, build_s=t2 - t1, transfer_s=t3 - t2)
     lay = mjcf.layout(index_model(models, 0), mj_models[0], sole_frames=cfg.controller.sole_frames)
     return Batch(model=models, ref=refs, mx=mx, layout=lay, mj_models=mj_models)
-
-
-def prepare_list(models: list[Model], cfg: WalkConfig = WalkConfig()) -> Batch:
-    return prepare(stack_models(models), cfg)
 
 
 def _lowest_points(mx: mjx.Model, d: mjx.Data, geoms: np.ndarray) -> jax.Array:
