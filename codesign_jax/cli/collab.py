@@ -56,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from ..bench._common import device_name
     from ..collab import Gains, HeightRange, motions, prepare, rollout_metrics, simulate
     from ..collab.metrics import summary
+    from ..collab.report import render as render_report
     from ..collab.sim import motion_duration
     from ..errors import ConfigError
     from ..robots import box_load, generate_human, reference_human, stickbot, stickbot_design_space
@@ -138,10 +139,11 @@ def run(args: argparse.Namespace) -> int:
             "sim": {k: getattr(prep.cfg, k) for k in prep.cfg.__dataclass_fields__},
             "threshold": args.threshold, "rollouts": rows, "summary": summary({k: v for k, v in m.items()}),
             "search": search, "paper": PAPER, "plan_s": plan_s, "simulate_s": sim_s, "device": device_name(),
+            "command": " ".join(["codesign collab", *_argv()]),
         }  # fmt: skip
         name = "collab_gain_search" if args.optimize_gains else "collab"
         (outdir / f"{name}.json").write_text(json.dumps(payload, indent=1))
-        (outdir / f"{name}.md").write_text(_markdown(payload, " ".join(["codesign collab", *_argv()])))
+        (outdir / f"{name}.md").write_text(render_report(payload))
         console.print(f"wrote {outdir / name}.json and .md")
     return 0
 
@@ -150,42 +152,3 @@ def _argv() -> list[str]:
     import sys
 
     return sys.argv[2:] if len(sys.argv) > 2 else []
-
-
-def _markdown(p: dict, command: str) -> str:
-    """A results table next to the paper's figures (the paper: real ergoCub, one human, empty box 0/1/2 kg)."""
-    g = p["gains"]
-    lines = [
-        f"# Collaborative lifting: design {p['design']}, human {p['human']}",
-        "",
-        f"Reproduce: `{command}`",
-        "",
-        f"Range {p['range'][0]}-{p['range'][1]} m (planned hand heights "
-        f"{', '.join(f'{h:.3f}' for h in p['planned_hand_heights'])} m), motion to {p['top']} m, "
-        f"{p['cycles']:g} cycle(s), box {p['box_mass']} kg + payload; gains "
-        + ", ".join(f"{k} {v:.3g}" for k, v in g.items())
-        + f"; L5-S1 stress threshold {p['threshold']} N m. Simulated in MJX (float64) on {p['device']}; "
-        f"plan {p['plan_s']:.0f} s, simulation {p['simulate_s']:.0f} s (compile included).",
-        "",
-        "| speed m/s | payload kg | tracking mean m | tracking max m | L5-S1 peak alone N m | L5-S1 peak with robot N m "
-        "| L5-S1 mean alone | L5-S1 mean with | robot mean torque norm N m | paper peak alone -> with |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in p["rollouts"]:
-        ref = p["paper"]["l5s1_peak"].get(f"{r['payload']:g}")
-        lines.append(
-            f"| {r['speed']:g} | {r['payload']:g} | {r['tracking_mean']:.4f} | {r['tracking_max']:.4f} "
-            f"| {r['l5s1_peak_without']:.1f} | {r['l5s1_peak_with']:.1f} | {r['l5s1_mean_without']:.1f} "
-            f"| {r['l5s1_mean_with']:.1f} | {r['robot_torque_mean']:.1f} | {f'{ref[0]} -> {ref[1]}' if ref else ''} |"
-        )
-    s = p["summary"]
-    lines += [
-        "",
-        f"Mean tracking error {s['tracking_mean']:.4f} m (paper {p['paper']['tracking_mean']}), mean of the maxima "
-        f"{s['tracking_max']:.4f} m (paper {p['paper']['tracking_max_mean']}). Human peak L5-S1 with / without the "
-        f"robot: {s['l5s1_peak_with']:.1f} / {s['l5s1_peak_without']:.1f} N m (mean over rollouts).",
-    ]
-    if p.get("search"):
-        lines += ["", f"Gain search: best fitness {p['search']['fitness']:.4g} after {p['search']['evaluations']} "
-                  f"evaluations in {p['search']['seconds']:.0f} s."]  # fmt: skip
-    return "\n".join(lines) + "\n"

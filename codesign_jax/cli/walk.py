@@ -126,7 +126,10 @@ def run(args: argparse.Namespace) -> int:
             )  # fmt: skip
         console.print(table)
     if args.out:
+        import sys
+
         payload = {"labels": labels, **{k: np.asarray(v).tolist() for k, v in res.items()}}
+        payload["command"] = " ".join(["codesign walk", *sys.argv[2:]])
         with open(args.out, "w") as f:
             json.dump(payload, f, indent=1)
         console.print(f"wrote {args.out}")

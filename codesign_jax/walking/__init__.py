@@ -2,6 +2,7 @@
 
 from .controller import ControllerConfig as ControllerConfig
 from .gait import GaitConfig as GaitConfig
+from .metrics import gait_limits as gait_limits
 from .metrics import gait_search as gait_search
 from .metrics import walk_candidates as walk_candidates
 from .mjcf import MjcfOptions as MjcfOptions

@@ -10,11 +10,13 @@ stance foot from its planned foothold), ``torque_mean`` / ``torque_peak``
 integrated over time, per metre walked). ``walks`` = not fallen and at least
 ``WALKED_FRACTION`` of the planned distance covered.
 
-Derived by a batched search over a grid of gaits (designs x gaits in one call):
-the largest step length that walks at a step duration, and the shortest step
-duration that walks at a step length. "Walks at x" is read monotonically: the
-answer is the largest (smallest) grid value such that every easier gait of the
-grid walks too, so a lucky isolated success does not count.
+Derived by a batched search over a grid of gaits (designs x gaits in one call),
+both by :func:`gait_limits` (the one definition, docs/walking.md "Gait limits"):
+the longest step that walks at a step duration, and the shortest step duration
+that walks at a step length. Each is read along its grid line from the easy end
+(short steps, slow steps): gaits that fail before the first one that walks are
+skipped, and the limit is the last gait of that first run of walking gaits, so a
+success after a failure further along the line does not count.
 """
 
 from __future__ import annotations
@@ -113,15 +115,52 @@ def walk_candidates(
     return out
 
 
-def _monotone_best(ok: np.ndarray, values: np.ndarray, largest: bool) -> np.ndarray:
-    """Per design (rows of ok (N, G) over grid ``values`` sorted easy -> hard), the last value before the first failure."""
-    best = np.full(ok.shape[0], np.nan)
-    for i, row in enumerate(ok):
-        fails = np.nonzero(~row)[0]
-        k = fails[0] if fails.size else len(row)
-        if k > 0:
-            best[i] = values[k - 1]
-    return best
+def first_run_limit(ok: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Per row of ``ok`` (..., G) over grid ``values`` (G,) ordered easy -> hard: the value of the
+    last True of the first run of Trues (NaN for a row with no True).
+
+    ``[F, T, T, F, T]`` over ``[1.0, 0.8, 0.6, 0.5, 0.4]`` gives 0.6: the failure at 1.0 before
+    the first success is skipped, the success at 0.4 after the failure at 0.5 does not count.
+    """
+    ok = np.asarray(ok, dtype=bool)
+    values = np.asarray(values, dtype=float)
+    if ok.shape[-1] != values.shape[0]:
+        raise ValueError(f"grid of {values.shape[0]} values for rows of {ok.shape[-1]} gaits")
+    flat = ok.reshape(-1, ok.shape[-1])
+    best = np.full(flat.shape[0], np.nan)
+    for i, row in enumerate(flat):
+        hits = np.flatnonzero(row)
+        if hits.size:
+            k = hits[0]
+            while k + 1 < row.size and row[k + 1]:
+                k += 1
+            best[i] = values[k]
+    return best.reshape(ok.shape[:-1])
+
+
+def gait_limits(walks, lengths, durations) -> dict[str, np.ndarray]:
+    """The walking limits of a gait grid: the one definition every table uses.
+
+    Args:
+        walks: (N, G_L, G_T) bool, design x step length x step duration.
+        lengths: (G_L,) step lengths (m), increasing (easy -> hard).
+        durations: (G_T,) step durations (s), decreasing (easy -> hard).
+
+    Returns:
+        ``max_step_length`` (N, G_T): per duration, :func:`first_run_limit` along the lengths;
+        ``min_step_duration`` (N, G_L): per length, :func:`first_run_limit` along the durations;
+        ``longest_step`` (N,): the largest ``max_step_length`` over the durations (NaN: none walks).
+    """
+    walks = np.asarray(walks, dtype=bool)
+    lengths, durations = np.asarray(lengths, dtype=float), np.asarray(durations, dtype=float)
+    if walks.ndim != 3 or walks.shape[1:] != (lengths.size, durations.size):
+        raise ValueError(f"walks must be (N, {lengths.size}, {durations.size}), got {walks.shape}")
+    if np.any(np.diff(lengths) <= 0) or np.any(np.diff(durations) >= 0):
+        raise ValueError("lengths must increase and durations decrease (easy -> hard)")
+    max_len = first_run_limit(np.swapaxes(walks, 1, 2), lengths)  # (N, G_T)
+    min_dur = first_run_limit(walks, durations)  # (N, G_L)
+    longest = np.array([np.nanmax(r) if np.any(np.isfinite(r)) else np.nan for r in max_len])
+    return {"max_step_length": max_len, "min_step_duration": min_dur, "longest_step": longest}
 
 
 def gait_search(
@@ -139,11 +178,9 @@ def gait_search(
         durations: (G_T,) step durations (s).
 
     Every (length, duration) pair of the grid is simulated. Returns a dict with
-    ``walks`` (N, G_L, G_T), the raw metrics of the same shape, and for each
-    design ``max_step_length`` (N, G_T): per duration the largest length walked
-    with all shorter lengths walking, and ``min_step_duration`` (N, G_L): per
-    length the shortest duration walked with all longer durations walking
-    (NaN where even the easiest gait fails). ``chunk`` bounds the rollouts
+    ``walks`` (N, G_L, G_T), the raw metrics of the same shape, and the limits of
+    :func:`gait_limits` (``max_step_length`` (N, G_T), ``min_step_duration`` (N, G_L),
+    ``longest_step`` (N,); NaN where no gait of the line walks). ``chunk`` bounds the rollouts
     per compiled call (memory; see :func:`~codesign_jax.walking.rollout.simulate`).
     """
     cfg = cfg or rollout.WalkConfig()
@@ -155,8 +192,6 @@ def gait_search(
     di, li, ti = np.meshgrid(np.arange(N), np.arange(GL), np.arange(GT), indexing="ij")
     out = summarize(rollout.simulate(batch, di.ravel(), lengths[li.ravel()], durations[ti.ravel()], cfg, chunk=chunk))
     res = {k: v.reshape(N, GL, GT) for k, v in out.items()}
-    walks = res["walks"]
-    res["max_step_length"] = np.stack([_monotone_best(walks[:, :, t], lengths, True) for t in range(GT)], -1)
-    res["min_step_duration"] = np.stack([_monotone_best(walks[:, l, :], durations, False) for l in range(GL)], -1)
+    res.update(gait_limits(res["walks"], lengths, durations))
     res.update(designs=designs, lengths=lengths, durations=durations)
     return res

@@ -1,0 +1,96 @@
+"""Committed results pages rendered from their committed JSON: one registry, one command to re-render them.
+
+``python -m codesign_jax.reports`` rewrites every registered page; ``--check`` only
+compares (exit 1 on a difference); a path argument picks pages. The test suite
+re-renders every page and fails on any difference, so a table cannot drift from
+its data. A results folder adds its page with :func:`register_report`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclasses.dataclass(frozen=True)
+class Report:
+    """A page (path relative to the repository root) and ``render() -> str`` from its sources."""
+
+    page: str
+    sources: tuple[str, ...]
+    render: Callable[[], str]
+
+
+REPORTS: dict[str, Report] = {}
+
+
+def register_report(page: str, sources: tuple[str, ...], target: str, *args, **kwargs) -> None:
+    """Register ``page`` rendered by ``target`` ("module:function", imported when rendered) called
+    with ``args``/``kwargs`` (source paths are relative to the repository root and resolved)."""
+    mod, fn = target.split(":")
+
+    def render() -> str:
+        f = getattr(importlib.import_module(mod), fn)
+        resolve = lambda v: str(ROOT / v) if isinstance(v, str) and v in sources else v  # noqa: E731
+        return f(*(resolve(a) for a in args), **{k: resolve(v) for k, v in kwargs.items()})
+
+    REPORTS[page] = Report(page, tuple(sources), render)
+
+
+def _cmd(page: str) -> str:
+    return f"python -m codesign_jax.reports {page}"
+
+
+register_report(
+    "results/walking/README.md",
+    ("results/walking/original_vs_C.json",),
+    "codesign_jax.walking.report:render_file",
+    "results/walking/original_vs_C.json",
+)
+register_report(
+    "results/collab/collab.md",
+    ("results/collab/collab.json",),
+    "codesign_jax.collab.report:render_file",
+    "results/collab/collab.json",
+)
+register_report(
+    "results/collab/collab_gain_search.md",
+    ("results/collab/collab_gain_search.json",),
+    "codesign_jax.collab.report:render_file",
+    "results/collab/collab_gain_search.json",
+)
+
+
+def render(page: str) -> str:
+    """The rendered text of a registered page."""
+    if page not in REPORTS:
+        raise KeyError(f"no report registered for '{page}' (registered: {', '.join(sorted(REPORTS))})")
+    return REPORTS[page].render()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    check = "--check" in argv
+    pages = [a for a in argv if a != "--check"] or sorted(REPORTS)
+    stale = []
+    for page in pages:
+        text = render(page)
+        path = ROOT / page
+        if path.exists() and path.read_text() == text:
+            continue
+        stale.append(page)
+        if not check:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+    for page in stale:
+        print(f"{'stale' if check else 'rewrote'}: {page}")
+    return 1 if check and stale else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
