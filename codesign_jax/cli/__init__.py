@@ -58,9 +58,12 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
-    if args.x64 or getattr(args, "force_x64", False):
-        import jax
+    import jax
 
+    # A command may switch JAX to 64 bits (--x64, its own need, run.precision = "float64");
+    # the caller's precision is restored when it returns (main() called in-process).
+    x64_before = bool(jax.config.jax_enable_x64)
+    if args.x64 or getattr(args, "force_x64", False):
         jax.config.update("jax_enable_x64", True)
     # Benchmarks time cold compiles: the cache only when asked for explicitly.
     cache = None if args.command == "bench" and args.compile_cache is None else resolve_cache_dir(args.compile_cache)
@@ -77,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"codesign {args.command}: interrupted; finished work is kept", file=sys.stderr)
         return 130
+    finally:
+        jax.config.update("jax_enable_x64", x64_before)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,107 @@
+"""Production precision, run as its own process by test_float32.py: x64 off (JAX's default).
+
+Computes on the same designs: a float32 lifting sweep end to end (two chunk sizes), the
+float32 lifting evaluator and GA scorer, and their float64 counterparts (inside
+``jax.enable_x64(True)``, restored afterwards); writes the numbers as JSON to argv[1].
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+
+CONFIG = """
+[run]
+name = "{name}"
+output = "{out}"
+precision = "{precision}"
+seed = 3
+[design]
+parameters = ["upper_arm", "thigh"]
+[sampler]
+kind = "uniform"
+n = 3
+[humans]
+generated = [4]
+[task]
+kind = "lifting"
+heights = [1.0]
+[solver]
+outer_iterations = 4
+inner_iterations = 5
+restarts = 2
+tol = 1e-4
+"""
+METRICS = ("cost", "human_l5s1_torque", "robot_torque_norm", "feasible", "converged")
+
+
+def config(out: Path, precision: str, name: str):
+    from codesign_jax.config import loads_config
+
+    return loads_config(CONFIG.format(out=out, precision=precision, name=name))
+
+
+def lifting(out: Path, precision: str, designs=None):
+    """(designs, {metric: rows}) of the lifting evaluator; float32 through run_sweep at two chunk sizes."""
+    from codesign_jax.sweep import load_results, make_evaluator, run_sweep
+
+    cfg = config(out, precision, f"lift_{precision}")
+    ev = make_evaluator(cfg)
+    res = {}
+    if designs is None:
+        for chunk in (2, 3):
+            path = run_sweep(cfg.replace_run(name=f"lift_{chunk}"), evaluator=ev, chunk_size=chunk, progress=False).path
+            df = load_results(path)
+            res[chunk] = {m: df[m].to_numpy().tolist() for m in METRICS if m in df}
+            res[chunk]["converged"] = df["converged__h1__04"].to_numpy().tolist()
+            designs = df[list(cfg.design.names)].to_numpy()
+        return designs, res
+    rows = jax.jit(ev.fn)(np.asarray(designs, precision))
+    out = {m: np.asarray(rows[m]).tolist() for m in METRICS if m != "converged"}
+    out["converged"] = np.asarray(rows["converged"])[:, 0, 0].tolist()
+    return designs, out
+
+
+def scorer(out: Path, precision: str, designs):
+    from codesign_jax.tasks.design_search import Scorer, design_problem, nominal_starts
+
+    problem = design_problem(config(out, precision, "ga"))
+    starts = nominal_starts(problem, np.ones(problem.space.size))
+    assert tuple(problem.space.names) == tuple(problem.config.design.names)
+    r = Scorer(problem, len(designs))(designs, starts)
+    return {k: np.asarray(r[k]).reshape(len(designs), -1).tolist() for k in ("fitness", "cost", "l5s1", "converged")}
+
+
+def main(out: str) -> None:
+    from codesign_jax.compile_cache import enable_compile_cache
+
+    if os.environ.get("CODESIGN_TEST_XLA_CACHE"):
+        enable_compile_cache(Path(os.environ["CODESIGN_TEST_XLA_CACHE"]))
+    work = Path(out).parent / "runs"
+    assert not jax.config.jax_enable_x64, "this process must start with x64 off"
+    designs, sweeps = lifting(work, "float32")
+    _, ev32 = lifting(work, "float32", designs)
+    ga32 = scorer(work, "float32", designs)
+    with jax.enable_x64(True):
+        _, ev64 = lifting(work, "float64", designs.astype(np.float64))
+        ga64 = scorer(work, "float64", designs.astype(np.float64))
+    assert not jax.config.jax_enable_x64, "enable_x64 must restore the precision"
+    Path(out).write_text(
+        json.dumps(
+            {
+                "designs": designs.tolist(),
+                "sweep_chunks": {str(k): v for k, v in sweeps.items()},
+                "evaluator": {"float32": ev32, "float64": ev64},
+                "scorer": {"float32": ga32, "float64": ga64},
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
