@@ -129,7 +129,9 @@ def test_reference_human_from_environment(monkeypatch, human_dir):
     model = reference_human(5)
     assert float(model.total_mass()) == pytest.approx(55.0, abs=1e-3)
     monkeypatch.delenv(human_module.ENV_VAR)
-    with pytest.raises(ModelError, match="CODESIGN_REFERENCE_DIR"):
+    # Without the variable, the default locations: none here, so the message lists what was tried.
+    monkeypatch.setattr("codesign_jax.reference.default_dirs", lambda: [human_dir.parent / "nowhere"])
+    with pytest.raises(ModelError, match=r"CODESIGN_REFERENCE_DIR.*not set.*nowhere.*--reference-dir"):
         reference_human(5)
 
 

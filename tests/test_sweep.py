@@ -233,6 +233,7 @@ def test_corrupt_chunk_is_recomputed(tmp_path):
     chunk = first.path / "chunks" / "chunk_000002.parquet"
     chunk.write_bytes(chunk.read_bytes()[:100])  # truncated
     (first.path / "chunks" / "chunk_000003.json").unlink()  # killed between data and sidecar
+    (first.path / "candidates.parquet").unlink()  # ... before the merge (else its rows would be reused)
     assert not chunk_is_valid(first.path, 2, 16, 8, cfg.hash())
     again = run_sweep(cfg, evaluator=ev, chunk_size=8, max_candidates=40, progress=False)
     assert (again.computed_chunks, again.reused_chunks) == (2, 3)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ._common import add_reference_dir, positive_int
+
 EPILOG = """\
 examples:
   codesign sweep sweeps/screen_small.toml            # 512 candidates, fast robot-only screen
@@ -13,7 +15,8 @@ examples:
 Stopping and resuming: every finished chunk is kept (results/<name>/chunks/).
 Run the same command again after a crash or Ctrl-C and it continues where it
 stopped; the final results/<name>/candidates.parquet is the same as that of an
-uninterrupted run. The configuration keys are documented in docs/sweeps.md.
+uninterrupted run. Finished rows are never dropped: a smaller --max-candidates
+keeps them, a finished table is reused, and only --overwrite replaces a folder. The configuration keys are documented in docs/sweeps.md.
 
 Several processes: give each '--process-index I --process-count P' (same
 shared results folder), or start them under jax.distributed with --distributed.
@@ -35,15 +38,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="start afresh: clear the results folder first (needed when it holds another configuration's results)",
     )
-    p.add_argument("--max-candidates", type=int, default=None, metavar="N", help="evaluate only the first N candidates")
+    p.add_argument(
+        "--max-candidates",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="evaluate only the first N candidates (never fewer than the folder already holds)",
+    )
     p.add_argument(
         "--chunk-size",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="candidates per chunk, the unit of resuming (default: run.chunk_size); the compiled batch is halved automatically if it does not fit device memory",
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_reference_dir(p, "reference subjects of humans.subjects")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar or stage timings")
     p.add_argument(
         "--process-index",
         type=int,
@@ -63,12 +73,19 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     from ..config import load_config
     from ..errors import ConfigError
+    from ..reference import activate, require_reference_dir
 
     config = load_config(args.config)
     if (args.process_index is None) != (args.process_count is None):
         raise ConfigError("give both --process-index and --process-count, or neither")
+    # The reference folder is found before any compilation; the human builder finds it again by itself.
+    activate(args.reference_dir)
+    if config.humans.subjects:
+        require_reference_dir(args.reference_dir, need="human", why=f"humans.subjects = {list(config.humans.subjects)}")
     import jax
 
     if config.run.precision == "float64":
@@ -86,6 +103,8 @@ def run(args: argparse.Namespace) -> int:
         process_count=args.process_count,
         progress=not args.no_progress,
     )
+    for note in summary.notes:
+        print(f"codesign sweep: {note}", file=sys.stderr)
     _print_summary(summary)
     return 0
 
@@ -99,10 +118,7 @@ def _print_summary(s) -> None:
     t.add_row("candidates", f"{s.n_candidates}")
     t.add_row("chunks", f"{s.num_chunks} ({s.computed_chunks} computed now, {s.reused_chunks} kept from before)")
     t.add_row("compile", f"{s.compile_s:.2f} s")
-    t.add_row(
-        "evaluate",
-        f"{s.evaluate_s:.2f} s" + (f"  ({s.candidates_per_s:,.0f} candidates/s)" if s.evaluate_s > 0 else ""),
-    )
+    t.add_row("evaluate", f"{s.evaluate_s:.2f} s" + (f"  ({_rate(s.candidates_per_s)})" if s.evaluate_s > 0 else ""))
     t.add_row("total", f"{s.total_s:.2f} s")
     t.add_row(
         "results",
@@ -111,6 +127,7 @@ def _print_summary(s) -> None:
     console.print(t)
     if not s.merged:
         return
+    import numpy as np
     import pandas as pd
 
     df = pd.read_parquet(s.path / "candidates.parquet")
@@ -120,10 +137,19 @@ def _print_summary(s) -> None:
     metric_cols = [c for c in df.columns if c != "candidate"]
     for c in metric_cols[:24]:
         x = df[c].to_numpy(dtype=float)
-        bad = int((~pd.notna(x)).sum())
+        bad = int((~np.isfinite(x)).sum())  # NaN and +-inf
         stats.add_row(
             c, f"{pd.Series(x).min():.4g}", f"{pd.Series(x).median():.4g}", f"{pd.Series(x).max():.4g}", str(bad)
         )
     if len(metric_cols) > 24:
         stats.caption = f"... and {len(metric_cols) - 24} more columns"
     console.print(stats)
+
+
+def _rate(per_s: float) -> str:
+    """Candidates per second, or seconds per candidate where that reads better (slow sweeps)."""
+    if per_s >= 10:
+        return f"{per_s:,.0f} candidates/s"
+    if per_s >= 1:
+        return f"{per_s:.1f} candidates/s"
+    return f"{1 / per_s:.1f} s per candidate" if per_s > 0 else "no candidate computed"

@@ -1,5 +1,6 @@
 """Physical-intelligence instance: simulated human-robot collaborative lifting (MJX) and controller-gain search."""
 
+from .. import _mjx  # noqa: F401  (first: MJX without its Warp notice)
 from .controller import GAIN_NAMES as GAIN_NAMES
 from .controller import Gains as Gains
 from .metrics import ObjectiveWeights as ObjectiveWeights

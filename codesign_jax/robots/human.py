@@ -50,6 +50,8 @@ import numpy as np
 from .. import shapes
 from ..errors import ModelError, URDFError
 from ..model import Model, Topology, add_frame, make_params, reduce_model, stack_models
+from ..reference import ENV_VAR as ENV_VAR
+from ..reference import part_dir, require_reference_dir
 from ..spatial import rpy_to_matrix
 
 #: The 33 joints the paper optimizes human postures over (the others are locked at 0).
@@ -88,7 +90,6 @@ MASS_RANGE = (20.0, 250.0)  # kg, body masses the generator accepts
 EFFORT = 30.0  # N m, the reference files' (placeholder) effort limit of every joint
 VELOCITY = 1.0  # rad/s, the reference files' velocity limit of every joint
 NAME = "human"  # topology name of every human, so that reference and generated ones stack
-ENV_VAR = "CODESIGN_REFERENCE_DIR"
 
 # One row per segment, in the reference files' link order:
 # (link, parent, joint prefix, rotation axes, mass fraction, visual shape,
@@ -252,20 +253,16 @@ def _finish(model: Model, joints: tuple[str, ...] | None) -> Model:
 
 
 def reference_dir_path(reference_dir: str | os.PathLike | None = None) -> Path:
-    """The directory holding ``humanSubject0N_48dof.urdf``: the argument, else ``$CODESIGN_REFERENCE_DIR``.
+    """The directory holding ``humanSubject0N_48dof.urdf``, found as :mod:`codesign_jax.reference` says.
 
-    The directory may be the reference root (with a ``human/`` folder) or the ``human/`` folder itself.
+    The argument, else ``$CODESIGN_REFERENCE_DIR``, else the default locations; each may be
+    the reference root (with a ``human/`` folder) or the ``human/`` folder itself.
+
+    Raises:
+        ReferenceNotFoundError (a ``ModelError``): no folder found; the message lists the paths tried.
     """
-    if reference_dir is None:
-        reference_dir = os.environ.get(ENV_VAR)
-        if not reference_dir:
-            raise ModelError(
-                f"no reference directory: pass reference_dir=... or set the environment variable {ENV_VAR}"
-            )
-    path = Path(reference_dir)
-    if (path / "human").is_dir():
-        path = path / "human"
-    return path
+    root = require_reference_dir(reference_dir, need="human", why="reference human subjects")
+    return part_dir(root, "human")
 
 
 def reference_human(
@@ -280,7 +277,7 @@ def reference_human(
         subject: subject number, 1 to 8 (see :data:`REFERENCE_SUBJECTS`).
         joints: joints kept movable (others locked at 0); ``None`` keeps all 48.
         reference_dir: directory of the reference files (the reference root or
-            its ``human/`` folder); default ``$CODESIGN_REFERENCE_DIR``.
+            its ``human/`` folder); default: see :mod:`codesign_jax.reference`.
         dtype: float32 or float64 (default: JAX's default float).
 
     Returns:

@@ -19,6 +19,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import time
 import warnings
 from collections.abc import Sequence
@@ -49,6 +50,16 @@ class SweepSummary:
     total_s: float
     candidates_per_s: float  # computed candidates per second of evaluation (compile excluded)
     columns: tuple[str, ...]
+    notes: tuple[str, ...] = ()  # what the call kept or did not do, for the user (e.g. rows kept)
+
+
+def format_duration(seconds: float) -> str:
+    """A rough human duration: '40 s', '12 min', '3.5 h'."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 90 * 60:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def process_chunk_range(num_chunks: int, process_index: int, process_count: int) -> range:
@@ -126,6 +137,40 @@ def _write_chunk(out: Path, k: int, start: int, table, config_hash: str) -> None
     }
     # The sidecar goes last: a kill between the two writes leaves a chunk without one, which is recomputed.
     atomic_write_bytes(side_path, json.dumps(side).encode())
+
+
+def _chunk_sidecars(out: Path, config_hash: str) -> dict[int, tuple[int, int]]:
+    """{chunk index: (start, count)} of the checksum-valid chunks of this config, whatever their size."""
+    found = {}
+    for side_path in sorted((out / CHUNKS).glob("chunk_*.json")):
+        try:
+            side = json.loads(side_path.read_text())
+            k, start, count = int(side["chunk"]), int(side["start"]), int(side["count"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if side.get("config_hash") == config_hash and chunk_is_valid(out, k, start, count, config_hash):
+            found[k] = (start, count)
+    return found
+
+
+def _finished_table(out: Path, config_hash: str):
+    """The merged table of an earlier run of this config (rows 0..m-1), or None.
+
+    Read whatever ``status`` says: a run that extends it and is stopped leaves it in place.
+    """
+    import pyarrow.parquet as pq
+
+    try:
+        meta = read_metadata(out)
+        if meta.get("config_hash") != config_hash or not (out / CANDIDATES).exists():
+            return None
+        table = pq.read_table(out / CANDIDATES)
+    except (ResultsError, OSError, ValueError):
+        return None
+    ids = table.column("candidate").to_numpy() if "candidate" in table.column_names else None
+    if ids is None or not np.array_equal(ids, np.arange(len(ids))):
+        return None
+    return table
 
 
 # ---- metadata ------------------------------------------------------------------------
@@ -406,21 +451,65 @@ def run_sweep(
     import jax
 
     t_start = time.perf_counter()
-    n = config.sampler.n if max_candidates is None else max(1, min(config.sampler.n, int(max_candidates)))
+    for flag, value in (("max_candidates", max_candidates), ("chunk_size", chunk_size)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
+            raise ResultsError(f"{flag.replace('_', '-')} must be a positive integer, got {value!r}")
+    n = config.sampler.n if max_candidates is None else min(config.sampler.n, int(max_candidates))
     cs = int(chunk_size or config.run.chunk_size)
-    if cs < 1:
-        raise ResultsError(f"chunk size must be >= 1, got {cs}")
     config = config.replace_run(chunk_size=cs)
     chash = config.hash()
     out = config.output_dir
     pi = jax.process_index() if process_index is None else process_index
     pc = jax.process_count() if process_count is None else process_count
+
+    def say(msg: str) -> None:
+        if progress:
+            print(f"sweep {config.run.name}: {msg}", file=sys.stderr, flush=True)
+
+    t0 = time.perf_counter()
     evaluator = evaluator or _evaluator(config)
+    build_s = time.perf_counter() - t0
+    if build_s > 0.5:
+        say(f"built the {config.task.kind} evaluator in {build_s:.1f} s")
     devices = _usable_devices(evaluator, list(devices or jax.local_devices()))
-    num_chunks = -(-n // cs)
-    mine = process_chunk_range(num_chunks, pi, pc)
 
     _prepare_folder(out, config, overwrite)
+    notes: list[str] = []
+    # Finished work is kept: rows of an earlier merged table and of checksum-valid chunks.
+    prior = _finished_table(out, chash)
+    n_prior = 0 if prior is None else prior.num_rows
+    old_chunks = _chunk_sidecars(out, chash)
+    n_done = max([n_prior, *(a + c for a, c in old_chunks.values())])
+    if n_done > n:
+        notes.append(
+            f"{out} already holds candidates 0..{n_done - 1}: kept ({n} asked for; a results folder is only "
+            "extended, --overwrite replaces it)"
+        )
+        n = n_done
+    # Chunks of another chunk size cannot be reused under this one's names: their rows are kept only where
+    # the merged table holds them too; otherwise the run stops before touching anything.
+    foreign = {k: b for k, b in old_chunks.items() if b[0] != k * cs or b[1] > cs}
+    lost = {k: b for k, b in foreign.items() if b[0] + b[1] > n_prior}
+    if lost:
+        sizes = sorted({b[1] for b in lost.values()})
+        raise ResultsError(
+            f"{out} holds {len(lost)} finished chunk(s) of {'/'.join(map(str, sizes))} candidates from an "
+            f"unfinished run, not of --chunk-size {cs}: resume with --chunk-size {max(sizes)} (or leave it out "
+            "if that is run.chunk_size) to keep them, or pass --overwrite to discard them and start afresh"
+        )
+    for k in foreign:  # every row of these is in candidates.parquet
+        for path in _chunk_paths(out, k):
+            path.unlink(missing_ok=True)
+    num_chunks = -(-n // cs)
+    mine = process_chunk_range(num_chunks, pi, pc)
+    meta_now = read_metadata(out) if prior is not None else {}
+    if prior is not None and n_prior == n and (meta_now.get("status"), meta_now.get("n_candidates")) == ("complete", n):
+        # Everything asked for is in the merged table already: nothing to compute or rewrite.
+        notes.append(f"{out / CANDIDATES} is complete ({n} candidates): nothing to compute")
+        return SweepSummary(
+            out, n, num_chunks, 0, len(mine), True, 0.0, 0.0, time.perf_counter() - t_start, 0.0,
+            tuple(prior.column_names), tuple(notes),
+        )  # fmt: skip
     base_meta = {
         "format": FORMAT,
         "name": config.run.name,
@@ -442,14 +531,26 @@ def run_sweep(
         return k * cs, min(cs, n - k * cs)
 
     todo = [k for k in mine if not chunk_is_valid(out, k, *bounds(k), chash)]
+    # Chunks that the merged table covers are written from it, not computed again.
+    seeded = [k for k in todo if sum(bounds(k)) <= n_prior]
+    for k in seeded:
+        start, count = bounds(k)
+        _write_chunk(out, k, start, prior.slice(start, count), chash)
+    todo = [k for k in todo if k not in seeded]
     sampler = Sampler(config.design, config.sampler)
     compile_s = evaluate_s = 0.0
     columns: tuple[str, ...] = ()
+    if seeded:
+        say(f"{len(seeded)} chunk(s) written from the finished {CANDIDATES}, not computed again")
     if todo:
         t0 = time.perf_counter()
+        say(f"compiling the evaluation of a batch of {min(cs, n)} on {len(devices)} {devices[0].platform} device(s)")
         runner = _runner(evaluator, min(cs, n), devices)
         compile_s = time.perf_counter() - t0
         batch_used = runner.batch
+        say(
+            f"compiled in {compile_s:.1f} s; evaluating {sum(bounds(k)[1] for k in todo)} candidates in {len(todo)} chunk(s)"
+        )
         from tqdm.auto import tqdm
 
         done = sum(bounds(k)[1] for k in mine) - sum(bounds(k)[1] for k in todo)
@@ -469,14 +570,23 @@ def run_sweep(
 
         t_eval = time.perf_counter()
         pending = None
+        finished = 0
 
         def finish(item) -> None:
-            nonlocal columns
+            nonlocal columns, finished
             k, ids, designs, handle = item
             table = _table(evaluator, ids, designs, runner.fetch(handle))
             columns = tuple(table.column_names)
             _write_chunk(out, k, int(ids[0]), table, chash)
             bar.update(len(ids))
+            finished += 1
+            if finished == 1 and len(todo) > 1 and progress:
+                first = time.perf_counter() - t_eval
+                bar.write(
+                    f"sweep {config.run.name}: first chunk ({len(ids)} candidates) in {first:.1f} s; "
+                    f"estimated total for the {len(todo)} chunks: {format_duration(first * len(todo))}",
+                    file=sys.stderr,
+                )
             if throttle:
                 time.sleep(throttle)
 
@@ -537,5 +647,6 @@ def run_sweep(
             },
         )
     return SweepSummary(
-        out, n, num_chunks, len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, total_s, rate, columns
-    )
+        out, n, num_chunks, len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, total_s, rate, columns,
+        tuple(notes),
+    )  # fmt: skip

@@ -1,5 +1,6 @@
 """MJX walking check: MJCF of a design, batched designs, DCM walking controller, metrics."""
 
+from .. import _mjx  # noqa: F401  (first: MJX without its Warp notice)
 from .controller import ControllerConfig as ControllerConfig
 from .gait import GaitConfig as GaitConfig
 from .metrics import gait_search as gait_search

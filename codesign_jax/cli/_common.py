@@ -1,0 +1,79 @@
+"""Pieces the subcommands share: argument types, the reference-folder flag, design vectors.
+
+Nothing here imports JAX at module level: ``codesign --help`` must stay fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (argparse turns the error into exit status 2 with the message)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got '{text}'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer (1 or more), got {value}")
+    return value
+
+
+def add_reference_dir(p: argparse.ArgumentParser, what: str) -> None:
+    """The one ``--reference-dir`` flag: its help says what the command uses the files for and the search order."""
+    p.add_argument(
+        "--reference-dir",
+        default=None,
+        metavar="DIR",
+        help=f"folder of the reference models ({what}); default: $CODESIGN_REFERENCE_DIR, else ../shared/reference "
+        "from the current directory, then from the repository root (docs/cli.md, 'Reference models')",
+    )
+
+
+def parse_design(text: str, space, allow_c: bool = False, reference_dir=None, check_bounds: bool = True):
+    """One design vector from a ``--design`` value, checked before any compilation.
+
+    Args:
+        text: 'original', 'C' (with ``allow_c``: the paper's design C, read from the reference
+            folder) or ``space.size`` comma-separated multipliers.
+        space: the :class:`~codesign_jax.design.DesignSpace` the vector belongs to.
+        allow_c: accept 'C'.
+        reference_dir: ``--reference-dir`` (for 'C').
+        check_bounds: also require the vector inside the space's bounds.
+
+    Returns:
+        The design vector (size,) as float64.
+
+    Raises:
+        ConfigError: not a design of this space, naming the parameter at fault and its bounds.
+    """
+    import numpy as np
+
+    from ..errors import ConfigError, DesignError
+
+    if text == "original":
+        return np.asarray(space.default, float)
+    if text == "C" and allow_c:
+        from ..reference import part_dir, require_reference_dir
+        from ..urdf import read_urdf
+
+        root = require_reference_dir(reference_dir, need="robot", why="--design C")
+        vec = np.asarray(space.multipliers_between(read_urdf(str(part_dir(root, "robot") / "model_C.urdf"))), float)
+    else:
+        names = "'original', 'C'" if allow_c else "'original'"
+        try:
+            vec = np.array([float(v) for v in text.split(",")])
+        except ValueError:
+            raise ConfigError(
+                f"--design '{text}': expected {names} or {space.size} comma-separated numbers ({', '.join(space.names)})"
+            ) from None
+        if vec.shape != (space.size,):
+            raise ConfigError(
+                f"--design '{text}': expected {space.size} multipliers ({', '.join(space.names)}), got {vec.size}"
+            )
+    try:
+        space.validate(vec, check_bounds=check_bounds)
+    except DesignError as e:
+        hint = " (widen them with --lower/--upper where the command has them)" if "bounds" in str(e) else ""
+        raise ConfigError(f"--design '{text}': {e}{hint}") from None
+    return vec
