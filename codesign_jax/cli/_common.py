@@ -74,6 +74,66 @@ def parse_design(text: str, space, allow_c: bool = False, reference_dir=None, ch
     try:
         space.validate(vec, check_bounds=check_bounds)
     except DesignError as e:
-        hint = " (widen them with --lower/--upper where the command has them)" if "bounds" in str(e) else ""
+        hint = " (--lower/--upper widen them)" if "bounds" in str(e) else ""
         raise ConfigError(f"--design '{text}': {e}{hint}") from None
     return vec
+
+
+def parse_numbers(text: str, flag: str, minimum: float | None = 0.0, strict: bool = True) -> list[float]:
+    """A comma-separated list of finite numbers from a flag, each above ``minimum`` (``strict``) or at least it.
+
+    Raises:
+        ConfigError: naming the flag and the value at fault.
+    """
+    import math
+
+    from ..errors import ConfigError
+
+    try:
+        values = [float(v) for v in str(text).split(",")]
+    except ValueError:
+        raise ConfigError(f"{flag} '{text}': expected comma-separated numbers") from None
+    for v in values:
+        if not math.isfinite(v):
+            raise ConfigError(f"{flag} '{text}': {v} is not a finite number")
+        if minimum is not None and (v <= minimum if strict else v < minimum):
+            raise ConfigError(f"{flag} '{text}': every value must be {'>' if strict else '>='} {minimum:g}, got {v:g}")
+    return values
+
+
+def check_number(value: float, flag: str, minimum: float | None = 0.0, strict: bool = True) -> float:
+    """One finite number from a flag, above ``minimum`` (``strict``) or at least it."""
+    return parse_numbers(repr(float(value)), flag, minimum, strict)[0]
+
+
+def check_bounds(lower: float, upper: float) -> None:
+    """--lower/--upper of a design space: finite, positive and lower < upper."""
+    from ..errors import ConfigError
+
+    check_number(lower, "--lower")
+    check_number(upper, "--upper")
+    if not lower < upper:
+        raise ConfigError(f"--lower {lower:g} must be below --upper {upper:g}")
+
+
+def console():
+    """A rich console for result tables: as wide as the terminal, or wide enough not to cut a column when piped."""
+    import shutil
+    import sys
+
+    from rich.console import Console
+
+    return Console() if sys.stdout.isatty() else Console(width=max(200, shutil.get_terminal_size().columns))
+
+
+def stage_logger(command: str):
+    """``log(message)``: one stderr line per stage, with the seconds since the command started."""
+    import sys
+    import time
+
+    t0 = time.perf_counter()
+
+    def log(message: str) -> None:
+        print(f"{command} {time.perf_counter() - t0:7.1f} s  {message}", file=sys.stderr, flush=True)
+
+    return log

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ._common import add_reference_dir, positive_int
+
 PAPER = {
     "tracking_mean": 0.0084,
     "tracking_max_mean": 0.0339,
@@ -19,11 +21,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the human's hands as a driven partner, and report tracking error and the human's L5-S1 torque with and "
         "without the robot for each payload. With --optimize-gains, search the controller gains (genetic search).",
     )
-    p.add_argument("--design", default="original", help="'original' or comma-separated length multipliers")
+    p.add_argument("--design", default="original", help="'original' or 8 comma-separated length multipliers")
     p.add_argument("--human-height", type=float, default=1.82, help="m (generated human)")
     p.add_argument("--human-mass", type=float, default=72.7, help="kg (generated human)")
-    p.add_argument("--reference-dir", default=None, help="use reference subject --subject from this folder")
-    p.add_argument("--subject", type=int, default=4, help="reference subject number (with --reference-dir)")
+    add_reference_dir(p, "human/ for --subject")
+    p.add_argument(
+        "--subject",
+        type=int,
+        default=None,
+        help="use reference subject N (1-8) instead of the generated human (default with --reference-dir: 4)",
+    )
     p.add_argument("--low", type=float, default=0.8, help="low end of the collaboration range (load height, m)")
     p.add_argument("--high", type=float, default=1.2, help="high end of the collaboration range (m)")
     p.add_argument("--top", type=float, default=1.15, help="load height at the top of the human's motion (m)")
@@ -33,13 +40,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cycles", type=float, default=1.0, help="up/down cycles per motion")
     p.add_argument("--threshold", type=float, default=30.0, help="L5-S1 high-stress threshold (N m)")
     p.add_argument("--k-psi", type=float, default=10.0, help="hand-height following gain (1/s)")
-    p.add_argument("--kp-scale", type=float, default=1.0)
-    p.add_argument("--kd-scale", type=float, default=1.0)
+    p.add_argument(
+        "--kp-scale", type=float, default=1.0, help="scale of the robot's joint stiffness gains (1 = the defaults)"
+    )
+    p.add_argument(
+        "--kd-scale", type=float, default=1.0, help="scale of the robot's joint damping gains (1 = the defaults)"
+    )
     p.add_argument("--k-i", type=float, default=0.5, help="integral gain relative to the stiffness (1/s)")
     p.add_argument("--plan-robot-only", action="store_true", help="plan the range ends without the human's cost")
     p.add_argument("--optimize-gains", action="store_true", help="genetic search of the gains")
-    p.add_argument("--population", type=int, default=8)
-    p.add_argument("--generations", type=int, default=4)
+    p.add_argument(
+        "--population", type=positive_int, default=8, help="gain search: gain vectors per generation (default 8)"
+    )
+    p.add_argument("--generations", type=positive_int, default=4, help="gain search: generations (default 4)")
     p.add_argument("--out", default="results/collab", help="output folder (JSON)")
     p.set_defaults(func=run, force_x64=True)  # the posture solver and the statics run in float64
 
@@ -50,44 +63,48 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     import numpy as np
-    from rich.console import Console
     from rich.table import Table
 
     from ..bench._common import device_name
-    from ..collab import Gains, HeightRange, motions, prepare, rollout_metrics, simulate
+    from ..collab import CollabError, Gains, HeightRange, motions, prepare, rollout_metrics, simulate
     from ..collab.metrics import summary
     from ..collab.sim import motion_duration
     from ..errors import ConfigError
     from ..robots import box_load, generate_human, reference_human, stickbot, stickbot_design_space
+    from ._common import check_number, console, parse_design, parse_numbers, stage_logger
 
-    console = Console()
+    out_console = console()
+    log = stage_logger("collab")
+    # Every input is checked before the planner compiles (minutes): same messages as the other commands.
     ds = stickbot_design_space()
-    if args.design == "original":
-        design = ds.default
-    else:
-        try:
-            design = np.array([float(v) for v in args.design.split(",")])
-        except ValueError:
-            raise ConfigError(f"--design '{args.design}': 'original' or {ds.size} comma-separated numbers") from None
-        if design.shape != (ds.size,):
-            raise ConfigError(f"--design needs {ds.size} multipliers ({', '.join(ds.names)}), got {design.size}")
+    design = parse_design(args.design, ds, check_bounds=False)
+    for flag in ("human_height", "human_mass", "box_mass", "cycles", "threshold", "top", "k_psi"):
+        check_number(getattr(args, flag), "--" + flag.replace("_", "-"))
+    for flag in ("kp_scale", "kd_scale", "k_i"):
+        check_number(getattr(args, flag), "--" + flag.replace("_", "-"), strict=False)
+    speeds = parse_numbers(args.speeds, "--speeds")
+    payloads = parse_numbers(args.payloads, "--payloads", strict=False)
+    try:
+        height_range = HeightRange(args.low, args.high)
+    except CollabError as e:
+        raise ConfigError(f"--low {args.low:g} / --high {args.high:g}: {e}") from None
+    sp, pl = np.meshgrid(speeds, payloads, indexing="ij")
+    mo = motions(args.top, sp.ravel(), pl.ravel(), args.cycles)
     robot = stickbot() if args.design == "original" else ds.apply_model(design)
-    if args.reference_dir:
-        human, hlabel = reference_human(args.subject, reference_dir=args.reference_dir), f"subject {args.subject:02d}"
+    if args.reference_dir is not None or args.subject is not None:
+        subject = 4 if args.subject is None else args.subject
+        human, hlabel = reference_human(subject, reference_dir=args.reference_dir), f"subject {subject:02d}"
     else:
-        human, hlabel = (
-            generate_human(args.human_height, args.human_mass),
-            f"{args.human_height} m, {args.human_mass} kg",
-        )
+        human = generate_human(args.human_height, args.human_mass)
+        hlabel = f"{args.human_height} m, {args.human_mass} kg"
+        log(f"human: generated, {hlabel} (--subject N uses a reference subject instead)")
     box = box_load(mass=args.box_mass)
     t0 = time.perf_counter()
-    prep = prepare(robot, box, [human], HeightRange(args.low, args.high), plan_with_human=not args.plan_robot_only)
+    log(f"planning the range ends {args.low}-{args.high} m and the human's postures (compile included)")
+    prep = prepare(robot, box, [human], height_range, plan_with_human=not args.plan_robot_only)
     plan_s = time.perf_counter() - t0
-    speeds = [float(v) for v in args.speeds.split(",")]
-    payloads = [float(v) for v in args.payloads.split(",")]
-    sp, pl = np.meshgrid(speeds, payloads, indexing="ij")
+    log(f"planned in {plan_s:.1f} s")
     start = float(prep.plans[0].heights[0])
-    mo = motions(args.top, sp.ravel(), pl.ravel(), args.cycles)
     duration = max(motion_duration(start, args.top, s, args.cycles) for s in speeds) + 0.5
     gains = Gains(*(np.asarray(v, float) for v in (args.k_psi, args.kp_scale, args.kd_scale, args.k_i, 0.0, 1.0)))
     search = None
@@ -103,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         search = {"best": res.best.tolist(), "fitness": res.best_fitness, "history": res.history.tolist(),
                   "evaluations": res.evaluations, "seconds": res.seconds}  # fmt: skip
     t0 = time.perf_counter()
-    out = simulate(prep, gains, mo, duration=duration)
+    out = simulate(prep, gains, mo, duration=duration, log=log)
     sim_s = time.perf_counter() - t0
     m = {k: np.asarray(v) for k, v in rollout_metrics(out, args.threshold).items()}
     table = Table(title=f"collaborative lifting: design {args.design}, human {hlabel}, range {args.low}-{args.high} m")
@@ -120,8 +137,8 @@ def run(args: argparse.Namespace) -> int:
             f"{100 * m['high_stress_fraction_with'][i]:.0f} %", f"{ref[0]}→{ref[1]}" if ref else "",
         )  # fmt: skip
         rows.append({"speed": float(s), "payload": float(p), **{k: v[i].tolist() for k, v in m.items() if v.ndim == 1}})
-    console.print(table)
-    console.print(
+    out_console.print(table)
+    out_console.print(
         f"mean tracking error {np.mean(m['tracking_mean']):.4f} m (paper 0.0084), mean max "
         f"{np.mean(m['tracking_max']):.4f} m (paper 0.0339); plan {plan_s:.1f} s, simulation {sim_s:.1f} s"
     )
@@ -142,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
         name = "collab_gain_search" if args.optimize_gains else "collab"
         (outdir / f"{name}.json").write_text(json.dumps(payload, indent=1))
         (outdir / f"{name}.md").write_text(_markdown(payload, " ".join(["codesign collab", *_argv()])))
-        console.print(f"wrote {outdir / name}.json and .md")
+        out_console.print(f"wrote {outdir / name}.json and .md")
     return 0
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ._common import add_reference_dir, positive_int
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -15,15 +17,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "|L5-S1 torque| stays below the original robot's at every height it reaches. Writes "
         "paper_problem.json and README.md (float64; minutes on a laptop CPU).",
     )
-    p.add_argument(
-        "--reference-dir",
-        default=None,
-        help="folder with robot/model_C.urdf and human/ (default: $CODESIGN_REFERENCE_DIR, else ../shared/reference)",
-    )
+    add_reference_dir(p, "robot/model_C.urdf and human/, required")
     p.add_argument(
         "--margin", type=float, default=0.1, help="the requirement's bound is (1 - margin) x the original's |L5-S1|"
     )
-    p.add_argument("--restarts", type=int, default=4, help="posture restarts per height when scoring a design")
+    p.add_argument("--restarts", type=positive_int, default=4, help="posture restarts per height when scoring a design")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="results/hardware", help="output folder (default: results/hardware)")
     p.set_defaults(func=run, force_x64=True)
@@ -35,12 +33,24 @@ def run(args: argparse.Namespace) -> int:
 
     from rich.console import Console
 
-    from ..bench._common import device_name, reference_dir
+    from ..bench._common import device_name
+    from ..errors import ConfigError
+    from ..reference import require_reference_dir
+
+    # Inputs and files first: the solve compiles for minutes.
+    if not 0.0 <= args.margin < 1.0:
+        raise ConfigError(
+            f"--margin must be in [0, 1) (the bound is (1 - margin) x the original's |L5-S1|), got {args.margin}"
+        )
+    root = require_reference_dir(args.reference_dir, why="the paper's hardware problem (design C, subject 04)")
+    for part in ("robot/model_C.urdf", "human/humanSubject04_48dof.urdf"):
+        if not (root / part).is_file():
+            raise ConfigError(f"reference folder {root}: {part} not found")
     from ..tasks.paper_hardware import compare_designs, markdown
 
     console = Console(stderr=True)
     result = compare_designs(
-        reference_dir(args),
+        root,
         margin=args.margin,
         restarts=args.restarts,
         seed=args.seed,

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ._common import add_reference_dir, positive_int
+
 EPILOG = """\
 examples:
   codesign optimize sweeps/quickstart.toml                    # genetic search, minutes on a laptop CPU
@@ -33,13 +35,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("config", metavar="CONFIG.toml", help="configuration with task.kind = 'lifting' (see sweeps/)")
     p.add_argument("--method", default="genetic", help="genetic (default), gradient or hybrid")
-    p.add_argument("--population", type=int, default=8, metavar="N", help="genetic population (default 8)")
-    p.add_argument("--generations", type=int, default=3, metavar="N", help="genetic generations (default 3)")
-    p.add_argument(
-        "--reference-dir",
-        default=None,
-        metavar="DIR",
-        help="reference folder (robot/model_C.urdf, human/...): also score the paper's design C, and read reference subjects from here",
+    p.add_argument("--population", type=positive_int, default=8, metavar="N", help="genetic population (default 8)")
+    p.add_argument("--generations", type=positive_int, default=3, metavar="N", help="genetic generations (default 3)")
+    add_reference_dir(
+        p, "reference subjects; given here or by $CODESIGN_REFERENCE_DIR, the paper's design C is scored too"
     )
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/<run.name>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -146,6 +145,9 @@ def run(args: argparse.Namespace) -> int:
 
     if config.run.precision == "float64":
         jax.config.update("jax_enable_x64", True)
+    import os
+
+    from ..reference import ENV_VAR, activate, find_reference_dir, require_reference_dir
     from ..tasks.design_search import design_problem, optimize_design
 
     console = Console()
@@ -153,6 +155,16 @@ def run(args: argparse.Namespace) -> int:
 
     def log(msg: str) -> None:
         console.print(f"[dim]{time.perf_counter() - t0:7.1f} s[/dim]  {msg}")
+
+    # The reference folder, found once before any compilation. Design C is extra work, scored only when
+    # the folder is named (flag or environment); reference subjects are found in the default places too.
+    explicit = args.reference_dir is not None or bool(os.environ.get(ENV_VAR))
+    activate(args.reference_dir)
+    if config.humans.subjects:
+        require_reference_dir(args.reference_dir, need="human", why=f"humans.subjects = {list(config.humans.subjects)}")
+    args.reference_dir = find_reference_dir(args.reference_dir, need="robot") if explicit else None
+    if args.reference_dir is None:
+        log(f"design C is not scored (give --reference-dir or set ${ENV_VAR} to compare with it)")
 
     problem = design_problem(config, reference_dir=args.reference_dir)
     N, L, H = problem.shape

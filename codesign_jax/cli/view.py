@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ._common import positive_int
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -19,15 +21,27 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="interface to bind (default 127.0.0.1; 0.0.0.0 exposes the viewer to the network)",
     )
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken)")
-    p.add_argument("--top", type=int, default=50, help="candidates listed in the picker after filtering (default 50)")
+    p.add_argument(
+        "--top", type=positive_int, default=50, help="candidates listed in the picker after filtering (default 50)"
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     import time
 
+    from ..errors import ConfigError, DesignError
+    from ..robots import stickbot_design_space
     from ..viewer import ViewerApp
+    from ..viewer.results import Results
 
+    # The designs of the folder are checked like a --design value, before the viewer builds anything.
+    space = stickbot_design_space()
+    results = Results(args.results, space.names, space.default)
+    try:
+        space.validate(results.designs, check_bounds=False)
+    except DesignError as e:
+        raise ConfigError(f"{args.results}: {e}") from None
     app = ViewerApp(args.results, host=args.host, port=args.port, top_n=args.top)
     app.start()
     print("press Ctrl+C to stop", flush=True)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ._common import add_reference_dir, positive_int
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -18,10 +20,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="'original', 'C' (needs --reference-dir) or comma-separated multipliers; repeatable",
     )
-    p.add_argument("--reference-dir", default=None, help="folder holding robot/model.urdf and robot/model_C.urdf")
+    add_reference_dir(p, "robot/model_C.urdf for --design C")
     p.add_argument("--step-length", type=float, default=0.15, help="m, distance between consecutive footholds")
     p.add_argument("--step-duration", type=float, default=1.0, help="s per step")
-    p.add_argument("--steps", type=int, default=6, help="number of steps (the last closes the feet)")
+    p.add_argument("--steps", type=positive_int, default=6, help="number of steps (the last closes the feet)")
     p.add_argument("--search", action="store_true", help="search the gait limits over --lengths x --durations")
     p.add_argument("--lengths", default="0.1,0.15,0.2,0.25,0.3,0.35,0.4", help="step lengths of the search (m)")
     p.add_argument("--durations", default="1.0,0.9,0.8,0.7,0.6,0.5", help="step durations of the search (s)")
@@ -31,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--upper", type=float, default=1.8, help="upper bound of the multipliers")
     p.add_argument(
         "--chunk",
-        type=int,
+        type=positive_int,
         default=None,
         help="rollouts per compiled call (default: all at once; smaller bounds memory)",
     )
@@ -40,38 +42,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def designs_from_args(design_space, names, reference_dir):
-    """(labels, (N, n) array) from --design values."""
-    from pathlib import Path
-
+    """(labels, (N, n) array) from --design values, each checked against ``design_space`` and its bounds."""
     import numpy as np
 
-    from ..errors import ConfigError
-    from ..urdf import read_urdf
+    from ._common import parse_design
 
-    labels, rows = [], []
-    for name in names or ["original"]:
-        if name == "original":
-            rows.append(design_space.default)
-        elif name == "C":
-            if reference_dir is None:
-                raise ConfigError("--design C needs --reference-dir (the folder with robot/model_C.urdf)")
-            path = Path(reference_dir) / "robot" / "model_C.urdf"
-            if not path.exists():
-                raise ConfigError(f"design C: {path} not found")
-            rows.append(design_space.multipliers_between(read_urdf(str(path))))
-        else:
-            try:
-                rows.append(np.array([float(v) for v in name.split(",")]))
-            except ValueError:
-                raise ConfigError(
-                    f"--design '{name}': expected 'original', 'C' or {design_space.size} comma-separated numbers"
-                ) from None
-            if rows[-1].shape != (design_space.size,):
-                raise ConfigError(
-                    f"--design '{name}': expected {design_space.size} multipliers ({', '.join(design_space.names)}), got {rows[-1].size}"
-                )
-        labels.append(name)
-    return labels, np.stack(rows)
+    names = names or ["original"]
+    rows = [parse_design(name, design_space, allow_c=True, reference_dir=reference_dir) for name in names]
+    return list(names), np.stack(rows)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -79,32 +57,41 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     import numpy as np
-    from rich.console import Console
     from rich.table import Table
 
     from ..robots import stickbot_design_space
-    from ..walking import WalkConfig, gait_search, walk_candidates
+    from ._common import check_bounds, check_number, console, parse_numbers, stage_logger
 
+    # Every input is checked before MJX is imported or anything compiles.
+    check_bounds(args.lower, args.upper)
     ds = stickbot_design_space(lower=args.lower, upper=args.upper)
     labels, designs = designs_from_args(ds, args.design, args.reference_dir)
+    if args.search:
+        lengths = np.array(parse_numbers(args.lengths, "--lengths"))
+        durations = np.array(parse_numbers(args.durations, "--durations"))
+    else:
+        check_number(args.step_length, "--step-length")
+        check_number(args.step_duration, "--step-duration")
+    from ..walking import WalkConfig, gait_search, walk_candidates
+
     cfg = WalkConfig()
     cfg = dataclasses.replace(cfg, gait=dataclasses.replace(cfg.gait, n_steps=args.steps))
-    console = Console()
+    out = console()
+    log = stage_logger("walk")
     if args.search:
-        lengths = np.array([float(v) for v in args.lengths.split(",")])
-        durations = np.array([float(v) for v in args.durations.split(",")])
-        res = gait_search(ds, designs, lengths, durations, cfg, chunk=args.chunk)
+        res = gait_search(ds, designs, lengths, durations, cfg, chunk=args.chunk, log=log)
         table = Table(title=f"gait limits ({args.steps} steps)")
         table.add_column("design")
         table.add_column(f"max step length (m) at T = {res['durations'][0]:.2f} s")
         table.add_column(f"min step duration (s) at L = {res['lengths'][0]:.2f} m")
         for i, label in enumerate(labels):
             table.add_row(label, f"{res['max_step_length'][i, 0]:.2f}", f"{res['min_step_duration'][i, 0]:.2f}")
-        console.print(table)
+        out.print(table)
     else:
         res = walk_candidates(
-            ds, designs, {"step_length": args.step_length, "step_duration": args.step_duration}, cfg, chunk=args.chunk
-        )
+            ds, designs, {"step_length": args.step_length, "step_duration": args.step_duration}, cfg, chunk=args.chunk,
+            log=log,
+        )  # fmt: skip
         table = Table(title=f"walking L = {args.step_length} m, T = {args.step_duration} s, {args.steps} steps")
         for c in (
             "design",
@@ -124,10 +111,10 @@ def run(args: argparse.Namespace) -> int:
                 f"{res['com_rms'][i]:.3f}", f"{res['foot_error'][i]:.3f}", f"{res['torque_mean'][i]:.1f}",
                 f"{res['torque_peak'][i]:.1f}", f"{res['energy_per_m'][i]:.0f}",
             )  # fmt: skip
-        console.print(table)
+        out.print(table)
     if args.out:
         payload = {"labels": labels, **{k: np.asarray(v).tolist() for k, v in res.items()}}
         with open(args.out, "w") as f:
             json.dump(payload, f, indent=1)
-        console.print(f"wrote {args.out}")
+        out.print(f"wrote {args.out}")
     return 0

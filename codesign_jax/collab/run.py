@@ -87,8 +87,12 @@ def motions(top, speed, payload, cycles=1.0, dtype=None) -> sim.Motion:
     return m
 
 
-def simulate(prep: Prepared, gains: ctl.Gains, motion: sim.Motion, human_index=None, duration: float = 6.0) -> dict:
+def simulate(
+    prep: Prepared, gains: ctl.Gains, motion: sim.Motion, human_index=None, duration: float = 6.0, log=None
+) -> dict:
     """Roll out every (gains[i], motion[i], human_index[i]) triple for ``duration`` seconds.
+
+    ``log(message)``, if given, gets the compile and the run timed apart (ahead-of-time compile).
 
     Returns the :func:`~codesign_jax.collab.sim.simulator` dict of (B, ...) arrays plus ``t`` (T,)
     and ``t_l5s1`` (T',) times.
@@ -101,7 +105,19 @@ def simulate(prep: Prepared, gains: ctl.Gains, motion: sim.Motion, human_index=N
         raise CollabError(f"human_index must be {B} indices in [0, {prep.num_humans}), got {hidx.tolist()}")
     n = sim.n_ticks_for(prep.cfg, duration)
     fn = sim.simulator(prep.cfg, prep.idx, n, prep.scenes)
-    out = fn(prep.scenario, prep.mx, jnp.asarray(hidx), gains, motion)
+    args = (prep.scenario, prep.mx, jnp.asarray(hidx), gains, motion)
+    if log is None:
+        out = fn(*args)
+    else:
+        import time
+
+        t0 = time.perf_counter()
+        log(f"compiling the simulation of {B} rollout(s) over {duration:.1f} s ({n} control ticks)")
+        compiled = fn.lower(*args).compile()
+        t1 = time.perf_counter()
+        log(f"compiled in {t1 - t0:.1f} s; simulating")
+        out = jax.block_until_ready(compiled(*args))
+        log(f"simulated in {time.perf_counter() - t1:.1f} s")
     out = dict(out)
     out["t"] = np.arange(n) * prep.cfg.dt
     out["t_l5s1"] = out["t"][:: prep.cfg.l5s1_every]

@@ -112,7 +112,7 @@ class Panels:
         row = res.table.iloc[app.row]
         rank = app.ranks[list(app.rows).index(app.row)] if app.row in app.rows else float("nan")
         lines = [
-            f"**Candidate {row['candidate'] if 'candidate' in res.table.columns else app.row}** (row {app.row}, Pareto rank {_fmt(rank)})",
+            f"**Candidate {int(row['candidate']) if 'candidate' in res.table.columns else app.row}** (row {app.row}, Pareto rank {_fmt(rank)})",
             "",
             "| parameter | value |",
             "|---|---|",

@@ -87,8 +87,24 @@ def summarize(out: dict) -> dict:
     return res
 
 
+def _prepare(design_space: DesignSpace, designs, cfg: rollout.WalkConfig, log) -> rollout.Batch:
+    """The MJX batch of the designs, timed for ``log`` (building MJCF models is host work worth seeing)."""
+    import time
+
+    t0 = time.perf_counter()
+    batch = rollout.prepare(design_space.apply_model(designs), cfg)
+    if log is not None:
+        log(f"built the MJX models of {len(designs)} design(s) in {time.perf_counter() - t0:.1f} s")
+    return batch
+
+
 def walk_candidates(
-    design_space: DesignSpace, designs, gait: dict, cfg: rollout.WalkConfig | None = None, chunk: int | None = None
+    design_space: DesignSpace,
+    designs,
+    gait: dict,
+    cfg: rollout.WalkConfig | None = None,
+    chunk: int | None = None,
+    log=None,
 ) -> dict:
     """Walk every design with one gait; returns a dict of (N,) arrays (see the module docstring).
 
@@ -98,6 +114,7 @@ def walk_candidates(
         gait: ``{"step_length": m, "step_duration": s}`` (optional ``"n_steps"``).
         cfg: walking settings (default :class:`~codesign_jax.walking.rollout.WalkConfig`).
         chunk: rollouts per compiled call (see :func:`~codesign_jax.walking.rollout.simulate`).
+        log: ``log(message)`` for stage timings and a progress bar (see ``simulate``).
     """
     import dataclasses
 
@@ -106,9 +123,9 @@ def walk_candidates(
         cfg = dataclasses.replace(cfg, gait=dataclasses.replace(cfg.gait, n_steps=int(gait["n_steps"])))
     L, T = float(gait["step_length"]), float(gait["step_duration"])
     designs = check_inputs(design_space, designs, L, T, cfg)
-    batch = rollout.prepare(design_space.apply_model(designs), cfg)
+    batch = _prepare(design_space, designs, cfg, log)
     n = len(designs)
-    out = summarize(rollout.simulate(batch, np.arange(n), np.full(n, L), np.full(n, T), cfg, chunk=chunk))
+    out = summarize(rollout.simulate(batch, np.arange(n), np.full(n, L), np.full(n, T), cfg, chunk=chunk, log=log))
     out["designs"] = designs
     return out
 
@@ -131,6 +148,7 @@ def gait_search(
     durations,
     cfg: rollout.WalkConfig | None = None,
     chunk: int | None = None,
+    log=None,
 ) -> dict:
     """Walk every design on a grid of gaits in one batch; derive max step length and min step duration.
 
@@ -144,16 +162,19 @@ def gait_search(
     with all shorter lengths walking, and ``min_step_duration`` (N, G_L): per
     length the shortest duration walked with all longer durations walking
     (NaN where even the easiest gait fails). ``chunk`` bounds the rollouts
-    per compiled call (memory; see :func:`~codesign_jax.walking.rollout.simulate`).
+    per compiled call (memory; see :func:`~codesign_jax.walking.rollout.simulate`);
+    ``log(message)`` gets stage timings and turns on a progress bar.
     """
     cfg = cfg or rollout.WalkConfig()
     lengths = np.sort(np.asarray(lengths, dtype=float))
     durations = np.sort(np.asarray(durations, dtype=float))[::-1]  # easy (slow) first
     designs = check_inputs(design_space, designs, lengths, durations, cfg)
-    batch = rollout.prepare(design_space.apply_model(designs), cfg)
+    batch = _prepare(design_space, designs, cfg, log)
     N, GL, GT = len(designs), len(lengths), len(durations)
     di, li, ti = np.meshgrid(np.arange(N), np.arange(GL), np.arange(GT), indexing="ij")
-    out = summarize(rollout.simulate(batch, di.ravel(), lengths[li.ravel()], durations[ti.ravel()], cfg, chunk=chunk))
+    out = summarize(
+        rollout.simulate(batch, di.ravel(), lengths[li.ravel()], durations[ti.ravel()], cfg, chunk=chunk, log=log)
+    )
     res = {k: v.reshape(N, GL, GT) for k, v in out.items()}
     walks = res["walks"]
     res["max_step_length"] = np.stack([_monotone_best(walks[:, :, t], lengths, True) for t in range(GT)], -1)

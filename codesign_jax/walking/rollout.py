@@ -213,6 +213,30 @@ def _simulator(cfg: WalkConfig, lay: mjcf.Layout, n_ticks: int, record: bool):
     return jax.jit(run)
 
 
+def _simulate_logged(fn, batch: Batch, dtype, idx, L, T, chunk, duration: float, log) -> dict:
+    """:func:`simulate` with its compile and run timed apart and a progress bar over the rollouts."""
+    from tqdm.auto import tqdm
+
+    size = len(idx) if chunk is None else min(chunk, len(idx))
+    lead = (batch.model, batch.ref, batch.mx)
+
+    def args(i, length, period):
+        return (*lead, jnp.asarray(i), jnp.asarray(length, dtype), jnp.asarray(period, dtype))
+
+    t0 = time.perf_counter()
+    log(f"compiling the rollout of {size} walks over {duration:.1f} s of simulated time")
+    compiled = fn.lower(*args(idx[:size], L[:size], T[:size])).compile()
+    log(f"compiled in {time.perf_counter() - t0:.1f} s; simulating {len(idx)} rollout(s)")
+    t1 = time.perf_counter()
+    parts = []
+    with tqdm(total=len(idx), unit="rollout", desc="walk", leave=False) as bar:
+        for m, p in fixed_batches((idx, L, T), size):
+            parts.append(jax.tree_util.tree_map(lambda x, m=m: x[:m], jax.device_get(compiled(*args(*p)))))
+            bar.update(m)
+    log(f"simulated in {time.perf_counter() - t1:.1f} s")
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *parts)
+
+
 def n_ticks_for(cfg: WalkConfig, duration: float) -> int:
     """Control ticks covering ``duration`` seconds."""
     return int(np.ceil(duration / (cfg.sim.timestep * cfg.controller.control_substeps)))
@@ -227,6 +251,7 @@ def simulate(
     duration: float | None = None,
     record: bool = False,
     chunk: int | None = None,
+    log=None,
 ) -> dict:
     """Roll out every (design_index[i], step_length[i], step_duration[i]) triple.
 
@@ -238,6 +263,8 @@ def simulate(
         chunk: rollouts per compiled call (None: all at once). The last chunk is
             padded with copies of the last rollout, so one compilation serves
             every chunk; results come back as host arrays.
+        log: ``log(message)`` for progress: the compile and the run are then timed apart
+            (ahead-of-time compile) and a progress bar on stderr counts the rollouts.
 
     Returns:
         dict of (B,) arrays (see :mod:`codesign_jax.walking.metrics`).
@@ -260,6 +287,8 @@ def simulate(
 
     if chunk is not None and chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
+    if log is not None:
+        return _simulate_logged(fn, batch, dtype, idx, L, T, chunk, duration, log)
     if chunk is None or len(idx) <= chunk:
         return call(idx, L, T)
     parts = [

@@ -1,0 +1,105 @@
+"""Bad input fails before any compilation, with one message per kind of mistake, in every command."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import codesign_jax.collab
+import codesign_jax.tasks.paper_hardware
+import codesign_jax.walking
+from codesign_jax.cli import main
+
+SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
+NEGATIVE = "1,1,1,1,1,1,1,-1"
+NEGATIVE_MSG = f"--design '{NEGATIVE}': design parameter 'chest' must be positive and finite"
+
+
+@pytest.fixture(autouse=True)
+def no_compilation(monkeypatch):
+    """The work of each command raises: reaching it means the input was not checked first."""
+
+    def fail(*a, **k):
+        raise AssertionError("the command started work on bad input")
+
+    monkeypatch.setattr(codesign_jax.collab, "prepare", fail)
+    monkeypatch.setattr(codesign_jax.walking, "walk_candidates", fail)
+    monkeypatch.setattr(codesign_jax.walking, "gait_search", fail)
+    monkeypatch.setattr(codesign_jax.tasks.paper_hardware, "compare_designs", fail)
+
+
+def _err(capsys, argv) -> str:
+    assert main(argv) == 2
+    return capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["collab", "walk"])
+def test_same_design_message_in_collab_and_walk(command, capsys):
+    assert NEGATIVE_MSG in _err(capsys, [command, "--design", NEGATIVE])
+
+
+@pytest.mark.parametrize("command", ["collab", "walk"])
+@pytest.mark.parametrize(
+    "design, message",
+    [
+        ("1,1", "expected 8 multipliers"),
+        ("a,b", "comma-separated numbers"),
+        ("1,1,1,1,1,1,1,nan", "positive and finite"),
+    ],
+)
+def test_malformed_designs(command, design, message, capsys):
+    assert message in _err(capsys, [command, "--design", design])
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["walk", "--design", "1,1,1,1,1,1,1,2"], "outside its bounds [0.6, 1.8]"),
+        (["walk", "--lower", "1.5", "--upper", "1.2"], "--lower 1.5 must be below --upper 1.2"),
+        (["walk", "--step-length", "-0.1"], "--step-length"),
+        (["walk", "--search", "--durations", "1.0,0"], "--durations '1.0,0': every value must be > 0"),
+        (["collab", "--low", "1.2", "--high", "0.8"], "0 < low < high"),
+        (["collab", "--speeds", "0.2,x"], "--speeds '0.2,x'"),
+        (["collab", "--payloads", "-1"], "--payloads '-1': every value must be >= 0"),
+        (["collab", "--human-height", "3.5"], "height"),
+        (["collab", "--top", "inf"], "--top"),
+        (["hardware", "--margin", "1.5"], "--margin must be in [0, 1)"),
+    ],
+)
+def test_bad_values_exit_2_naming_the_flag(argv, message, capsys):
+    assert message in _err(capsys, argv)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["collab", "--population", "0"],
+        ["collab", "--generations", "-1"],
+        ["optimize", str(SWEEPS / "quickstart.toml"), "--population", "0"],
+        ["walk", "--steps", "0"],
+        ["view", "results/screen_small", "--top", "0"],
+        ["hardware", "--restarts", "0"],
+    ],
+)
+def test_non_positive_counts_are_usage_errors(argv, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2 and "must be a positive integer" in capsys.readouterr().err
+
+
+def test_view_checks_the_designs_of_the_folder(tmp_path, capsys, monkeypatch):
+    import pyarrow.parquet as pq
+
+    import codesign_jax.viewer
+
+    monkeypatch.setattr(codesign_jax.viewer, "ViewerApp", lambda *a, **k: pytest.fail("viewer started"))
+    src = Path(__file__).resolve().parents[1] / "results" / "screen_small"
+    dst = tmp_path / "screen_small"
+    dst.mkdir()
+    (dst / "metadata.json").write_bytes((src / "metadata.json").read_bytes())
+    table = pq.read_table(src / "candidates.parquet").to_pandas().iloc[:4]
+    table.loc[2, "chest"] = -0.5
+    table.to_parquet(dst / "candidates.parquet")
+    err = _err(capsys, ["view", str(dst)])
+    assert "design parameter 'chest' must be positive and finite" in err
