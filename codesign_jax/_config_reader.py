@@ -15,8 +15,12 @@ def _line_of(text: str | None, path: str) -> int | None:
     """Best-effort line number of a key path in TOML text (the table header, or the key under it)."""
     if not text:
         return None
-    parts = path.split(".")
+    # "humans.subjects[2]" is on the line of the key "subjects": the index is not part of the key.
+    parts = re.sub(r"\[\d+\]", "", path).split(".")
     lines = text.splitlines()
+    if len(parts) == 1:  # a top-level table
+        header = re.compile(r"^\s*\[\s*" + re.escape(parts[0]) + r"\s*\]\s*(#.*)?$")
+        return next((i + 1 for i, line in enumerate(lines) if header.match(line)), None)
     for depth in range(len(parts) - 1, 0, -1):
         header = re.compile(r"^\s*\[\s*" + r"\s*\.\s*".join(map(re.escape, parts[:depth])) + r"\s*\]\s*(#.*)?$")
         for i, line in enumerate(lines):
@@ -29,6 +33,14 @@ def _line_of(text: str | None, path: str) -> int | None:
                         return j + 1
                 return i + 1
     return None
+
+
+def _close(word: str, choices) -> str | None:
+    """The choice a misspelt ``word`` most likely meant, if any is close."""
+    import difflib
+
+    hits = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.75)
+    return hits[0] if hits else None
 
 
 class _Reader:
@@ -57,14 +69,21 @@ class _Reader:
     def table(self, k: str, required: bool = False) -> _Reader:
         self.used.add(k)
         if k not in self.data and required:
-            self.ctx.fail(self.key(k), "missing table (required)")
+            near = _close(k, [x for x in self.data if x not in self.used])
+            hint = f"; '{near}' is there: did you mean [{self.key(k)}]?" if near else ""
+            path = self.key(near) if near else self.key(k)
+            self.ctx.fail(path, f"missing table [{self.key(k)}] (required){hint}")
         return _Reader(self.data.get(k, {}), self.key(k), self.ctx)
 
     def finish(self, allowed_hint: str = "") -> None:
         extra = [k for k in self.data if k not in self.used]
         if extra:
             known = ", ".join(sorted(self.used))
-            self.ctx.fail(self.key(extra[0]), f"unknown key '{extra[0]}' (known keys here: {known}){allowed_hint}")
+            near = _close(extra[0], sorted(self.used))
+            mean = f"did you mean '{near}'? " if near else ""
+            self.ctx.fail(
+                self.key(extra[0]), f"unknown key '{extra[0]}' ({mean}known keys here: {known}){allowed_hint}"
+            )
 
 
 class _Context:

@@ -117,13 +117,16 @@ def check_bounds(lower: float, upper: float) -> None:
 
 
 def console():
-    """A rich console for result tables: as wide as the terminal, or wide enough not to cut a column when piped."""
-    import shutil
+    """A rich console for result tables: as wide as the terminal, or, when piped, wide enough for any table.
+
+    Rich assumes 80 columns when stdout is not a terminal and then cuts cells to 'tra…'; a file or a
+    pipe has no width, so tables are written at their natural width.
+    """
     import sys
 
     from rich.console import Console
 
-    return Console() if sys.stdout.isatty() else Console(width=max(200, shutil.get_terminal_size().columns))
+    return Console() if sys.stdout.isatty() else Console(width=1000)
 
 
 def stage_logger(command: str):

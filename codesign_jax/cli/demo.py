@@ -6,7 +6,12 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="print static joint torques of the default robot and a human at a lifting posture")
+    p = sub.add_parser(
+        "demo",
+        help="print static joint torques of the default robot and a human at a lifting posture",
+        description="Build the default robot (the iCub3-like stick robot) and print its mass and the gravity "
+        "torque of each joint at the neutral posture (N m). Takes a few seconds; no options, no files written.",
+    )
     p.set_defaults(func=run)
 
 

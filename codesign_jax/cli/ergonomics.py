@@ -22,23 +22,43 @@ DEFAULT_CONFIG = "sweeps/ergonomics_profile.toml"
 
 
 def parse_heights(text: str) -> list[float]:
-    """``a:b:step`` (inclusive range) or comma-separated heights (m)."""
-    import numpy as np
+    """``a:b:step`` (inclusive range, a <= b) or comma-separated heights (m), each positive and finite.
+
+    Raises:
+        ConfigError: naming the value at fault; it is also an ``argparse.ArgumentTypeError``,
+            so that argparse prints the message itself rather than "invalid ... value".
+    """
+    import math
 
     from ..errors import ConfigError
 
+    class HeightsError(ConfigError, argparse.ArgumentTypeError):
+        pass
+
+    def fail(why: str):
+        return HeightsError(f"--heights '{text}': {why}")
+
+    parts = text.split(":")
     try:
-        if ":" in text:
-            a, b, step = (float(v) for v in text.split(":"))
-            if step <= 0 or b < a:
-                raise ConfigError(f"--heights '{text}': needs start <= stop and step > 0")
-            n = int(round((b - a) / step)) + 1
-            return [round(a + i * step, 10) for i in range(n)]
-        values = [float(v) for v in text.split(",") if v.strip()]
+        values = [float(v) for v in (parts if len(parts) > 1 else text.split(",")) if v.strip()]
     except ValueError:
-        raise ConfigError(f"--heights '{text}': expected start:stop:step or comma-separated numbers (m)") from None
-    if not values or not np.all(np.asarray(values) > 0):
-        raise ConfigError(f"--heights '{text}': heights must be positive numbers (m)")
+        raise fail("expected start:stop:step or comma-separated numbers (m)") from None
+    if len(parts) > 1:
+        if len(parts) != 3 or len(values) != 3:
+            raise fail("a range is start:stop:step, three numbers (m), e.g. 0.4:1.8:0.05")
+        a, b, step = values
+        if not all(math.isfinite(v) for v in values):
+            raise fail("start, stop and step must be finite numbers")
+        if step <= 0:
+            raise fail(f"the step must be positive, got {step:g}")
+        if b < a:
+            raise fail(f"start {a:g} is above stop {b:g}; write the range from low to high, e.g. {b:g}:{a:g}:{step:g}")
+        values = [round(a + i * step, 10) for i in range(int(round((b - a) / step)) + 1)]
+    if not values:
+        raise fail("no height given")
+    bad = [v for v in values if not (math.isfinite(v) and v > 0)]
+    if bad:
+        raise fail(f"heights must be positive finite numbers (m), got {bad[0]:g}")
     return values
 
 

@@ -6,12 +6,13 @@ import argparse
 
 EPILOG = """\
 examples:
-  codesign export results/screen_small --candidate 17 --format urdf --out robot_17.urdf
-  codesign export results/screen_small --candidate 17 --format mjcf --out robot_17.xml
+  codesign export results/screen_small --candidate 17 --format urdf --out /tmp/robot_17.urdf
+  codesign export results/screen_small --candidate 17 --format mjcf --out /tmp/robot_17.xml
 
 The candidate id is the 'candidate' column of results/<name>/candidates.parquet
 (and of the Pareto front tables). Masses, inertias and joint origins are those of
-the design, computed from the link shapes and densities.
+the design, computed from the link shapes and densities; the robot is named
+after the sweep and the candidate (screen_small_candidate_17).
 """
 
 
@@ -30,8 +31,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run, force_x64=True)
 
 
+def candidate_model_name(run_name: str, candidate: int) -> str:
+    """The robot name written into an exported file: the sweep and the candidate, e.g. 'screen_small_candidate_17'."""
+    import re
+
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", f"{run_name}_candidate_{int(candidate)}")
+
+
+def _named(model, name: str):
+    import dataclasses
+
+    from ..model import Model
+
+    return Model(dataclasses.replace(model.topology, name=name), model.params)
+
+
 def export_candidate(results, candidate: int, fmt: str, out) -> str:
-    """Write candidate ``candidate`` of a results folder as ``fmt`` ('urdf' or 'mjcf') to ``out``."""
+    """Write candidate ``candidate`` of a results folder as ``fmt`` ('urdf' or 'mjcf') to ``out``.
+
+    The design is rebuilt in float64 (inside ``jax.enable_x64``, without touching the global
+    setting), so the file carries full precision whichever mode the caller runs in.
+    """
+    import jax
+
+    with jax.enable_x64(True):
+        return _export(results, candidate, fmt, out)
+
+
+def _export(results, candidate: int, fmt: str, out) -> str:
     from ..errors import CodesignError
     from ..sweep.evaluators import design_space
     from ..sweep.results import candidate_design, results_config
@@ -42,6 +69,7 @@ def export_candidate(results, candidate: int, fmt: str, out) -> str:
     if tuple(space.names) != names:
         raise CodesignError(f"{results}: design columns {names} do not match the design space {space.names}")
     model = space.apply_model(space.validate(pi, check_bounds=False))
+    model = _named(model, candidate_model_name(config.run.name, candidate))
     if fmt == "urdf":
         from ..urdf import write_urdf
 

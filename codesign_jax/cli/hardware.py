@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--margin", type=float, default=0.1, help="the requirement's bound is (1 - margin) x the original's |L5-S1|"
     )
     p.add_argument("--restarts", type=positive_int, default=4, help="posture restarts per height when scoring a design")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the posture restarts (default 0)")
     p.add_argument("--out", default="results/hardware", help="output folder (default: results/hardware)")
     p.set_defaults(func=run, force_x64=True)
 

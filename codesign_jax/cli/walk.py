@@ -59,8 +59,10 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     from rich.table import Table
 
-    from ..robots import stickbot_design_space
     from ._common import check_bounds, check_number, console, parse_numbers, stage_logger
+
+    log = stage_logger("walk")
+    from ..robots import stickbot_design_space
 
     # Every input is checked before MJX is imported or anything compiles.
     check_bounds(args.lower, args.upper)
@@ -74,10 +76,11 @@ def run(args: argparse.Namespace) -> int:
         check_number(args.step_duration, "--step-duration")
     from ..walking import WalkConfig, gait_search, walk_candidates
 
+    log("inputs checked; MJX imported")
+
     cfg = WalkConfig()
     cfg = dataclasses.replace(cfg, gait=dataclasses.replace(cfg.gait, n_steps=args.steps))
     out = console()
-    log = stage_logger("walk")
     if args.search:
         res = gait_search(ds, designs, lengths, durations, cfg, chunk=args.chunk, log=log)
         table = Table(title=f"gait limits ({args.steps} steps)")

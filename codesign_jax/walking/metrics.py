@@ -92,9 +92,14 @@ def _prepare(design_space: DesignSpace, designs, cfg: rollout.WalkConfig, log) -
     import time
 
     t0 = time.perf_counter()
-    batch = rollout.prepare(design_space.apply_model(designs), cfg)
+    models = design_space.apply_model(designs)
+    t1 = time.perf_counter()
+    batch = rollout.prepare(models, cfg)
     if log is not None:
-        log(f"built the MJX models of {len(designs)} design(s) in {time.perf_counter() - t0:.1f} s")
+        log(
+            f"built the MJX models of {len(designs)} design(s) in {time.perf_counter() - t0:.1f} s "
+            f"(design parameters {t1 - t0:.1f} s, MJCF and MJX model {time.perf_counter() - t1:.1f} s)"
+        )
     return batch
 
 

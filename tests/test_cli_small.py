@@ -1,0 +1,139 @@
+"""Small CLI fixes: messages, help texts, summaries, export names, piped tables, doc links."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import warnings
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from codesign_jax.cli import build_parser, main
+from codesign_jax.config import load_config, loads_config
+from codesign_jax.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = (ROOT / "sweeps" / "quickstart.toml").read_text()
+
+
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        ("1.4:0.6:0.1", "start 1.4 is above stop 0.6; write the range from low to high, e.g. 0.6:1.4:0.1"),
+        ("0.4:1.8", "three numbers"),
+        ("0.4:1.8:0", "the step must be positive"),
+        ("0,1.0", "positive finite numbers (m), got 0"),
+        ("a,b", "expected start:stop:step or comma-separated numbers"),
+    ],
+)
+def test_heights_flag_says_what_is_wrong(value, message, capsys):
+    with pytest.raises(SystemExit):
+        main(["ergonomics", "--heights", value])
+    err = capsys.readouterr().err
+    assert message in err and "invalid parse_heights value" not in err
+
+
+def _config_error(text: str) -> str:
+    with pytest.raises(ConfigError) as e:
+        loads_config(text, source="c.toml")
+    return str(e.value)
+
+
+def _line(text: str, needle: str) -> int:
+    return next(i + 1 for i, line in enumerate(text.splitlines()) if line.startswith(needle))
+
+
+def test_humans_errors_point_at_the_key_not_the_header():
+    text = QUICK.replace("generated = [4]", "generated = [4, 9]")
+    msg = _config_error(text)
+    assert msg.startswith("c.toml: humans.generated[1]:") and f"(line {_line(text, 'generated =')})" in msg
+
+
+def test_misspelt_tables_and_keys_get_a_suggestion():
+    text = QUICK.replace("[sampler]", "[samplr]")
+    msg = _config_error(text)
+    assert "did you mean [sampler]?" in msg and f"(line {_line(text, '[samplr]')})" in msg
+    assert "did you mean 'solver'?" in _config_error(QUICK.replace("[solver]", "[solvr]"))
+    assert "did you mean 'seed'?" in _config_error(QUICK.replace("n = 16", "n = 16\nseeed = 1"))
+
+
+def test_every_option_of_every_command_has_help():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, p in sub.choices.items():
+        assert p.description, f"codesign {name} has no description"
+        for action in p._actions:
+            assert action.help, f"codesign {name} {action.option_strings or action.dest} has no help"
+
+
+def test_summary_counts_inf_and_reads_slow_rates(tmp_path, capsys):
+    from codesign_jax.cli.sweep import _print_summary, _rate
+    from codesign_jax.sweep import Evaluator, run_sweep
+
+    cfg = load_config(ROOT / "sweeps" / "screen_small.toml").replace_run(output=str(tmp_path))
+
+    def fn(x):
+        s = jnp.sum(x, -1)
+        return {"s": jnp.where(s > 8.0, jnp.inf, s), "n": jnp.where(s > 8.0, jnp.nan, s)}
+
+    ev = Evaluator(cfg.design.names, ("s", "n"), fn, dtype="float64")
+    summary = run_sweep(cfg, evaluator=ev, max_candidates=32, chunk_size=32, progress=False)
+    from codesign_jax.sweep import load_results
+
+    df = load_results(summary.path)
+    expect = int((df[list(cfg.design.names)].sum(axis=1) > 8.0).sum())
+    assert 0 < expect < 32
+    _print_summary(summary)
+    out = capsys.readouterr().out
+    rows = {line.split("│")[1].strip(): line for line in out.splitlines() if line.count("│") >= 6}
+    assert rows["s"].rstrip(" │").split("│")[-1].strip() == str(expect)  # inf counts as non-finite
+    assert rows["n"].rstrip(" │").split("│")[-1].strip() == str(expect)
+    assert (
+        _rate(0.02) == "50.0 s per candidate"
+        and _rate(2.5) == "2.5 candidates/s"
+        and _rate(1234) == "1,234 candidates/s"
+    )
+
+
+def test_export_names_the_robot_after_the_candidate_in_float64(tmp_path):
+    from codesign_jax.cli.export import export_candidate
+    from codesign_jax.sweep import load_results
+    from codesign_jax.urdf import read_urdf
+
+    results = ROOT / "results" / "screen_small"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no float64 -> float32 truncation warning with x64 off
+        path = export_candidate(results, 17, "urdf", tmp_path / "r.urdf")
+    text = Path(path).read_text()
+    assert re.search(r'<robot name="screen_small_candidate_17"', text)
+    # The masses in the file are the sweep's (float64 there): full precision, not float32.
+    robot = read_urdf(path)
+    want = float(load_results(results).set_index("candidate").loc[17, "robot_mass"])
+    np.testing.assert_allclose(float(np.sum(np.asarray(robot.params.mass, np.float64))), want, rtol=1e-12)
+
+
+def test_piped_tables_are_not_cut(capsys):
+    from rich.table import Table
+
+    from codesign_jax.cli._common import console
+
+    t = Table()
+    for c in ("design", "walks", "distance (m)", "planned (m)", "CoM RMS (m)", "foot err (m)", "mean |tau| (N m)",
+              "peak |tau| (N m)", "J/m", "L5-S1 peak alone", "L5-S1 peak with robot", "paper peak alone→with"):  # fmt: skip
+        t.add_column(c)
+    t.add_row(*["1,1,1,1,1,1,1,1"] + ["tracking"] * 11)
+    console().print(t)
+    out = capsys.readouterr().out  # not a terminal under pytest
+    assert "…" not in out and "L5-S1 peak with robot" in out and "1,1,1,1,1,1,1,1" in out
+
+
+def test_docs_name_only_files_that_exist():
+    for doc in ("collab.md", "viewer.md"):
+        text = (ROOT / "docs" / doc).read_text()
+        for path in re.findall(r"`(results/[A-Za-z0-9_./-]+\.(?:md|json|parquet))`", text):
+            assert (ROOT / path).exists(), f"docs/{doc} names {path}, which does not exist"
+        for folder in re.findall(r"codesign view (results/[A-Za-z0-9_.-]+)", text):
+            assert (ROOT / folder / "candidates.parquet").exists(), f"docs/{doc}: {folder} is not committed"
