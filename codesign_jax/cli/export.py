@@ -6,8 +6,9 @@ import argparse
 
 EPILOG = """\
 examples:
-  codesign export results/screen_small --candidate 17 --format urdf --out /tmp/robot_17.urdf
-  codesign export results/screen_small --candidate 17 --format mjcf --out /tmp/robot_17.xml
+  codesign export results/screen_small --candidate 17                 # results/screen_small/exports/screen_small_candidate_17.urdf
+  codesign export results/screen_small --candidate 17 --format mjcf   # ... .xml
+  codesign export results/screen_small --candidate 17 --out robot_17.urdf
 
 The candidate id is the 'candidate' column of results/<name>/candidates.parquet
 (and of the Pareto front tables). Masses, inertias and joint origins are those of
@@ -27,7 +28,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("results", metavar="RESULTS", help="results folder of a sweep (results/<name>)")
     p.add_argument("--candidate", type=int, required=True, metavar="ID", help="candidate id (the 'candidate' column)")
     p.add_argument("--format", choices=("urdf", "mjcf"), default="urdf", help="output format (default urdf)")
-    p.add_argument("--out", required=True, metavar="PATH", help="file to write")
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="PATH",
+        help="file to write (default: RESULTS/exports/<name>_candidate_<ID>.urdf or .xml, a folder git ignores)",
+    )
     p.set_defaults(func=run, force_x64=True)
 
 
@@ -87,7 +93,21 @@ def _export(results, candidate: int, fmt: str, out) -> str:
     return str(out)
 
 
+def default_out(results, candidate: int, fmt: str):
+    """``RESULTS/exports/<name>_candidate_<ID>.urdf`` (or ``.xml``): beside the results, where the viewer exports too."""
+    from pathlib import Path
+
+    from ..sweep.results import results_config
+
+    name = candidate_model_name(results_config(results).run.name, candidate)
+    return Path(results) / "exports" / f"{name}.{'urdf' if fmt == 'urdf' else 'xml'}"
+
+
 def run(args: argparse.Namespace) -> int:
-    path = export_candidate(args.results, args.candidate, args.format, args.out)
+    out = args.out
+    if out is None:
+        out = default_out(args.results, args.candidate, args.format)
+        out.parent.mkdir(parents=True, exist_ok=True)
+    path = export_candidate(args.results, args.candidate, args.format, out)
     print(f"wrote {path} (candidate {args.candidate} of {args.results}, {args.format})")
     return 0
