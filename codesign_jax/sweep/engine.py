@@ -466,13 +466,6 @@ def run_sweep(
         if progress:
             print(f"sweep {config.run.name}: {msg}", file=sys.stderr, flush=True)
 
-    t0 = time.perf_counter()
-    evaluator = evaluator or _evaluator(config)
-    build_s = time.perf_counter() - t0
-    if build_s > 0.5:
-        say(f"built the {config.task.kind} evaluator in {build_s:.1f} s")
-    devices = _usable_devices(evaluator, list(devices or jax.local_devices()))
-
     _prepare_folder(out, config, overwrite)
     notes: list[str] = []
     # Finished work is kept: rows of an earlier merged table and of checksum-valid chunks.
@@ -510,6 +503,13 @@ def run_sweep(
             out, n, num_chunks, 0, len(mine), True, 0.0, 0.0, time.perf_counter() - t_start, 0.0,
             tuple(prior.column_names), tuple(notes),
         )  # fmt: skip
+    # The evaluator is built only when there is work: building it may take a minute (posture problems).
+    t0 = time.perf_counter()
+    evaluator = evaluator or _evaluator(config)
+    build_s = time.perf_counter() - t0
+    if build_s > 0.5:
+        say(f"built the {config.task.kind} evaluator in {build_s:.1f} s")
+    devices = _usable_devices(evaluator, list(devices or jax.local_devices()))
     base_meta = {
         "format": FORMAT,
         "name": config.run.name,
