@@ -68,13 +68,20 @@ def lifting(out: Path, precision: str, designs=None):
 
 
 def scorer(out: Path, precision: str, designs):
-    from codesign_jax.tasks.design_search import Scorer, design_problem, nominal_starts
+    """The search's scores (the problem layer's ``score`` and ``aggregate``) of ``designs``."""
+    from codesign_jax.problem import aggregate, build_problem, score
 
-    problem = design_problem(config(out, precision, "ga"))
-    starts = nominal_starts(problem, np.ones(problem.space.size))
+    problem = build_problem(config(out, precision, "ga"))
     assert tuple(problem.space.names) == tuple(problem.config.design.names)
-    r = Scorer(problem, len(designs))(designs, starts)
-    return {k: np.asarray(r[k]).reshape(len(designs), -1).tolist() for k in ("fitness", "cost", "l5s1", "converged")}
+    s = score(problem, designs)
+    agg = aggregate(s)
+    k = len(designs)
+    return {
+        "fitness": np.asarray(agg["fitness"]).reshape(k, -1).tolist(),
+        "cost": np.asarray(s.cost).reshape(k, -1).tolist(),
+        "l5s1": np.asarray(s.l5s1).reshape(k, -1).tolist(),
+        "converged": np.asarray(s.converged).reshape(k, -1).tolist(),
+    }
 
 
 def main(out: str) -> None:

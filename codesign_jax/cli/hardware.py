@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ._common import add_reference_dir, positive_int
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -16,16 +18,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "paper_problem.json and README.md (float64; minutes on a laptop CPU). With --render, only rewrites "
         "README.md from the folder's paper_problem.json.",
     )
-    p.add_argument(
-        "--reference-dir",
-        default=None,
-        help="folder with robot/model_C.urdf and human/ (default: $CODESIGN_REFERENCE_DIR, else ../shared/reference)",
-    )
+    add_reference_dir(p, "robot/model_C.urdf and human/, required")
     p.add_argument(
         "--margin", type=float, default=0.1, help="the requirement's bound is (1 - margin) x the original's |L5-S1|"
     )
-    p.add_argument("--restarts", type=int, default=4, help="posture restarts per height when scoring a design")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--restarts", type=positive_int, default=4, help="posture restarts per height when scoring a design")
+    p.add_argument("--seed", type=int, default=0, help="seed of the posture restarts (default 0)")
     p.add_argument("--out", default="results/hardware", help="output folder (default: results/hardware)")
     p.add_argument("--render", action="store_true", help="no solve: re-render README.md from <out>/paper_problem.json")
     p.set_defaults(func=run, force_x64=True)
@@ -39,8 +37,14 @@ def run(args: argparse.Namespace) -> int:
 
     from ..errors import ConfigError
     from ..paper import compare_designs, markdown, screen_lines
+    from ..reference import require_reference_dir
 
     console = Console(stderr=True)
+    # Inputs and files first: the solve compiles for minutes.
+    if not 0.0 <= args.margin < 1.0:
+        raise ConfigError(
+            f"--margin must be in [0, 1) (the bound is (1 - margin) x the original's |L5-S1|), got {args.margin}"
+        )
     out = Path(args.out)
     if args.render:
         path = out / "paper_problem.json"
@@ -48,10 +52,14 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--render: no {path} to render (run `codesign hardware --out {out}` first)")
         result = json.loads(path.read_text())
     else:
-        from ..bench._common import device_name, reference_dir
+        from ..bench._common import device_name
 
+        root = require_reference_dir(args.reference_dir, why="the paper's hardware problem (design C, subject 04)")
+        for part in ("robot/model_C.urdf", "human/humanSubject04_48dof.urdf"):
+            if not (root / part).is_file():
+                raise ConfigError(f"reference folder {root}: {part} not found")
         result = compare_designs(
-            reference_dir(args),
+            root,
             margin=args.margin,
             restarts=args.restarts,
             seed=args.seed,

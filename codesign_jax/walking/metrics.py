@@ -89,8 +89,29 @@ def summarize(out: dict) -> dict:
     return res
 
 
+def _prepare(design_space: DesignSpace, designs, cfg: rollout.WalkConfig, log) -> rollout.Batch:
+    """The MJX batch of the designs, timed for ``log`` (building MJCF models is host work worth seeing)."""
+    import time
+
+    t0 = time.perf_counter()
+    models = design_space.apply_model(designs)
+    t1 = time.perf_counter()
+    batch = rollout.prepare(models, cfg)
+    if log is not None:
+        log(
+            f"built the MJX models of {len(designs)} design(s) in {time.perf_counter() - t0:.1f} s "
+            f"(design parameters {t1 - t0:.1f} s, MJCF and MJX model {time.perf_counter() - t1:.1f} s)"
+        )
+    return batch
+
+
 def walk_candidates(
-    design_space: DesignSpace, designs, gait: dict, cfg: rollout.WalkConfig | None = None, chunk: int | None = None
+    design_space: DesignSpace,
+    designs,
+    gait: dict,
+    cfg: rollout.WalkConfig | None = None,
+    chunk: int | None = None,
+    log=None,
 ) -> dict:
     """Walk every design with one gait; returns a dict of (N,) arrays (see the module docstring).
 
@@ -100,6 +121,7 @@ def walk_candidates(
         gait: ``{"step_length": m, "step_duration": s}`` (optional ``"n_steps"``).
         cfg: walking settings (default :class:`~codesign_jax.walking.rollout.WalkConfig`).
         chunk: rollouts per compiled call (see :func:`~codesign_jax.walking.rollout.simulate`).
+        log: ``log(message)`` for stage timings and a progress bar (see ``simulate``).
     """
     import dataclasses
 
@@ -108,9 +130,9 @@ def walk_candidates(
         cfg = dataclasses.replace(cfg, gait=dataclasses.replace(cfg.gait, n_steps=int(gait["n_steps"])))
     L, T = float(gait["step_length"]), float(gait["step_duration"])
     designs = check_inputs(design_space, designs, L, T, cfg)
-    batch = rollout.prepare(design_space.apply_model(designs), cfg)
+    batch = _prepare(design_space, designs, cfg, log)
     n = len(designs)
-    out = summarize(rollout.simulate(batch, np.arange(n), np.full(n, L), np.full(n, T), cfg, chunk=chunk))
+    out = summarize(rollout.simulate(batch, np.arange(n), np.full(n, L), np.full(n, T), cfg, chunk=chunk, log=log))
     out["designs"] = designs
     return out
 
@@ -170,6 +192,7 @@ def gait_search(
     durations,
     cfg: rollout.WalkConfig | None = None,
     chunk: int | None = None,
+    log=None,
 ) -> dict:
     """Walk every design on a grid of gaits in one batch; derive max step length and min step duration.
 
@@ -182,15 +205,18 @@ def gait_search(
     :func:`gait_limits` (``max_step_length`` (N, G_T), ``min_step_duration`` (N, G_L),
     ``longest_step`` (N,); NaN where no gait of the line walks). ``chunk`` bounds the rollouts
     per compiled call (memory; see :func:`~codesign_jax.walking.rollout.simulate`).
+    ``log(message)`` gets stage timings and turns on a progress bar.
     """
     cfg = cfg or rollout.WalkConfig()
     lengths = np.sort(np.asarray(lengths, dtype=float))
     durations = np.sort(np.asarray(durations, dtype=float))[::-1]  # easy (slow) first
     designs = check_inputs(design_space, designs, lengths, durations, cfg)
-    batch = rollout.prepare(design_space.apply_model(designs), cfg)
+    batch = _prepare(design_space, designs, cfg, log)
     N, GL, GT = len(designs), len(lengths), len(durations)
     di, li, ti = np.meshgrid(np.arange(N), np.arange(GL), np.arange(GT), indexing="ij")
-    out = summarize(rollout.simulate(batch, di.ravel(), lengths[li.ravel()], durations[ti.ravel()], cfg, chunk=chunk))
+    out = summarize(
+        rollout.simulate(batch, di.ravel(), lengths[li.ravel()], durations[ti.ravel()], cfg, chunk=chunk, log=log)
+    )
     res = {k: v.reshape(N, GL, GT) for k, v in out.items()}
     res.update(gait_limits(res["walks"], lengths, durations))
     res.update(designs=designs, lengths=lengths, durations=durations)

@@ -1,0 +1,142 @@
+"""Pieces the subcommands share: argument types, the reference-folder flag, design vectors.
+
+Nothing here imports JAX at module level: ``codesign --help`` must stay fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (argparse turns the error into exit status 2 with the message)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got '{text}'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer (1 or more), got {value}")
+    return value
+
+
+def add_reference_dir(p: argparse.ArgumentParser, what: str) -> None:
+    """The one ``--reference-dir`` flag: its help says what the command uses the files for and the search order."""
+    p.add_argument(
+        "--reference-dir",
+        default=None,
+        metavar="DIR",
+        help=f"folder of the reference models ({what}); default: $CODESIGN_REFERENCE_DIR, else ../shared/reference "
+        "from the current directory, then from the repository root (docs/cli.md, 'Reference models')",
+    )
+
+
+def parse_design(text: str, space, allow_c: bool = False, reference_dir=None, check_bounds: bool = True):
+    """One design vector from a ``--design`` value, checked before any compilation.
+
+    Args:
+        text: 'original', 'C' (with ``allow_c``: the paper's design C, read from the reference
+            folder) or ``space.size`` comma-separated multipliers.
+        space: the :class:`~codesign_jax.design.DesignSpace` the vector belongs to.
+        allow_c: accept 'C'.
+        reference_dir: ``--reference-dir`` (for 'C').
+        check_bounds: also require the vector inside the space's bounds.
+
+    Returns:
+        The design vector (size,) as float64.
+
+    Raises:
+        ConfigError: not a design of this space, naming the parameter at fault and its bounds.
+    """
+    import numpy as np
+
+    from ..errors import ConfigError, DesignError
+
+    if text == "original":
+        return np.asarray(space.default, float)
+    if text == "C" and allow_c:
+        from ..reference import part_dir, require_reference_dir
+        from ..urdf import read_urdf
+
+        root = require_reference_dir(reference_dir, need="robot", why="--design C")
+        vec = np.asarray(space.multipliers_between(read_urdf(str(part_dir(root, "robot") / "model_C.urdf"))), float)
+    else:
+        names = "'original', 'C'" if allow_c else "'original'"
+        try:
+            vec = np.array([float(v) for v in text.split(",")])
+        except ValueError:
+            raise ConfigError(
+                f"--design '{text}': expected {names} or {space.size} comma-separated numbers ({', '.join(space.names)})"
+            ) from None
+        if vec.shape != (space.size,):
+            raise ConfigError(
+                f"--design '{text}': expected {space.size} multipliers ({', '.join(space.names)}), got {vec.size}"
+            )
+    try:
+        space.validate(vec, check_bounds=check_bounds)
+    except DesignError as e:
+        hint = " (--lower/--upper widen them)" if "bounds" in str(e) else ""
+        raise ConfigError(f"--design '{text}': {e}{hint}") from None
+    return vec
+
+
+def parse_numbers(text: str, flag: str, minimum: float | None = 0.0, strict: bool = True) -> list[float]:
+    """A comma-separated list of finite numbers from a flag, each above ``minimum`` (``strict``) or at least it.
+
+    Raises:
+        ConfigError: naming the flag and the value at fault.
+    """
+    import math
+
+    from ..errors import ConfigError
+
+    try:
+        values = [float(v) for v in str(text).split(",")]
+    except ValueError:
+        raise ConfigError(f"{flag} '{text}': expected comma-separated numbers") from None
+    for v in values:
+        if not math.isfinite(v):
+            raise ConfigError(f"{flag} '{text}': {v} is not a finite number")
+        if minimum is not None and (v <= minimum if strict else v < minimum):
+            raise ConfigError(f"{flag} '{text}': every value must be {'>' if strict else '>='} {minimum:g}, got {v:g}")
+    return values
+
+
+def check_number(value: float, flag: str, minimum: float | None = 0.0, strict: bool = True) -> float:
+    """One finite number from a flag, above ``minimum`` (``strict``) or at least it."""
+    return parse_numbers(repr(float(value)), flag, minimum, strict)[0]
+
+
+def check_bounds(lower: float, upper: float) -> None:
+    """--lower/--upper of a design space: finite, positive and lower < upper."""
+    from ..errors import ConfigError
+
+    check_number(lower, "--lower")
+    check_number(upper, "--upper")
+    if not lower < upper:
+        raise ConfigError(f"--lower {lower:g} must be below --upper {upper:g}")
+
+
+def console():
+    """A rich console for result tables: as wide as the terminal, or, when piped, wide enough for any table.
+
+    Rich assumes 80 columns when stdout is not a terminal and then cuts cells to 'tra…'; a file or a
+    pipe has no width, so tables are written at their natural width.
+    """
+    import sys
+
+    from rich.console import Console
+
+    return Console() if sys.stdout.isatty() else Console(width=1000)
+
+
+def stage_logger(command: str):
+    """``log(message)``: one stderr line per stage, with the seconds since the command started."""
+    import sys
+    import time
+
+    t0 = time.perf_counter()
+
+    def log(message: str) -> None:
+        print(f"{command} {time.perf_counter() - t0:7.1f} s  {message}", file=sys.stderr, flush=True)
+
+    return log
