@@ -36,6 +36,7 @@ from ..statics.result import L5S1_JOINT
 from ..statics.scene import assemble
 from ..statics.scenes import HUMAN_FEET, HUMAN_HANDLES, HUMAN_HANDS, ROBOT_FEET, ROBOT_HANDLES, ROBOT_HANDS
 from ..statics.tangents import agent_products, fast_primal, posture_jacobian
+from .effort import EffortModel, posture_rows, posture_rows_jacobian, torque_rows, torques_from_rows
 from .posture import (
     feet_flat_residual,
     frame_positions,
@@ -47,6 +48,7 @@ from .posture import (
 from .symmetry import Mirror, posture_mirror, symmetric_part
 
 TORQUE_SCALE = 100.0  # N m: torque unit seen by the posture solver
+HAND_MODES = ("grasp", "height", "position")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,10 +110,51 @@ class LiftingTask:
     l5s1_weight: float = 0.0
     #: Left-right mirror map of ``z`` when every agent is symmetric (:mod:`.symmetry`), else None.
     mirror: Mirror | None = None
+    #: The human's effort model (:mod:`.effort`); None: the paper's ``sum tau^2``.
+    effort: EffortModel | None = None
+    #: Gravity acceleration (m/s^2, magnitude, along -z); None: the statics' default.
+    gravity: float | None = None
+    #: How hands meet the load: ``grasp`` (on the load's handles, with contact forces),
+    #: ``height`` (each hand frame at world height h, no other constraint on it, no load agent)
+    #: or ``position`` (each hand at ``hand_points[agent][k] + (0, 0, h)``, no load agent).
+    hand_mode: str = "grasp"
+    #: {agent: ((x, y, z offset), ...)} per hand, for ``hand_mode="position"``.
+    hand_points: dict | None = None
+    #: {agent: height (m) of its foot frames}; None: the scene's ground height.
+    foot_heights: dict | None = None
 
     @property
     def size(self) -> int:
         return int(sum(self.sizes))
+
+    @property
+    def scale(self) -> float:
+        """Internal normalization of the cost (:attr:`LiftingWeights.scale` under the torque
+        effort): the largest weight times the squared typical size of its rows, so that the
+        solver sees residuals of order 1 whichever effort model weighs the human."""
+        w = self.weights
+        if self.effort is None or "human" not in self.agents:
+            return w.scale
+        return max(w.robot * TORQUE_SCALE**2, w.human * self.effort.unit**2, w.com, 1e-300)
+
+    @property
+    def has_load(self) -> bool:
+        """True when the load is an agent of the scene (hands grasp it)."""
+        return any(a.name == "load" for a in self.scene.agents)
+
+    def _gravity(self, dtype):
+        return None if self.gravity is None else jnp.asarray([0.0, 0.0, -self.gravity], dtype)
+
+    def _effort_rows(self, name: str, tau, dtau, model):
+        """An agent's torque rows (unweighted) and their Jacobian: the effort model's for the human."""
+        if name != "human" or self.effort is None:
+            return tau, dtau
+        return torque_rows(self.effort, model, tau, dtau)
+
+    def _posture_rows(self, qs) -> list:
+        if self.effort is None or "human" not in self.agents or self.effort.rows_of_posture.size == 0:
+            return []
+        return [self._torque_weight("human") * posture_rows(self.effort, qs["human"][7:])]
 
     @property
     def limits_l5s1(self) -> bool:
@@ -120,7 +163,7 @@ class LiftingTask:
     def _l5s1_row(self, tau_l5s1, dtau_l5s1, data: PostureData):
         """The requirement's scaled residual row ``sqrt(W_L / scale) max(0, |t| - limit)`` and its gradient."""
         limit = jnp.inf if data.l5s1_limit is None else data.l5s1_limit
-        k = float(np.sqrt(self.l5s1_weight / self.weights.scale))
+        k = float(np.sqrt(self.l5s1_weight / self.scale))
         excess = jnp.abs(tau_l5s1) - limit
         active = excess > 0
         row = k * jnp.where(active, excess, 0.0)
@@ -141,13 +184,14 @@ class LiftingTask:
             name: posture_to_q(zi, jnp.asarray(q0, z.dtype))
             for (name, zi), q0 in zip(self.split(z).items(), self.quat0)
         }
-        one = jnp.ones((), z.dtype)
-        zero = jnp.zeros((), z.dtype)
-        qs["load"] = jnp.stack([zero, zero, height * one, one, zero, zero, zero])
+        if self.has_load:
+            one = jnp.ones((), z.dtype)
+            zero = jnp.zeros((), z.dtype)
+            qs["load"] = jnp.stack([zero, zero, height * one, one, zero, zero, zero])
         return qs
 
     def models(self, data: PostureData) -> dict[str, Model]:
-        m = {"load": data.load}
+        m = {"load": data.load} if self.has_load else {}
         if "robot" in self.agents:
             m["robot"] = data.robot
         if "human" in self.agents:
@@ -156,7 +200,9 @@ class LiftingTask:
 
     def statics(self, z: jax.Array, data: PostureData) -> StaticsResult:
         """Coupled statics at posture ``z``."""
-        return evaluate(self.scene, self.models(data), self.configurations(z, data.height))
+        return evaluate(
+            self.scene, self.models(data), self.configurations(z, data.height), gravity=self._gravity(z.dtype)
+        )
 
     def residual_and_constraint(self, z: jax.Array, data: PostureData):
         """Scaled cost residual (n_tau,) and constraint residual (p,) of posture ``z``."""
@@ -165,16 +211,24 @@ class LiftingTask:
         kins = {name: forward_kinematics(models[name], qs[name]) for name in models}
         # No iterative refinement inside the optimizer: its regularization bias (torques
         # within about 1e-8 N m of the refined ones in float64) is far below the tolerance.
-        res = evaluate(self.scene, models, qs, kinematics=kins, refine=0)
-        r = [self._torque_weight(name) * res.torques(name) for name in self.agents]
+        res = evaluate(self.scene, models, qs, kinematics=kins, refine=0, gravity=self._gravity(z.dtype))
+        r = [
+            self._torque_weight(name) * self._effort_rows(name, res.torques(name), None, models[name])[0]
+            for name in self.agents
+        ]
         if self.limits_l5s1:
             r.append(self._l5s1_row(res.l5s1_torque, None, data)[0])
-        c = [self._agent_constraints(name, models[name], kins[name], data.load, kins["load"]) for name in self.agents]
+        r += self._posture_rows(qs)
+        c = [
+            self._agent_constraints(name, models[name], kins[name], data.load, kins.get("load"), data.height)
+            for name in self.agents
+        ]
         return jnp.concatenate(r), jnp.concatenate(c)
 
-    def residual_torques(self, r: jax.Array) -> dict[str, jax.Array]:
+    def residual_torques(self, r: jax.Array, data: PostureData | None = None) -> dict[str, jax.Array]:
         """Each agent's joint torques (N m) read back from the scaled cost residual ``r`` of
-        :meth:`residual_and_constraint` (its leading rows, one block per agent)."""
+        :meth:`residual_and_constraint` (its leading rows, one block per agent); ``data``
+        (the problem's) is needed where the human's rows are strength-scaled."""
         tsl = self.scene.layout.torque_slices
         out, off = {}, 0
         for name in self.agents:
@@ -182,7 +236,10 @@ class LiftingTask:
             w = self._torque_weight(name)
             if w == 0:
                 raise CodesignError(f"the cost does not weigh the {name}'s torques: they cannot be read from it")
-            out[name] = r[off : off + n] / w
+            rows = r[off : off + n] / w
+            if name == "human" and self.effort is not None:
+                rows = torques_from_rows(self.effort, None if data is None else data.human, rows)
+            out[name] = rows
             off += n
         return out
 
@@ -194,12 +251,21 @@ class LiftingTask:
     def _torque_weight(self, name: str) -> float:
         """Factor of an agent's torques in the scaled cost residual: ``sqrt(W / scale)``."""
         w = self.weights
-        return float(np.sqrt((w.robot if name == "robot" else w.human) / w.scale))
+        return float(np.sqrt((w.robot if name == "robot" else w.human) / self.scale))
 
-    def _agent_constraints(self, name: str, model: Model, kin, load: Model, load_kin) -> jax.Array:
-        """One agent's constraint residuals: soles flat on the ground, hands on their handles."""
-        flat = feet_flat_residual(model, kin, self.feet[name], self.scene.ground_height)
+    def _agent_constraints(self, name: str, model: Model, kin, load: Model | None, load_kin, height) -> jax.Array:
+        """One agent's constraint residuals: soles flat on the ground, hands on their handles
+        (or, per :attr:`hand_mode`, at height ``height`` or at their fixed points)."""
+        ground = self.scene.ground_height if self.foot_heights is None else self.foot_heights[name]
+        flat = feet_flat_residual(model, kin, self.feet[name], ground)
         hand = frame_positions(model, kin, self.hands[name])
+        if self.hand_mode == "height":
+            return jnp.concatenate([flat, hand[:, 2] - height])
+        if self.hand_mode == "position":
+            target = jnp.asarray(self.hand_points[name], hand.dtype) + jnp.stack(
+                [jnp.zeros_like(height), jnp.zeros_like(height), height]
+            ).astype(hand.dtype)
+            return jnp.concatenate([flat, (hand - target).reshape(-1)])
         handle = frame_positions(load, load_kin, self.handles[name])
         return jnp.concatenate([flat, (hand - handle).reshape(-1)])
 
@@ -221,7 +287,7 @@ class LiftingTask:
             pi, build = design
             models["robot"] = build(pi)
         kins = {name: forward_kinematics(models[name], qs[name]) for name in models}
-        asm = assemble(self.scene, models, qs, kinematics=kins)
+        asm = assemble(self.scene, models, qs, kinematics=kins, gravity=self._gravity(z.dtype))
         primal = fast_primal(self.scene, asm.g, asm.Q, refine=0)
         variables = self.split(z)
         if design is not None:
@@ -234,23 +300,33 @@ class LiftingTask:
                 else:
                     model, z_agent = models[name], v
                 kin = forward_kinematics(model, posture_to_q(z_agent, jnp.asarray(quat0, z.dtype)))
-                products = agent_products(self.scene, name, model, kin, primal.V, primal.f)
-                return products, self._agent_constraints(name, model, kin, data.load, kins["load"])
+                products = agent_products(self.scene, name, model, kin, primal.V, primal.f, self._gravity(z.dtype))
+                return products, self._agent_constraints(name, model, kin, data.load, kins.get("load"), data.height)
 
             return fn
 
         fns = {name: terms(name, q0) for name, q0 in zip(self.agents, self.quat0)}
         dtau, extras = posture_jacobian(self.scene, asm.Q, primal, fns, variables)
         tsl = self.scene.layout.torque_slices
-        r = [self._torque_weight(name) * primal.tau[tsl[name]] for name in self.agents]
-        Jr = [self._torque_weight(name) * dtau[tsl[name]] for name in self.agents]
+        r, Jr = [], []
+        for name in self.agents:
+            e, de = self._effort_rows(name, primal.tau[tsl[name]], dtau[tsl[name]], models[name])
+            r.append(self._torque_weight(name) * e)
+            Jr.append(self._torque_weight(name) * de)
         if self.limits_l5s1:
             i = tsl["human"].start + models["human"].topology.dof_index(L5S1_JOINT)
             row, grad = self._l5s1_row(primal.tau[i], dtau[i], data)
             r.append(row)
             Jr.append(grad[None])
-        c, Jc, off = [], [], 0
         total = sum(int(v.shape[0]) for v in variables.values())
+        posture = self._posture_rows(qs)
+        if posture:
+            # Rows linear in the human's joint positions z_H[6:]: a constant Jacobian block.
+            col = sum(int(variables[a].shape[0]) for a in self.agents[: self.agents.index("human")]) + 6
+            Jp = self._torque_weight("human") * posture_rows_jacobian(self.effort, z.dtype)
+            r += posture
+            Jr.append(jnp.zeros((Jp.shape[0], total), z.dtype).at[:, col : col + Jp.shape[1]].set(Jp))
+        c, Jc, off = [], [], 0
         for name in self.agents:
             ci, Ji = extras[name]
             size = int(variables[name].shape[0])
@@ -267,7 +343,7 @@ class LiftingTask:
     def cost_and_constraint(self, z: jax.Array, data: PostureData) -> tuple[jax.Array, jax.Array]:
         """:meth:`cost` and the constraint residual (p,) from one evaluation of the statics."""
         r, c = self.residual_and_constraint(z, data)
-        return self.weights.scale * jnp.sum(r * r), c
+        return self.scale * jnp.sum(r * r), c
 
 
 def lifting_task(
@@ -279,20 +355,59 @@ def lifting_task(
     joint_limits: bool = True,
     hand_dim: int = 3,
     l5s1_weight: float = 0.0,
+    effort: str | EffortModel = "torque",
+    gravity: float | None = None,
+    hand_mode: str = "grasp",
+    hand_points: tuple | None = None,
+    human_hands: tuple[str, str] = HUMAN_HANDS,
+    human_feet: tuple[str, str] | None = None,
+    human_foot_height: float | None = None,
+    human_limits: dict[str, tuple[float, float]] | None = None,
 ) -> LiftingTask:
     """The lifting posture task of a robot and/or a human holding ``load``.
 
     Models are used for their topologies and joint limits (batched models: the first member).
     ``l5s1_weight`` > 0 adds the requirement ``|tau_L5S1| <= PostureData.l5s1_limit`` as a
     penalty of that weight (N^-2 m^-2, like W1 and W2; 1e4 x W2 makes it all but exact).
+
+    Human options (defaults: the paper's lifting problem, today's behaviour):
+
+    * ``effort``: the human's effort model, a name of :data:`.effort.EFFORT_MODELS`
+      (``torque``, the paper's ``sum tau^2``; ``strength``; ``discomfort``) or an
+      :class:`.effort.EffortModel`. Under ``strength`` the human term of the cost is
+      ``W2 sum (tau_i / tau_max,i)^2`` (unitless squares), so W2 weighs it against the
+      robot's ``W1 ||tau_R||^2`` on another scale than under ``torque``.
+    * ``gravity`` (m/s^2): gravity's magnitude; None: the statics' default (9.81).
+    * ``hand_mode``: ``grasp`` (hands on the load's handles, with contact forces);
+      ``height`` (each hand frame at world height h only; no load agent, ``load`` is
+      ignored and may be None); ``position`` (hand k of each agent at
+      ``hand_points[k] + (0, 0, h)``, no load agent). Only a human-only task may leave
+      ``grasp``.
+    * ``human_hands``: the human's grasp frames (``LeftHandCOM``/``RightHandCOM`` or the
+      wrist frames ``LeftHand``/``RightHand``).
+    * ``human_feet``, ``human_foot_height``: frames held flat at that height (m) instead
+      of the soles on the ground (the paper's toe frames at -0.065 m).
+    * ``human_limits``: {joint name: (lower, upper)} rad replacing the model's limits.
     """
     from ..errors import CodesignError
+    from .effort import human_effort
 
     if not l5s1_weight >= 0:
         raise CodesignError(f"l5s1_weight must be >= 0, got {l5s1_weight}")
     if l5s1_weight > 0 and human is None:
         raise CodesignError("l5s1_weight needs a human in the task")
-    scene = lifting_scene(robot, human, load, hand_dim=hand_dim)
+    if hand_mode not in HAND_MODES:
+        raise CodesignError(f"hand_mode must be one of {', '.join(HAND_MODES)}, got '{hand_mode}'")
+    if hand_mode != "grasp" and (robot is not None or human is None):
+        raise CodesignError(f"hand_mode '{hand_mode}' is for a human-only task")
+    if hand_mode == "position" and (hand_points is None or np.shape(hand_points) != (2, 3)):
+        raise CodesignError("hand_mode 'position' needs hand_points: two (x, y, z offset) points (m)")
+    if gravity is not None and not (np.isfinite(gravity) and gravity > 0):
+        raise CodesignError(f"gravity must be a positive number (m/s^2), got {gravity}")
+    feet_h = human_feet or HUMAN_FEET
+    scene = lifting_scene(
+        robot, human, load if hand_mode == "grasp" else None, hand_dim=hand_dim, human_hands=tuple(human_hands)
+    )
     agents, sizes, quat0, lows, highs, members = [], [], [], [], [], []
     for name, model, yaw in (("robot", robot, np.pi), ("human", human, 0.0)):
         if model is None:
@@ -306,6 +421,15 @@ def lifting_task(
         sizes.append(posture_size(model))
         quat0.append(tuple(float(v) for v in yaw_quaternion(yaw)))
         lo, hi = posture_bounds(model, joint_limits)
+        if name == "human" and human_limits:
+            names = model.topology.dof_names
+            for joint, (a, b) in human_limits.items():
+                if joint not in names:
+                    raise CodesignError(f"joint limits given for '{joint}', which is not a joint of the human model")
+                if not a <= b:
+                    raise CodesignError(f"joint '{joint}': lower limit {a} above upper limit {b}")
+                if joint_limits:
+                    lo[6 + names.index(joint)], hi[6 + names.index(joint)] = a, b
         lows.append(lo)
         highs.append(hi)
     return LiftingTask(
@@ -316,12 +440,37 @@ def lifting_task(
         lower=np.concatenate(lows),
         upper=np.concatenate(highs),
         weights=weights,
-        feet={"robot": ROBOT_FEET, "human": HUMAN_FEET},
-        hands={"robot": ROBOT_HANDS, "human": HUMAN_HANDS},
+        feet={"robot": ROBOT_FEET, "human": tuple(feet_h)},
+        hands={"robot": ROBOT_HANDS, "human": tuple(human_hands)},
         handles={"robot": ROBOT_HANDLES, "human": HUMAN_HANDLES},
         l5s1_weight=float(l5s1_weight),
         mirror=posture_mirror(members),
+        effort=_effort_model(effort, human, human_effort),
+        gravity=None if gravity is None else float(gravity),
+        hand_mode=hand_mode,
+        hand_points=None if hand_points is None else {"human": tuple(tuple(map(float, p)) for p in hand_points)},
+        foot_heights=None if human_foot_height is None else {"human": float(human_foot_height), "robot": 0.0},
     )
+
+
+def _effort_model(effort, human, build):
+    """The task's effort model: None for the paper's torque effort (today's residual, bit for bit)."""
+    if isinstance(effort, EffortModel):
+        return None if effort == build("torque", _member(human)) else effort
+    if human is None:
+        if effort != "torque":
+            raise CodesignError(f"effort model '{effort}' needs a human in the task")
+        return None
+    model = build(effort, _member(human))
+    return None if model.kind == "torque" else model
+
+
+def _member(model: Model) -> Model:
+    if model.batch_shape:
+        from ..model import index_model
+
+        return index_model(model, (0,) * len(model.batch_shape))
+    return model
 
 
 def nominal_posture(task: LiftingTask, data: PostureData) -> jax.Array:
@@ -337,7 +486,8 @@ def nominal_posture(task: LiftingTask, data: PostureData) -> jax.Array:
         reach = jnp.abs(hand[2] - kin.p[0, 2]) * 0.6 + 0.05
         side = 1.0 if name == "robot" else -1.0
         z = jnp.zeros(posture_size(model), q.dtype)
-        z = z.at[0].set(side * (0.25 + reach)).at[2].set(-sole)
+        ground = 0.0 if task.foot_heights is None else task.foot_heights[name]
+        z = z.at[0].set(side * (0.25 + reach)).at[2].set(ground - sole)
         blocks.append(z)
     return jnp.concatenate(blocks)
 
@@ -484,7 +634,7 @@ def solve_posture_batch(
     R = jax.tree_util.tree_map(lambda a: a.reshape((B, restarts) + a.shape[1:]), R)
     best = best_of(R, 1)
     if task.weighs_every_agent:
-        metrics = jax.vmap(lambda r: residual_metrics(task, r))(best.residual)
+        metrics = jax.vmap(lambda d, r: residual_metrics(task, r, d), in_axes=(axes, 0))(data, best.residual)
     else:
         torques = lambda d, z: _torque_metrics(task, _agent_torques(task, task.statics(z, d)))  # noqa: E731
         metrics = jax.vmap(torques, in_axes=(axes, 0))(data, best.x)
@@ -499,7 +649,7 @@ def best_posture(task: LiftingTask, restarts: SolveResult, axis: int = 0) -> Pos
 def _solution(task: LiftingTask, best: SolveResult, restarts_converged: jax.Array) -> PostureSolution:
     return PostureSolution(
         z=best.x,
-        cost=task.weights.scale * best.cost,
+        cost=task.scale * best.cost,
         violation=best.violation,
         converged=best.converged,
         restarts_converged=restarts_converged,
@@ -527,7 +677,7 @@ def _torque_metrics(task: LiftingTask, tau: dict[str, jax.Array]) -> dict[str, j
     return out
 
 
-def residual_metrics(task: LiftingTask, r: jax.Array) -> dict[str, jax.Array]:
+def residual_metrics(task: LiftingTask, r: jax.Array, data: PostureData | None = None) -> dict[str, jax.Array]:
     """The torque entries of :func:`posture_metrics` from a solve's final cost residual ``r``
     (:attr:`SolveResult.residual`) instead of a second statics evaluation.
 
@@ -537,7 +687,7 @@ def residual_metrics(task: LiftingTask, r: jax.Array) -> dict[str, jax.Array]:
     compiles one statics evaluation fewer (the profile's solve: about 2 s of a 13 s compile
     on the CPU).
     """
-    return _torque_metrics(task, task.residual_torques(r))
+    return _torque_metrics(task, task.residual_torques(r, data))
 
 
 @functools.partial(jax.jit, static_argnames=("task", "restarts", "settings"))
