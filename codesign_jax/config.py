@@ -29,6 +29,18 @@ SAMPLERS = ("grid", "uniform", "sobol", "latin")
 TASKS = ("screen", "lifting", "ergonomics")
 AGGREGATIONS = ("mean", "worst")
 PRECISIONS = ("float32", "float64")
+#: Setup choices of the ergonomics profile (codesign_jax.tasks.ergonomics_setup), by key.
+ERGONOMICS_CHOICES = {
+    "effort": ("torque", "strength", "discomfort"),
+    "load": ("none", "box", "bar"),
+    "hands": ("height", "separation"),
+    "grasp": ("hand_com", "wrist"),
+    "height_reference": ("sole", "origin"),
+    "joint_limits": ("urdf", "paper"),
+    "start": ("nominal", "paper"),
+    "search": ("global", "local"),
+}
+ERGONOMICS_PRESETS = ("default", "paper")
 
 
 def design_space_names(space: str, densities: bool = False) -> tuple[str, ...]:
@@ -116,6 +128,14 @@ class RunConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class ErgonomicsConfig:
+    """``[ergonomics]``: a setup preset and the keys set over it (``(key, value)`` pairs)."""
+
+    preset: str = "default"
+    settings: tuple[tuple[str, Any], ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
 class SweepConfig:
     """A whole sweep configuration (see :func:`load_config`)."""
 
@@ -126,6 +146,7 @@ class SweepConfig:
     solver: SolverConfig
     run: RunConfig
     source: str | None = dataclasses.field(default=None, compare=False)
+    ergonomics: ErgonomicsConfig = ErgonomicsConfig()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (defaults filled in) that :func:`parse_config` reads back to an equal config."""
@@ -143,7 +164,7 @@ class SweepConfig:
             sampler["n"] = s.n
         if s.kind == "sobol":
             sampler["scramble"] = s.scramble
-        return {
+        out = {
             "design": {
                 "space": d.space,
                 "parameters": list(d.parameters),
@@ -165,6 +186,9 @@ class SweepConfig:
             "solver": dataclasses.asdict(self.solver),
             "run": dataclasses.asdict(self.run),
         }
+        if self.ergonomics != ErgonomicsConfig():  # only when set, so that older configurations keep their hash
+            out["ergonomics"] = {"preset": self.ergonomics.preset, **dict(self.ergonomics.settings)}
+        return out
 
     def hash(self) -> str:
         """Stable hash of everything that changes the result rows.
@@ -377,6 +401,22 @@ def _solver(r: _Reader, ctx: _Context) -> SolverConfig:
     return SolverConfig(tol=tol, broyden=broyden, **vals)
 
 
+def _ergonomics(r: _Reader, ctx: _Context) -> ErgonomicsConfig:
+    preset = ctx.choice(r.key("preset"), r.get("preset", "str", "default"), ERGONOMICS_PRESETS)
+    settings = []
+    for key, choices in ERGONOMICS_CHOICES.items():
+        if key in r.data:
+            settings.append((key, ctx.choice(r.key(key), r.get(key, "str"), choices)))
+    for key in ("gravity", "hand_separation"):
+        if key in r.data:
+            v = r.get(key, "float")
+            if not v > 0:
+                ctx.fail(r.key(key), f"must be > 0, got {v}")
+            settings.append((key, v))
+    r.finish()
+    return ErgonomicsConfig(preset, tuple(settings))
+
+
 def _run(r: _Reader, ctx: _Context) -> RunConfig:
     name = r.get("name", "str")
     if not re.fullmatch(r"[A-Za-z0-9_.-]+", name) or name in (".", ".."):
@@ -401,13 +441,14 @@ def parse_config(data: Mapping[str, Any], *, text: str | None = None, source: st
     humans = _humans(top.table("humans"), ctx, run.seed)
     task = _task(top.table("task"), ctx)
     solver = _solver(top.table("solver"), ctx)
+    ergonomics = _ergonomics(top.table("ergonomics"), ctx)
     top.finish()
     if task.kind != "screen" and humans.count == 0:
         ctx.fail(
             "humans",
             f"task kind '{task.kind}' needs humans: give humans.subjects, humans.generated or a [humans.population] table",
         )
-    return SweepConfig(design, sampler, humans, task, solver, run, source)
+    return SweepConfig(design, sampler, humans, task, solver, run, source, ergonomics)
 
 
 def loads_config(text: str, source: str | None = None) -> SweepConfig:

@@ -10,6 +10,12 @@ examples:
   codesign ergonomics                                          # sweeps/ergonomics_profile.toml
   codesign ergonomics --reference-dir ../shared/reference      # the 8 reference subjects
   codesign ergonomics --load-mass 10 --heights 0.6:1.4:0.1     # carrying 10 kg, fewer heights
+  codesign ergonomics --effort discomfort                      # another human effort model
+  codesign ergonomics --preset paper --reference-dir ../shared/reference   # the paper's setup
+  codesign ergonomics --render-table results/ergonomics        # table of committed profiles
+
+Setup (docs/ergonomics.md): --preset default|paper, then [ergonomics] keys of the
+configuration, then the flags below override one another in that order.
 
 Humans: the configuration's reference subjects when their files are found
 (--reference-dir or $CODESIGN_REFERENCE_DIR); otherwise generated humans of the
@@ -85,6 +91,36 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="grid offsets each height is re-solved from in a continuation pass "
         "(default 1,-1,2,-2,4,-4, the profile's CONTINUATION_OFFSETS)",
     )
+    from ..config import ERGONOMICS_CHOICES, ERGONOMICS_PRESETS
+
+    p.add_argument(
+        "--preset",
+        choices=ERGONOMICS_PRESETS,
+        default=None,
+        help="setup preset (default: [ergonomics] preset or default)",
+    )
+    helps = {
+        "effort": "human effort model: torque (sum tau^2, the paper's), strength (sum (tau/tau_max)^2), "
+        "discomfort (strength + deviation from the neutral posture)",
+        "load": "held load: none, box (load mass split between the hands), bar (grasped light bar)",
+        "hands": "hand constraint: height (each hand at h only) or separation (hands a fixed distance apart)",
+        "grasp": "grasp frames: hand_com (LeftHandCOM/RightHandCOM) or wrist (LeftHand/RightHand, the paper's)",
+        "height_reference": "h above the sole plane, or above the world origin with the toes at z = -0.065 m",
+        "joint_limits": "joint limits of the model (urdf) or of the paper's code (paper_setup.json)",
+        "start": "start posture: nominal (upright) or paper (the paper code's initial posture)",
+        "search": "global (restarts + continuation + polish) or local (one solve from the start)",
+    }
+    for key, choices in ERGONOMICS_CHOICES.items():
+        p.add_argument(f"--{key.replace('_', '-')}", choices=choices, default=None, help=helps[key])
+    p.add_argument(
+        "--gravity", type=float, default=None, metavar="M/S2", help="gravity (default 9.81; 9.80665 standard)"
+    )
+    p.add_argument(
+        "--render-table",
+        default=None,
+        metavar="DIR",
+        help="solve nothing: render DIR/comparison.md from DIR/<preset>/<effort>/profile.json",
+    )
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/ergonomics)")
     p.set_defaults(func=run)
 
@@ -131,9 +167,14 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     from rich.console import Console
 
-    from ..config import load_config
+    from ..config import ERGONOMICS_CHOICES, load_config
     from ..errors import ConfigError
 
+    if args.render_table:
+        from ..tasks.ergonomics_report import write_comparison
+
+        Console().print(f"wrote {write_comparison(args.render_table)}")
+        return 0
     path = args.config
     if path is None:
         path = DEFAULT_CONFIG
@@ -163,6 +204,15 @@ def run(args: argparse.Namespace) -> int:
     from ..optim.least_squares import SolverSettings
     from ..sweep.evaluators import build_humans
     from ..tasks.ergonomics import CONTINUATION_OFFSETS, CONTINUATION_PASSES, ergonomics_profile
+    from ..tasks.ergonomics_setup import setup_from
+
+    preset = args.preset or config.ergonomics.preset
+    given = dict(config.ergonomics.settings)
+    given.update({k: getattr(args, k) for k in (*ERGONOMICS_CHOICES, "gravity") if getattr(args, k) is not None})
+    try:
+        setup = setup_from(preset, **given)
+    except Exception as e:
+        raise ConfigError(str(e)) from None
 
     passes = CONTINUATION_PASSES if args.continuation is None else args.continuation
 
@@ -179,9 +229,14 @@ def run(args: argparse.Namespace) -> int:
     s = config.solver
     settings = SolverSettings.from_config(s)
     offsets = CONTINUATION_OFFSETS if args.continuation_offsets is None else args.continuation_offsets
+    if setup.load == "none":
+        load_mass = 0.0
+    search = "one local solve" if setup.search == "local" else f"{s.restarts} restarts + continuation + polish"
     log(
-        f"solving {len(names)} humans x {len(heights)} heights x {s.restarts} restarts in one batched call "
-        f"(load {load_mass:g} kg; compile + solve, no intermediate progress)"
+        f"solving {len(names)} humans x {len(heights)} heights ({search}) in batched calls; preset {preset}, "
+        f"effort {setup.effort}, load {setup.load} {load_mass:g} kg, hands {setup.hands}, grasp {setup.grasp}, "
+        f"heights from the {setup.height_reference}, {setup.joint_limits} joint limits, g = {setup.gravity:g} m/s^2 "
+        "(compile + solve, no intermediate progress)"
     )
     prof = ergonomics_profile(
         stack_models([m for _, m in built]),
@@ -196,6 +251,9 @@ def run(args: argparse.Namespace) -> int:
         continuation_settings=settings,
         continuation_offsets=offsets,
         polish_settings=settings,
+        setup=setup,
+        hand_separation=setup.hand_separation,
+        reference_dir=args.reference_dir,
     )
     n_ok = int(prof.converged.sum())
     log(f"solved in {prof.seconds:.1f} s: {n_ok} of {prof.converged.size} postures converged")
@@ -207,7 +265,10 @@ def run(args: argparse.Namespace) -> int:
     table["normalized_std"] = [by_h[round(h, 10)][1] for h in table["height"]]
     dest.mkdir(parents=True, exist_ok=True)
     table.to_csv(dest / "profile.csv", index=False)
-    png = prof.plot(dest / "profile.png")
+    png = prof.plot(
+        dest / "profile.png",
+        f"{len(names)} humans, {preset} setup, effort '{setup.effort}', load {setup.load} {prof.load_mass:g} kg",
+    )
 
     def clean(a):
         return [[None if not np.isfinite(v) else float(v) for v in row] for row in np.atleast_2d(a)]
@@ -219,6 +280,9 @@ def run(args: argparse.Namespace) -> int:
         "heights_m": prof.heights.tolist(),
         "load_mass_kg": prof.load_mass,
         "l5s1_torque_Nm": clean(prof.l5s1),
+        "setup": {"preset": preset, **setup.as_dict()},
+        "l5s1_abs_mean_Nm": clean(prof.absolute()["mean"])[0],
+        "l5s1_abs_std_Nm": clean(prof.absolute()["std"])[0],
         "normalized": clean(prof.normalized()),
         "normalized_mean": clean(summ["mean"])[0],
         "normalized_std": clean(summ["std"])[0],

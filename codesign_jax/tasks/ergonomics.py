@@ -2,9 +2,12 @@
 
 For every human and hand height ``h`` the human stands with both feet flat and
 holds a level bar (a massless load, or a load of ``load_mass`` kg) with both
-hands at height ``h``; the posture minimizes the human's squared joint torques
-under joint limits. The L5-S1 flexion torque of the optimal posture, and its
-profile normalized by the maximum over heights, is the result.
+hands at height ``h``; the posture minimizes the human's effort (by default the
+squared joint torques) under joint limits. The L5-S1 flexion torque of the
+optimal posture (N m), and its profile normalized by the maximum over heights,
+is the result. :mod:`.ergonomics_setup` names the problem's other choices (load,
+hand constraint, frames, height reference, limits, gravity, start, search) and
+the ``paper`` preset; :mod:`.ergonomics_report` draws and tabulates profiles.
 """
 
 from __future__ import annotations
@@ -23,6 +26,16 @@ from ..model import Model, index_model
 from ..optim.least_squares import SolverSettings
 from ..robots.box import box_load
 from ..statics.batch import with_load_mass
+from .ergonomics_setup import (
+    DEFAULT_GRAVITY,
+    GRASP_FRAMES,
+    PAPER_TOE_HEIGHT,
+    ErgonomicsSetup,
+    paper_joint_limits,
+    paper_setup,
+    paper_start,
+    with_hand_loads,
+)
 from .lifting import (
     LiftingTask,
     LiftingWeights,
@@ -63,6 +76,9 @@ PROFILE_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=12, broy
 POLISH_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=20, broyden=True)
 POLISH_PASSES = 1
 POLISH_RTOL = 1e-3
+# A local search (setup ``search = "local"``, the paper's one solve from its initial
+# posture): one longer solve per problem, no restarts, continuation or polish.
+LOCAL_SETTINGS = SolverSettings(outer_iterations=20, inner_iterations=30, broyden=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,6 +96,7 @@ class ErgonomicsProfile:
         load_mass: kg held in the hands.
         seconds: wall time of the solve (compile included).
         polish_passes: polish passes run (see :func:`ergonomics_profile`).
+        setup: the :class:`ErgonomicsSetup` solved (its ``effort`` names the effort model).
     """
 
     heights: np.ndarray
@@ -92,16 +109,27 @@ class ErgonomicsProfile:
     load_mass: float
     seconds: float
     polish_passes: int = 0
+    setup: ErgonomicsSetup = ErgonomicsSetup()
 
     def normalized(self) -> np.ndarray:
-        """|L5-S1| of each human divided by its maximum over heights (N, H)."""
-        a = np.abs(self.l5s1)
-        return a / np.nanmax(a, axis=1, keepdims=True)
+        """|L5-S1| of each human divided by its maximum over heights (N, H); NaN for a human
+        whose maximum is below the noise floor (:data:`.ergonomics_report.NOISE_FLOOR_NM`):
+        solver noise divided by its own maximum is no profile."""
+        from .ergonomics_report import normalized_profile
+
+        return normalized_profile(self.l5s1)
 
     def summary(self) -> dict[str, np.ndarray]:
         """Mean and standard deviation across humans of the normalized profile (H,)."""
-        n = self.normalized()
-        return {"mean": np.nanmean(n, axis=0), "std": np.nanstd(n, axis=0)}
+        from .ergonomics_report import nan_stats
+
+        return nan_stats(self.normalized())
+
+    def absolute(self) -> dict[str, np.ndarray]:
+        """Mean and standard deviation across humans of |L5-S1| (N m) at each height (H,)."""
+        from .ergonomics_report import nan_stats
+
+        return nan_stats(np.abs(self.l5s1))
 
     def table(self):
         """Long-format pandas table: one row per (human, height)."""
@@ -125,31 +153,12 @@ class ErgonomicsProfile:
                 )
         return pd.DataFrame(rows)
 
-    def plot(self, path: str | Path) -> Path:
-        """PNG of the normalized profile: each human, and mean +- std across humans."""
-        import matplotlib
+    def plot(self, path: str | Path, title: str | None = None) -> Path:
+        """PNG of the profile: |L5-S1| in N m (each human, mean +- std) and, beside it, the
+        normalized profile where it is above the noise floor (:mod:`.ergonomics_report`)."""
+        from .ergonomics_report import plot_profile
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        n, s = self.normalized(), self.summary()
-        fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
-        for row in n:
-            ax.plot(self.heights, row, color="0.7", lw=0.8)
-        ax.plot(self.heights, s["mean"], color="C0", lw=2, label="mean over humans")
-        ax.fill_between(self.heights, s["mean"] - s["std"], s["mean"] + s["std"], color="C0", alpha=0.25, label="± std")
-        ax.set_xlabel("hand height (m)")
-        ax.set_ylabel("|L5-S1 torque| / max")
-        ax.set_title(f"Ergonomics profile ({len(self.names)} humans, load {self.load_mass:g} kg)")
-        ax.set_ylim(0, 1.05)
-        ax.grid(alpha=0.3)
-        ax.legend()
-        fig.tight_layout()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path)
-        plt.close(fig)
-        return path
+        return plot_profile(self, path, title)
 
 
 # The profile's cost: the human's squared joint torques alone (no robot in the scene).
@@ -160,6 +169,43 @@ def human_only_task(human: Model, load_mass: float = 0.0, hand_separation: float
     """The profile's posture problem for one human: (task, held bar), in the human's dtype."""
     bar = _bar(load_mass, hand_separation, human.params.mass.dtype)
     return lifting_task(None, human, bar, weights=HUMAN_ONLY_WEIGHTS), bar
+
+
+def setup_problem(
+    humans: Model, setup: ErgonomicsSetup, load_mass: float = 0.0, reference_dir=None
+) -> tuple[LiftingTask, Model | None, Model, np.ndarray | None]:
+    """The profile's posture problem under ``setup``: (task, load agent or None, humans as
+    solved (with the box's point masses where it hangs from the hands), start posture or None).
+
+    The default setup gives :func:`human_only_task`'s task exactly."""
+    member = index_model(humans, 0) if humans.batch_shape else humans
+    if not load_mass >= 0:
+        raise CodesignError(f"load mass must be >= 0, got {load_mass}")
+    figures = paper_setup(reference_dir) if setup.needs_reference else None
+    frames = GRASP_FRAMES[setup.grasp]
+    load = None
+    if setup.load == "bar":
+        load = _bar(load_mass, setup.hand_separation, member.params.mass.dtype)
+    elif setup.load == "box":
+        humans = with_hand_loads(humans, frames, load_mass)
+    s = setup.hand_separation / 2
+    mode = "grasp" if setup.load == "bar" else ("height" if setup.hands == "height" else "position")
+    task = lifting_task(
+        None,
+        member,
+        load,
+        weights=HUMAN_ONLY_WEIGHTS,
+        effort=setup.effort,
+        gravity=None if setup.gravity == DEFAULT_GRAVITY else setup.gravity,
+        hand_mode=mode,
+        hand_points=((0.0, s, 0.0), (0.0, -s, 0.0)) if mode == "position" else None,
+        human_hands=frames,
+        human_feet=("LeftToe", "RightToe") if setup.height_reference == "origin" else None,
+        human_foot_height=PAPER_TOE_HEIGHT if setup.height_reference == "origin" else None,
+        human_limits=paper_joint_limits(figures, member.topology.dof_names) if setup.joint_limits == "paper" else None,
+    )
+    start = paper_start(figures, member) if setup.start == "paper" else None
+    return task, load, humans, start
 
 
 def _bar(load_mass: float, hand_separation: float, dtype) -> Model:
@@ -196,6 +242,9 @@ def ergonomics_profile(
     continuation_offsets: tuple[int, ...] = CONTINUATION_OFFSETS,
     polish_settings: SolverSettings | None = POLISH_SETTINGS,
     polish_passes: int = POLISH_PASSES,
+    setup: ErgonomicsSetup = ErgonomicsSetup(),
+    reference_dir=None,
+    local_settings: SolverSettings = LOCAL_SETTINGS,
 ) -> ErgonomicsProfile:
     """Solve the human-only posture problem for every human x height in one batched call.
 
@@ -220,6 +269,11 @@ def ergonomics_profile(
             posture (fresh multipliers and penalty; kept when better); None = no polish.
         polish_passes: most polish passes; they stop early once no problem's cost drops
             by more than ``POLISH_RTOL`` (relative) in a pass.
+        setup: the problem's choices (:mod:`.ergonomics_setup`; ``hand_separation`` is
+            replaced by the argument above). ``search = "local"`` solves each problem once
+            from the setup's start with ``local_settings`` (restarts, continuation and polish
+            arguments are then not used).
+        reference_dir: where ``paper_setup.json`` is read from when the setup needs it.
     """
     if not humans.batch_shape:
         humans = jax.tree_util.tree_map(lambda x: x[None], humans)
@@ -238,10 +292,13 @@ def ergonomics_profile(
     if any(not isinstance(o, (int, np.integer)) or isinstance(o, bool) or o == 0 for o in offsets):
         raise CodesignError(f"continuation offsets must be non-zero integers (grid steps), got {offsets}")
     dtype = humans.params.mass.dtype
-    task, bar = human_only_task(index_model(humans, 0), load_mass, hand_separation)
+    setup = dataclasses.replace(setup, hand_separation=hand_separation)
+    task, bar, humans, start = setup_problem(humans, setup, load_mass, reference_dir)
+    if setup.search == "local":
+        restarts, settings, continuation_passes, polish_settings = 1, local_settings, 0, None
     n_h = len(heights)
     keys = jax.random.split(jax.random.PRNGKey(seed), n * n_h)
-    solver = _ProfileSolver(task, bar, jnp.asarray(heights, dtype), n)
+    solver = _ProfileSolver(task, bar, jnp.asarray(heights, dtype), n, start)
 
     t0 = time.perf_counter()
     # First pass: every restart of every problem, the best converged kept (the least
@@ -284,6 +341,7 @@ def ergonomics_profile(
         load_mass=float(load_mass),
         seconds=seconds,
         polish_passes=int(passes),
+        setup=setup,
     )
 
 
@@ -318,8 +376,9 @@ class _ProfileSolver:
 
     DATA_AXES = PostureData(robot=None, human=0, load=None, height=0, l5s1_limit=None)
 
-    def __init__(self, task: LiftingTask, bar: Model, heights: jax.Array, n_humans: int):
+    def __init__(self, task: LiftingTask, bar: Model | None, heights: jax.Array, n_humans: int, start=None):
         self.task, self.bar, self.heights = task, bar, heights
+        self.start = None if start is None else jnp.asarray(start, heights.dtype)
         # Problems are flat, human-major: problem p is human p // H at height p % H.
         n_h = heights.shape[0]
         self.human_of, self.height_of = np.repeat(np.arange(n_humans), n_h), np.tile(np.arange(n_h), n_humans)
@@ -331,7 +390,7 @@ class _ProfileSolver:
 
     def starts(self, humans: Model, keys: jax.Array, restarts: int) -> jax.Array:
         """(restarts, P, n) random starts around each problem's nominal posture."""
-        one = lambda d, k: posture_starts(self.task, d, k, restarts)  # noqa: E731
+        one = lambda d, k: posture_starts(self.task, d, k, restarts, start=self.start)  # noqa: E731
         fn = jax.jit(lambda hm, ks: jax.vmap(one, in_axes=(self.DATA_AXES, 0))(self.data(hm), ks))
         return jnp.swapaxes(fn(humans, keys), 0, 1)
 
@@ -343,8 +402,8 @@ class _ProfileSolver:
 
             def one(d, z, outer, inner):
                 r = solve_posture_from(task, d, z, static, iterations=(outer, inner))
-                m = residual_metrics(task, r.residual)
-                cost = jnp.where(r.converged, task.weights.scale * r.cost, jnp.inf)
+                m = residual_metrics(task, r.residual, d)
+                cost = jnp.where(r.converged, task.scale * r.cost, jnp.inf)
                 return r.x, cost, r.violation, m["l5s1_torque"], m["human_torque_norm"]
 
             self._compiled[static] = jax.jit(

@@ -1,0 +1,190 @@
+"""Figures and tables of ergonomics profiles: absolute N m first, normalized only above a noise floor.
+
+:func:`plot_profile` draws |L5-S1| in N m (each subject, mean +- std over subjects) with
+the normalized profile beside it; :func:`profile_shape` reads the features the paper
+describes off a profile (where its mean peaks and bottoms out, the 0.8-1.1 m plateau's
+spread, a rise above 1.1 m); :func:`comparison_markdown` renders those features of the
+committed profiles (``profile.json``) beside the paper's description, and
+:func:`write_comparison` writes it (``codesign ergonomics --render-table DIR``).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+#: |L5-S1| (N m) below which a profile is solver noise: the torque model's "zero" lumbar
+#: torques scatter by 0.003-0.055 N m between heights and subjects; 0.5 N m is ten times that.
+NOISE_FLOOR_NM = 0.5
+PLATEAU_M = (0.8, 1.1)
+#: The paper's description of its Appendix B profile (DESIGN.md §4).
+PAPER_DESCRIPTION = {
+    "max_at_m": "0.4",
+    "min_at_m": "~0.8",
+    "plateau": "low, low spread",
+    "rise": "yes, larger spread up to ~1.7 m, slightly lower at 1.8 m",
+}
+
+
+def nan_stats(a: np.ndarray) -> dict[str, np.ndarray]:
+    """Mean and std over axis 0, ignoring NaN (all-NaN columns give NaN without a warning)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=RuntimeWarning)
+        return {"mean": np.nanmean(a, axis=0), "std": np.nanstd(a, axis=0)}
+
+
+def normalized_profile(l5s1: np.ndarray, floor: float = NOISE_FLOOR_NM) -> np.ndarray:
+    """|l5s1| (N, H) over each row's maximum; NaN rows where that maximum is below ``floor`` N m."""
+    a = np.abs(np.asarray(l5s1, float))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=RuntimeWarning)
+        peak = np.nanmax(a, axis=1, keepdims=True)
+    return np.where(peak >= floor, a / np.where(peak > 0, peak, 1.0), np.nan)
+
+
+def plot_profile(profile, path: str | Path, title: str | None = None) -> Path:
+    """PNG of an :class:`~.ergonomics.ErgonomicsProfile`: absolute |L5-S1| (N m) on the left,
+    the normalized profile of the subjects above the noise floor on the right."""
+    return plot_arrays(
+        profile.heights,
+        profile.l5s1,
+        path,
+        title or f"{len(profile.names)} humans, effort '{profile.setup.effort}', load {profile.load_mass:g} kg",
+    )
+
+
+def plot_arrays(heights, l5s1, path: str | Path, title: str) -> Path:
+    """:func:`plot_profile` from arrays: heights (H,) m, l5s1 (N, H) N m."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    heights = np.asarray(heights, float)
+    a = np.abs(np.asarray(l5s1, float))
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=120)
+    _band(left, heights, a, "|L5-S1 torque| (N m)")
+    left.axhline(NOISE_FLOOR_NM, color="C3", lw=0.8, ls="--", label=f"noise floor {NOISE_FLOOR_NM:g} N m")
+    left.set_ylim(bottom=0)
+    left.legend(fontsize=8)
+    left.set_title("absolute")
+    n = normalized_profile(a)
+    kept = int(np.sum(np.any(np.isfinite(n), axis=1)))
+    if kept:
+        _band(right, heights, n, "|L5-S1| / subject's max (-)")
+        right.set_ylim(0, 1.05)
+        right.legend(fontsize=8)
+    else:
+        right.text(0.5, 0.5, f"every subject's maximum is below {NOISE_FLOOR_NM:g} N m:\nnot normalized", ha="center")
+        right.set_xlabel("hand height (m)")
+    right.set_title(f"normalized ({kept} of {a.shape[0]} subjects above the noise floor)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _band(ax, heights, a, ylabel):
+    s = nan_stats(a)
+    for row in a:
+        ax.plot(heights, row, color="0.75", lw=0.8)
+    ax.plot(heights, s["mean"], color="C0", lw=2, label="mean over subjects")
+    ax.fill_between(heights, s["mean"] - s["std"], s["mean"] + s["std"], color="C0", alpha=0.25, label="± std")
+    ax.set_xlabel("hand height (m)")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+
+
+def profile_shape(heights, l5s1) -> dict:
+    """The paper's features of a profile (|L5-S1| over subjects, N m): heights of the mean's
+    maximum and minimum, the plateau's (0.8-1.1 m) mean and spread (largest std), and the
+    rise above 1.1 m (its peak over the plateau's largest mean; it rises when that exceeds
+    the noise floor), with the spread there."""
+    h = np.asarray(heights, float)
+    s = nan_stats(np.abs(np.asarray(l5s1, float)))
+    mean, std = s["mean"], s["std"]
+    ok = np.isfinite(mean)
+    if not ok.any():
+        return {"valid": False}
+    plateau = ok & (h >= PLATEAU_M[0] - 1e-9) & (h <= PLATEAU_M[1] + 1e-9)
+    above = ok & (h > PLATEAU_M[1] + 1e-9)
+    imax = int(np.nanargmax(np.where(ok, mean, -np.inf)))
+    imin = int(np.nanargmin(np.where(ok, mean, np.inf)))
+    out = {
+        "valid": True,
+        "max_at_m": float(h[imax]),
+        "max_Nm": float(mean[imax]),
+        "min_at_m": float(h[imin]),
+        "min_Nm": float(mean[imin]),
+    }
+    if plateau.any():
+        out.update(plateau_mean_Nm=float(np.mean(mean[plateau])), plateau_spread_Nm=float(np.max(std[plateau])))
+    if above.any() and plateau.any():
+        k = int(np.flatnonzero(above)[np.argmax(mean[above])])
+        out.update(
+            above_peak_at_m=float(h[k]),
+            above_peak_Nm=float(mean[k]),
+            above_spread_Nm=float(np.max(std[above])),
+            rises=bool(mean[k] - np.max(mean[plateau]) > NOISE_FLOOR_NM),
+        )
+    return out
+
+
+def comparison_markdown(entries: list[dict]) -> str:
+    """Markdown table of :func:`profile_shape` for each profile payload (``profile.json``:
+    keys ``setup``, ``heights_m``, ``l5s1_torque_Nm``, ``seconds_solve``), paper first."""
+    head = (
+        "| setup | effort | max of mean at (m) | min of mean at (m) | plateau 0.8–1.1 m: mean, largest std (N m) "
+        "| rises above 1.1 m? (peak, largest std) | solve s |\n|---|---|---|---|---|---|---|\n"
+    )
+    p = PAPER_DESCRIPTION
+    rows = [f"| paper (Appendix B) | torque | {p['max_at_m']} | {p['min_at_m']} | {p['plateau']} | {p['rise']} | |"]
+    for e in entries:
+        s = profile_shape(e["heights_m"], np.asarray(e["l5s1_torque_Nm"], dtype=float))
+        setup = e["setup"]
+        if not s["valid"]:
+            rows.append(f"| {setup['preset']} | {setup['effort']} | no converged posture | | | | |")
+            continue
+        plateau = f"{s['plateau_mean_Nm']:.2f}, {s['plateau_spread_Nm']:.2f}" if "plateau_mean_Nm" in s else "—"
+        if "rises" in s:
+            rise = (
+                f"{'yes' if s['rises'] else 'no'} ({s['above_peak_Nm']:.2f} N m at {s['above_peak_at_m']:.2f} m, "
+                f"{s['above_spread_Nm']:.2f})"
+            )
+        else:
+            rise = "—"
+        rows.append(
+            f"| {setup['preset']} | {setup['effort']} | {s['max_at_m']:.2f} ({s['max_Nm']:.1f} N m) "
+            f"| {s['min_at_m']:.2f} ({s['min_Nm']:.2f} N m) | {plateau} | {rise} | {e['seconds_solve']:.0f} |"
+        )
+    return head + "\n".join(rows) + "\n"
+
+
+def write_comparison(root: str | Path) -> Path:
+    """Render ``root/comparison.md`` from every ``root/<preset>/<effort>/profile.json``."""
+    root = Path(root)
+    files = sorted(root.glob("*/*/profile.json"))
+    if not files:
+        from ..errors import CodesignError
+
+        raise CodesignError(f"no profiles to tabulate: no {root}/<preset>/<effort>/profile.json")
+    order = {"torque": 0, "strength": 1, "discomfort": 2}
+    entries = [json.loads(f.read_text()) for f in files]
+    entries.sort(key=lambda e: (e["setup"]["preset"] != "default", order.get(e["setup"]["effort"], 9)))
+    text = (
+        "# Appendix B profile under each effort model (generated)\n\n"
+        f"Rendered from `*/*/profile.json` by `codesign ergonomics --render-table {root.as_posix()}`. "
+        "Mean and std are over the subjects of |L5-S1 flexion torque| (N m); noise floor "
+        f"{NOISE_FLOOR_NM:g} N m (a rise counts when the peak above 1.1 m exceeds the plateau's "
+        "largest mean by more than it). Solve times: the profile's wall time, compile included.\n\n"
+        + comparison_markdown(entries)
+    )
+    out = root / "comparison.md"
+    out.write_text(text)
+    return out
