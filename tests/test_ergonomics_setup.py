@@ -153,3 +153,23 @@ def test_profile_shape_and_generated_table(tmp_path):
     rows = [r for r in text.splitlines() if r.startswith("| default")]
     assert rows[0].startswith("| default | torque") and "| no (" in rows[0]
     assert rows[1].startswith("| default | discomfort | 0.40") and "| yes (" in rows[1]
+
+
+def test_cli_renders_the_table_and_rejects_unknown_choices(tmp_path, capsys):
+    from codesign_jax.cli import main
+
+    d = tmp_path / "paper" / "strength"
+    d.mkdir(parents=True)
+    h = [0.4, 0.8, 1.2]
+    payload = dict(
+        setup={"preset": "paper", "effort": "strength"},
+        heights_m=h,
+        l5s1_torque_Nm=[[9.0, 1.0, 3.0]],
+        seconds_solve=1.0,
+    )
+    (d / "profile.json").write_text(json.dumps(payload))
+    assert main(["ergonomics", "--render-table", str(tmp_path)]) == 0
+    assert "| paper | strength | 0.40" in (tmp_path / "comparison.md").read_text()
+    with pytest.raises(SystemExit):
+        main(["ergonomics", "--effort", "sqrt"])
+    assert "invalid choice: 'sqrt'" in capsys.readouterr().err
