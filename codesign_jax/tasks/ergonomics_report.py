@@ -141,15 +141,17 @@ def comparison_markdown(entries: list[dict]) -> str:
     keys ``setup``, ``heights_m``, ``l5s1_torque_Nm``, ``seconds_solve``), paper first."""
     head = (
         "| setup | effort | max of mean at (m) | min of mean at (m) | plateau 0.8–1.1 m: mean, largest std (N m) "
-        "| rises above 1.1 m? (peak, largest std) | solve s |\n|---|---|---|---|---|---|---|\n"
+        "| rises above 1.1 m? (peak, largest std) | converged | solve s |\n|---|---|---|---|---|---|---|---|\n"
     )
     p = PAPER_DESCRIPTION
-    rows = [f"| paper (Appendix B) | torque | {p['max_at_m']} | {p['min_at_m']} | {p['plateau']} | {p['rise']} | |"]
+    rows = [f"| paper (Appendix B) | torque | {p['max_at_m']} | {p['min_at_m']} | {p['plateau']} | {p['rise']} | | |"]
     for e in entries:
         s = profile_shape(e["heights_m"], np.asarray(e["l5s1_torque_Nm"], dtype=float))
         setup = e["setup"]
+        conv = np.asarray(e.get("converged", np.isfinite(np.asarray(e["l5s1_torque_Nm"], dtype=float))), bool)
+        converged = f"{int(conv.sum())} of {conv.size}"
         if not s["valid"]:
-            rows.append(f"| {setup['preset']} | {setup['effort']} | no converged posture | | | | |")
+            rows.append(f"| {setup['preset']} | {setup['effort']} | no converged posture | | | | {converged} | |")
             continue
         plateau = f"{s['plateau_mean_Nm']:.2f}, {s['plateau_spread_Nm']:.2f}" if "plateau_mean_Nm" in s else "—"
         if "rises" in s:
@@ -161,7 +163,7 @@ def comparison_markdown(entries: list[dict]) -> str:
             rise = "—"
         rows.append(
             f"| {setup['preset']} | {setup['effort']} | {s['max_at_m']:.2f} ({s['max_Nm']:.1f} N m) "
-            f"| {s['min_at_m']:.2f} ({s['min_Nm']:.2f} N m) | {plateau} | {rise} | {e['seconds_solve']:.0f} |"
+            f"| {s['min_at_m']:.2f} ({s['min_Nm']:.2f} N m) | {plateau} | {rise} | {converged} | {e['seconds_solve']:.0f} |"
         )
     return head + "\n".join(rows) + "\n"
 
@@ -182,8 +184,9 @@ def write_comparison(root: str | Path) -> Path:
         f"Rendered from `*/*/profile.json` by `codesign ergonomics --render-table {root.as_posix()}`. "
         "Mean and std are over the subjects of |L5-S1 flexion torque| (N m); noise floor "
         f"{NOISE_FLOOR_NM:g} N m (a rise counts when the peak above 1.1 m exceeds the plateau's "
-        "largest mean by more than it). Solve times: the profile's wall time, compile included.\n\n"
-        + comparison_markdown(entries)
+        "largest mean by more than it). Heights where no subject converged are left out of the mean. "
+        "Solve times: the profile's wall time, compile included, on a shared CPU (compare them only "
+        "within one run of the commands).\n\n" + comparison_markdown(entries)
     )
     out = root / "comparison.md"
     out.write_text(text)
