@@ -136,6 +136,12 @@ def test_profile_shape_and_generated_table(tmp_path):
     assert s["max_at_m"] == 0.4 and 0.8 <= s["min_at_m"] <= 1.1 and s["rises"]
     assert s["above_peak_at_m"] == pytest.approx(1.75)
     assert s["plateau_spread_Nm"] == pytest.approx(0.2)
+    half = l5.copy()
+    half[0, 0] = np.nan  # one of two subjects at 0.4 m: still counted
+    assert profile_shape(h, half)["max_at_m"] == 0.4
+    few = np.vstack([l5, l5[:1]])
+    few[:2, 0] = np.nan  # one of three: left out, the maximum moves to 0.45 m
+    assert profile_shape(h, few)["max_at_m"] == pytest.approx(0.45)
     noise = np.full((2, h.size), 0.01)
     assert not profile_shape(h, noise + l5 * 0).get("rises")
     assert np.isnan(normalized_profile(noise)).all() and NOISE_FLOOR_NM > 0.01

@@ -105,11 +105,15 @@ def profile_shape(heights, l5s1) -> dict:
     """The paper's features of a profile (|L5-S1| over subjects, N m): heights of the mean's
     maximum and minimum, the plateau's (0.8-1.1 m) mean and spread (largest std), and the
     rise above 1.1 m (its peak over the plateau's largest mean; it rises when that exceeds
-    the noise floor), with the spread there."""
+    the noise floor), with the spread there. Heights where fewer than half of the subjects
+    have a (converged) torque are left out."""
     h = np.asarray(heights, float)
-    s = nan_stats(np.abs(np.asarray(l5s1, float)))
+    a = np.abs(np.asarray(l5s1, float))
+    s = nan_stats(a)
     mean, std = s["mean"], s["std"]
-    ok = np.isfinite(mean)
+    # A mean over a few converged subjects is no mean over subjects: heights where fewer
+    # than half of them converged are left out.
+    ok = np.isfinite(mean) & (2 * np.sum(np.isfinite(a), axis=0) >= a.shape[0])
     if not ok.any():
         return {"valid": False}
     plateau = ok & (h >= PLATEAU_M[0] - 1e-9) & (h <= PLATEAU_M[1] + 1e-9)
@@ -184,7 +188,7 @@ def write_comparison(root: str | Path) -> Path:
         f"Rendered from `*/*/profile.json` by `codesign ergonomics --render-table {root.as_posix()}`. "
         "Mean and std are over the subjects of |L5-S1 flexion torque| (N m); noise floor "
         f"{NOISE_FLOOR_NM:g} N m (a rise counts when the peak above 1.1 m exceeds the plateau's "
-        "largest mean by more than it). Heights where no subject converged are left out of the mean. "
+        "largest mean by more than it). Heights where fewer than half of the subjects converged are left out. "
         "Solve times: the profile's wall time, compile included, on a shared CPU (compare them only "
         "within one run of the commands).\n\n" + comparison_markdown(entries)
     )
