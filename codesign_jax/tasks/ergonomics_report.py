@@ -157,19 +157,25 @@ def comparison_markdown(entries: list[dict]) -> str:
         if not s["valid"]:
             rows.append(f"| {setup['preset']} | {setup['effort']} | no converged posture | | | | {converged} | |")
             continue
-        plateau = f"{s['plateau_mean_Nm']:.2f}, {s['plateau_spread_Nm']:.2f}" if "plateau_mean_Nm" in s else "—"
+        plateau = f"{_nm(s['plateau_mean_Nm'])}, {s['plateau_spread_Nm']:.2f}" if "plateau_mean_Nm" in s else "—"
         if "rises" in s:
             rise = (
-                f"{'yes' if s['rises'] else 'no'} ({s['above_peak_Nm']:.2f} N m at {s['above_peak_at_m']:.2f} m, "
+                f"{'yes' if s['rises'] else 'no'} ({_nm(s['above_peak_Nm'])} N m at {s['above_peak_at_m']:.2f} m, "
                 f"{s['above_spread_Nm']:.2f})"
             )
         else:
             rise = "—"
         rows.append(
-            f"| {setup['preset']} | {setup['effort']} | {s['max_at_m']:.2f} ({s['max_Nm']:.1f} N m) "
-            f"| {s['min_at_m']:.2f} ({s['min_Nm']:.2f} N m) | {plateau} | {rise} | {converged} | {e['seconds_solve']:.0f} |"
+            f"| {setup['preset']} | {setup['effort']} | {s['max_at_m']:.2f} ({_nm(s['max_Nm'])} N m) "
+            f"| {s['min_at_m']:.2f} ({_nm(s['min_Nm'])} N m) | {plateau} | {rise} | {converged} | {e['seconds_solve']:.0f} |"
         )
-    return head + "\n".join(rows) + "\n"
+    note = f"\n† below the {NOISE_FLOOR_NM:g} N m noise floor: solver noise, so where it lies is no feature.\n"
+    return head + "\n".join(rows) + "\n" + note
+
+
+def _nm(v: float) -> str:
+    """A torque (N m) for the table, marked † below the noise floor."""
+    return f"{v:.2f}" + ("†" if v < NOISE_FLOOR_NM else "")
 
 
 def write_comparison(root: str | Path) -> Path:
