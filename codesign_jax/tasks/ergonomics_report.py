@@ -105,11 +105,15 @@ def profile_shape(heights, l5s1) -> dict:
     """The paper's features of a profile (|L5-S1| over subjects, N m): heights of the mean's
     maximum and minimum, the plateau's (0.8-1.1 m) mean and spread (largest std), and the
     rise above 1.1 m (its peak over the plateau's largest mean; it rises when that exceeds
-    the noise floor), with the spread there."""
+    the noise floor), with the spread there. Heights where fewer than half of the subjects
+    have a (converged) torque are left out."""
     h = np.asarray(heights, float)
-    s = nan_stats(np.abs(np.asarray(l5s1, float)))
+    a = np.abs(np.asarray(l5s1, float))
+    s = nan_stats(a)
     mean, std = s["mean"], s["std"]
-    ok = np.isfinite(mean)
+    # A mean over a few converged subjects is no mean over subjects: heights where fewer
+    # than half of them converged are left out.
+    ok = np.isfinite(mean) & (2 * np.sum(np.isfinite(a), axis=0) >= a.shape[0])
     if not ok.any():
         return {"valid": False}
     plateau = ok & (h >= PLATEAU_M[0] - 1e-9) & (h <= PLATEAU_M[1] + 1e-9)
@@ -141,29 +145,37 @@ def comparison_markdown(entries: list[dict]) -> str:
     keys ``setup``, ``heights_m``, ``l5s1_torque_Nm``, ``seconds_solve``), paper first."""
     head = (
         "| setup | effort | max of mean at (m) | min of mean at (m) | plateau 0.8–1.1 m: mean, largest std (N m) "
-        "| rises above 1.1 m? (peak, largest std) | solve s |\n|---|---|---|---|---|---|---|\n"
+        "| rises above 1.1 m? (peak, largest std) | converged | solve s |\n|---|---|---|---|---|---|---|---|\n"
     )
     p = PAPER_DESCRIPTION
-    rows = [f"| paper (Appendix B) | torque | {p['max_at_m']} | {p['min_at_m']} | {p['plateau']} | {p['rise']} | |"]
+    rows = [f"| paper (Appendix B) | torque | {p['max_at_m']} | {p['min_at_m']} | {p['plateau']} | {p['rise']} | | |"]
     for e in entries:
         s = profile_shape(e["heights_m"], np.asarray(e["l5s1_torque_Nm"], dtype=float))
         setup = e["setup"]
+        conv = np.asarray(e.get("converged", np.isfinite(np.asarray(e["l5s1_torque_Nm"], dtype=float))), bool)
+        converged = f"{int(conv.sum())} of {conv.size}"
         if not s["valid"]:
-            rows.append(f"| {setup['preset']} | {setup['effort']} | no converged posture | | | | |")
+            rows.append(f"| {setup['preset']} | {setup['effort']} | no converged posture | | | | {converged} | |")
             continue
-        plateau = f"{s['plateau_mean_Nm']:.2f}, {s['plateau_spread_Nm']:.2f}" if "plateau_mean_Nm" in s else "—"
+        plateau = f"{_nm(s['plateau_mean_Nm'])}, {s['plateau_spread_Nm']:.2f}" if "plateau_mean_Nm" in s else "—"
         if "rises" in s:
             rise = (
-                f"{'yes' if s['rises'] else 'no'} ({s['above_peak_Nm']:.2f} N m at {s['above_peak_at_m']:.2f} m, "
+                f"{'yes' if s['rises'] else 'no'} ({_nm(s['above_peak_Nm'])} N m at {s['above_peak_at_m']:.2f} m, "
                 f"{s['above_spread_Nm']:.2f})"
             )
         else:
             rise = "—"
         rows.append(
-            f"| {setup['preset']} | {setup['effort']} | {s['max_at_m']:.2f} ({s['max_Nm']:.1f} N m) "
-            f"| {s['min_at_m']:.2f} ({s['min_Nm']:.2f} N m) | {plateau} | {rise} | {e['seconds_solve']:.0f} |"
+            f"| {setup['preset']} | {setup['effort']} | {s['max_at_m']:.2f} ({_nm(s['max_Nm'])} N m) "
+            f"| {s['min_at_m']:.2f} ({_nm(s['min_Nm'])} N m) | {plateau} | {rise} | {converged} | {e['seconds_solve']:.0f} |"
         )
-    return head + "\n".join(rows) + "\n"
+    note = f"\n† below the {NOISE_FLOOR_NM:g} N m noise floor: solver noise, so where it lies is no feature.\n"
+    return head + "\n".join(rows) + "\n" + note
+
+
+def _nm(v: float) -> str:
+    """A torque (N m) for the table, marked † below the noise floor."""
+    return f"{v:.2f}" + ("†" if v < NOISE_FLOOR_NM else "")
 
 
 def write_comparison(root: str | Path) -> Path:
@@ -182,8 +194,9 @@ def write_comparison(root: str | Path) -> Path:
         f"Rendered from `*/*/profile.json` by `codesign ergonomics --render-table {root.as_posix()}`. "
         "Mean and std are over the subjects of |L5-S1 flexion torque| (N m); noise floor "
         f"{NOISE_FLOOR_NM:g} N m (a rise counts when the peak above 1.1 m exceeds the plateau's "
-        "largest mean by more than it). Solve times: the profile's wall time, compile included.\n\n"
-        + comparison_markdown(entries)
+        "largest mean by more than it). Heights where fewer than half of the subjects converged are left out. "
+        "Solve times: the profile's wall time, compile included, on a shared CPU (compare them only "
+        "within one run of the commands).\n\n" + comparison_markdown(entries)
     )
     out = root / "comparison.md"
     out.write_text(text)
