@@ -26,27 +26,31 @@ import numpy as np
 from .errors import ConfigError
 from .optim.least_squares import SolverSettings
 from .problem import Problem, Scores, aggregate, score_designs, warm_starts
-from .problem.core import design_keys, score_traced
 
 METHODS = ("gradient", "genetic", "hybrid")
 
 
 def fitness_function(problem: Problem, starts) -> Callable:
-    """``fitness(designs (P, n)) -> (P,)`` from warm starts (H, N, L, n_z): one compiled program
-    per problem and population size (cached on the problem, so runs and calls reuse it)."""
+    """``fitness(designs (P, n)) -> (P,)`` from warm starts (H, N, L, n_z), the designs' own
+    restarts: the compiled program of :func:`~codesign_jax.problem.score` (so a search compiles
+    the posture solve once for the population and the designs it scores), then
+    :func:`~codesign_jax.problem.aggregate`'s fitness."""
     import jax
 
-    if "fitness" not in problem._programs:
+    from .problem.core import _program
 
-        def run(designs, st):
-            st = jnp.broadcast_to(st, (designs.shape[0], *st.shape))
-            s = score_traced(problem, designs, design_keys(problem, designs), st)
-            return aggregate(s, problem.aggregation)["fitness"]
-
-        problem._programs["fitness"] = jax.jit(run)
-    fn = problem._programs["fitness"]
+    run = _program(problem, problem.restarts, True)
+    if "fitness_of" not in problem._programs:
+        problem._programs["fitness_of"] = jax.jit(lambda s: aggregate(s, problem.aggregation)["fitness"])
+    fitness_of = problem._programs["fitness_of"]
     st = jnp.asarray(starts, problem.dtype)
-    return lambda designs: fn(jnp.asarray(designs, problem.dtype), st)
+
+    def fitness(designs):
+        designs = jnp.asarray(designs, problem.dtype)
+        B = designs.shape[0]
+        return fitness_of(run(designs, jnp.zeros(B, jnp.int32), jnp.broadcast_to(st, (B, *st.shape))))
+
+    return fitness
 
 
 def optimize_design(
