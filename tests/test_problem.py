@@ -214,18 +214,24 @@ def test_score_compiles_once(problem):
 
 
 def test_genetic_fitness_compiles_once(problem):
+    """The GA fitness runs score's compiled program (one design here: the batch of 1 that
+    optimize_hardware's scoring uses too) and equals aggregate's fitness of score."""
     from codesign_jax.search import fitness_function
 
-    fitness = fitness_function(problem, warm_starts(problem))
-    pop = np.stack([DESIGN, np.ones(8), DESIGN * 0.98])
-    first = np.asarray(fitness(pop))
+    warm = warm_starts(problem)
+    pop = DESIGN[None]
+    first = np.asarray(fitness_function(problem, warm)(pop))
     with lowerings() as events:
-        second = np.asarray(fitness(pop[::-1]))
-        # a new fitness function of the same problem reuses the compiled program too
-        third = np.asarray(fitness_function(problem, warm_starts(problem))(pop))
+        second = np.asarray(fitness_function(problem, warm)(pop * 1.01))
     assert events == []
-    np.testing.assert_allclose(second, first[::-1], rtol=1e-12)  # rows depend on their own design only
-    np.testing.assert_allclose(third, first, rtol=1e-12)
+    from codesign_jax.problem.core import _program
+
+    program = _program(problem, problem.restarts, True)
+    size = program._cache_size()
+    scored = score(problem, pop, warm)  # the same compiled program (only its eager input conversions differ)
+    assert program._cache_size() == size
+    assert first[0] == pytest.approx(float(aggregate(scored, problem.aggregation)["fitness"][0]), rel=1e-12)
+    assert second[0] != first[0]
 
 
 def test_optimize_hardware_compiles_once(problem):
