@@ -32,8 +32,8 @@ import time
 from pathlib import Path
 
 #: Seconds per part (scaled together by ``--budget-s``); the sum leaves room for process starts.
-BUDGETS = {"statics": 100.0, "dynamics": 40.0, "lifting": 140.0, "genetic": 130.0, "walking": 70.0}
-QUICK_BUDGETS = {"statics": 60.0, "dynamics": 20.0, "lifting": 240.0, "genetic": 240.0, "walking": 240.0}
+BUDGETS = {"statics": 90.0, "dynamics": 35.0, "lifting": 170.0, "genetic": 120.0, "walking": 65.0}
+QUICK_BUDGETS = {"statics": 60.0, "dynamics": 20.0, "lifting": 240.0, "genetic": 240.0, "walking": 480.0}
 GRACE_S = 30.0  # past its budget a part is killed (its JSON keeps the rows written so far)
 PARTS = tuple(BUDGETS)
 
@@ -350,7 +350,7 @@ def part_walking(out: Path, clock: Clock, quick: bool, ref) -> dict:
 
     from . import walking
 
-    size = 2 if quick else (1024 if clock.left() >= 60 else 256)
+    size = 2 if quick else (1024 if clock.left() >= 55 else 256)
     os.environ["CODESIGN_BENCH_SIZES"] = str(size)
     walking.main(argparse.Namespace(quick=quick, max_batch=None, out=str(out), workers=None))
     return {}
@@ -382,6 +382,11 @@ def main(args) -> dict:
     ref = str(_common.reference_dir(args))
     index: dict = {"benchmark": "gpu", "quick": bool(args.quick), "budgets_s": budgets, "parts": {}}
     t_start = time.perf_counter()
+    # the parts import this package as the parent does, installed or not
+    root = str(Path(__file__).resolve().parents[2])
+    # one OpenBLAS thread per LAPACK call inside XLA's threads (see _common.limit_blas_threads)
+    env = dict(os.environ, PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"))
+    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     for name in PARTS:
         if name not in only:
             index["parts"][name] = {"status": "not run (CODESIGN_BENCH_PARTS)"}
@@ -399,7 +404,7 @@ def main(args) -> dict:
         print(f"== {name} (budget {budgets[name]:.0f} s)", flush=True)
         t0 = time.perf_counter()
         try:
-            rc = subprocess.run(cmd, timeout=budgets[name] + GRACE_S).returncode
+            rc = subprocess.run(cmd, timeout=budgets[name] + GRACE_S, env=env).returncode
             status = "done" if rc == 0 else f"failed (exit status {rc})"
         except subprocess.TimeoutExpired:
             status = "killed at its time limit (rows written before are kept)"

@@ -229,7 +229,13 @@ def genetic_section(folder: Path) -> list[str]:
     for name, pl in _load(folder, "genetic_*.json"):
         g = pl.get("genetic") or {}
         L += [_title(name, pl), "", f"Command: `codesign bench gpu` (part genetic); {pl.get('humans_source')}.", ""]
-        if "per_generation_s" not in g:
+        if "per_generation_s" not in g and "warm_start_s" in g:
+            L.append(
+                f"P={g['population']}: compile {_fmt(g['compile_s'])} s; one fitness evaluation of the population "
+                f"(the warm-start pass) {_fmt(g['warm_start_s'] / g['warm_start_passes'])} s; no generation finished "
+                "within the budget: per-generation time not measured."
+            )
+        elif "per_generation_s" not in g:
             L.append(f"Not measured: {g.get('status', 'the run stopped before a generation finished')}.")
         else:
             L.append(
@@ -332,5 +338,6 @@ def render(folder: Path) -> str:
 def main(args) -> None:
     """Entry point of ``codesign bench report``: rewrite ``<out>/README.md``."""
     folder = Path(args.out)
+    folder.mkdir(parents=True, exist_ok=True)
     (folder / "README.md").write_text(render(folder))
     print(f"wrote {folder / 'README.md'}")

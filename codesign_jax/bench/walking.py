@@ -104,6 +104,9 @@ def main(args) -> None:
         }
         rows.append(row)
         print(row)
+        # a run cut by a time limit keeps the rows done (the MuJoCo C reference comes after the last)
+        write_json(args.out, "walking", {"gait": {"step_length": 0.15, "step_duration": 0.8}, "timestep": dt_phys,
+                                         "rows": rows, "partial": True})  # fmt: skip
     ref_rate = _mujoco_c_steps_per_s(
         batch.mj_models[0],
         jax.tree_util.tree_map(lambda x: x[0], batch.ref),

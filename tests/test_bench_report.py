@@ -1,0 +1,56 @@
+"""The benchmark report and its hygiene: README rendered from JSON, targets apart, smoke runs in a scratch folder."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+from codesign_jax.bench import _roofline, _targets, report
+
+
+def _write(folder, name, payload):
+    (folder / name).write_text(json.dumps({"device": "dev", "jax": "x", "time": "2026-01-01T00:00:00Z", **payload}))
+
+
+def test_cost_analysis_counts_a_matrix_product_as_2n3_flops():
+    n = 64
+    compiled = jax.jit(lambda a, b: a @ b).lower(jnp.ones((n, n)), jnp.ones((n, n))).compile()
+    c = _roofline.cost(compiled)
+    assert c["flops"] == pytest.approx(2 * n**3, rel=0.01)
+    # bytes: at least the two operands and the result once each
+    assert c["bytes"] >= 3 * n * n * 4
+    b = _roofline.bound(2.0e3, 1.0e3, {"flops_per_s": 1.0e9, "bytes_per_s": 1.0e9})
+    assert b == {"bound_evals_per_s": 5.0e5, "bound_by": "flops"}
+
+
+def test_gpu_rows_not_run_read_not_measured_and_are_never_judged(tmp_path):
+    # a GPU genetic search cut short: no verdict, whatever the per-generation time
+    _write(tmp_path, "genetic_gpu.json", {"platform": "gpu", "genetic": {"population": 1024, "generations_run": 3,
+           "compile_s": 10.0, "run_s": 4.0, "per_generation_s": 1.0, "warm_start_s": 1.0, "humans": 8, "heights": 4}})  # fmt: skip
+    _write(tmp_path, "statics_gpu.json", {"platform": "gpu", "source": "codesign bench gpu", "rows": [],
+           "not_measured": [{"method": "nlambda", "batch": 256, "why": "time budget"}]})  # fmt: skip
+    text = report.render(tmp_path)
+    assert "The 100-generation figure: not measured" in text
+    assert "| nlambda | float32 | 256 | not measured (time budget)" in text
+    assert "No accelerator run of `codesign bench gpu` in this folder" in text
+    assert "genetic_1024x100_s" not in text
+    assert _targets.genetic(
+        {"population": 1024, "generations_run": 100, "compile_s": 100.0, "run_s": 400.0}, "gpu"
+    ) == {"genetic_1024x100_s": {"value": 500.0, "limit": 600.0, "pass": True}}
+
+
+def test_a_quick_run_without_out_writes_to_the_scratch_folder(tmp_path, monkeypatch):
+    from codesign_jax.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", None)  # re-read TMPDIR
+    assert main(["bench", "report", "--quick"]) == 0
+    assert (tmp_path / "tmp" / "codesign_bench_scratch" / "README.md").is_file()
+    assert not (tmp_path / "results").exists()
