@@ -73,8 +73,10 @@ def run(args: argparse.Namespace) -> int:
 
     if config.run.precision == "float64":
         jax.config.update("jax_enable_x64", True)
-    if args.distributed:
-        jax.distributed.initialize()
+    if args.distributed:  # coordinator from CODESIGN_COORDINATOR_ADDRESS etc. or the cluster (docs/sweeps.md)
+        from ..sweep.distributed import initialize
+
+        initialize()
     from ..sweep import run_sweep
 
     summary = run_sweep(

@@ -150,12 +150,18 @@ def _git_commit() -> str | None:
     return res.stdout.strip() or None if res.returncode == 0 else None
 
 
+def _empty_dir(p: Path) -> bool:
+    return p.name == CHUNKS and p.is_dir() and not any(p.iterdir())
+
+
 def _prepare_folder(out: Path, config: SweepConfig, overwrite: bool) -> None:
     """Create ``out`` or check that it holds this config's sweep; ``overwrite`` clears it first."""
     if out.exists() and not out.is_dir():
         raise ResultsError(f"{out} exists and is not a folder")
     # Files other commands write beside a sweep's results (codesign optimize) do not make it foreign.
-    if out.exists() and any(p.name not in ("optimize.json", "optimize.csv") for p in out.iterdir()):
+    # An empty chunks/ folder is another process of the same start, before its metadata.
+    fresh = ("optimize.json", "optimize.csv")
+    if out.exists() and any(p.name not in fresh and not _empty_dir(p) for p in out.iterdir()):
         try:
             old = read_metadata(out)
             same = old.get("config_hash") == config.hash()
@@ -420,6 +426,12 @@ def run_sweep(
     num_chunks = -(-n // cs)
     mine = process_chunk_range(num_chunks, pi, pc)
 
+    # One distributed job: the others read the folder only once process 0 has prepared it.
+    distributed, prepared = pc > 1 and process_count is None, f"codesign sweep {config.run.name} prepared"
+    if distributed:
+        from .distributed import barrier
+    if distributed and pi != 0:
+        barrier(prepared, timeout_s=3600.0)
     _prepare_folder(out, config, overwrite)
     base_meta = {
         "format": FORMAT,
@@ -437,6 +449,8 @@ def run_sweep(
     batch_used = None
     if pi == 0 or not (out / METADATA).exists():
         _write_metadata(out, {**base_meta, "status": "running"})
+    if distributed and pi == 0:
+        barrier(prepared, timeout_s=3600.0)
 
     def bounds(k: int) -> tuple[int, int]:
         return k * cs, min(cs, n - k * cs)
@@ -496,10 +510,8 @@ def run_sweep(
             bar.close()
         evaluate_s = time.perf_counter() - t_eval
 
-    if pc > 1 and process_count is None:
-        from jax.experimental import multihost_utils
-
-        multihost_utils.sync_global_devices(f"codesign sweep {config.run.name}")
+    if distributed:  # wait for the others' chunks
+        barrier(f"codesign sweep {config.run.name} done")
     complete = all(chunk_is_valid(out, k, *bounds(k), chash) for k in range(num_chunks))
     merged = False
     if complete and (pi == 0 or process_count is not None):
