@@ -315,7 +315,8 @@ def part_genetic(out: Path, clock: Clock, quick: bool, ref) -> dict:
         humans, names, source, _ = O.humans_for(Path(ref))
         if quick:
             humans = jax.tree_util.tree_map(lambda x: x[:1], humans)
-        population = 2 if quick else O.GA_TARGET["population"]
+        # CODESIGN_BENCH_GA_POPULATION: a smaller population (the CPU's figure at 64, say)
+        population = 2 if quick else int(os.environ.get("CODESIGN_BENCH_GA_POPULATION", O.GA_TARGET["population"]))
         payload = {"benchmark": "genetic", "source": "codesign bench gpu", "humans_source": source}
 
         def save(rec: dict) -> None:

@@ -300,6 +300,24 @@ def sweep_section(folder: Path) -> list[str]:
     return L
 
 
+def processes_section(folder: Path) -> list[str]:
+    L = ["## processes", ""]
+    for name, pl in _load(folder, "processes_*.json"):
+        w = pl["wall_s"]
+        L += [
+            _title(name, pl),
+            "",
+            f"Command: `codesign bench processes`. {pl['sweep']}; wall time of the whole job, process starts and compiles included.",
+            "",
+            "| processes | wall s | speedup | merged table equal to one process |",
+            "|---|---|---|---|",
+            f"| 1 | {_fmt(w['1'])} | 1 | - |",
+            f"| 2 (`--distributed`, 127.0.0.1) | {_fmt(w['2'])} | {_fmt(pl['speedup_2_over_1'])} | {_fmt(pl['merged_table_equal'])} |",
+            "",
+        ]
+    return L
+
+
 def render(folder: Path) -> str:
     """The README text of ``folder`` from its JSON files."""
     folder = Path(folder)
@@ -311,11 +329,12 @@ def render(folder: Path) -> str:
         lifting_section,
         genetic_section,
         sweep_section,
+        processes_section,
         optim_section,
         walking_section,
     ):
         L += section(folder)
-    rendered = {"gpu", "statics", "dynamics", "lifting", "genetic", "sweep", "optim", "walking"}
+    rendered = {"gpu", "statics", "dynamics", "lifting", "genetic", "sweep", "processes", "optim", "walking"}
     other = sorted(
         p.relative_to(folder).as_posix()
         for p in folder.rglob("*")
