@@ -237,6 +237,9 @@ def run(
 
     ``points`` restricts the run to these (case, quantity, dtype) triples.
     """
+    from . import _roofline
+
+    rates = _roofline.peak()  # the CPU's measured, an accelerator's datasheet figures
     ref = _common.reference_dir() if ref is None else Path(ref)
     rng = np.random.default_rng(0)
     records, reference, skipped_cases = [], {}, {}
@@ -274,17 +277,27 @@ def run(
                         out = jax.eval_shape(fn, *args)
                         if out.dtype != dt:  # a silent promotion would make float32 numbers meaningless
                             raise TypeError(f"{case} {quantity}: output dtype {out.dtype}, expected {dtype}")
-                        t = _common.time_compile_and_run(fn, *args, repeats=repeats, min_time=min_time)
+                        t = _common.time_compile_and_run(
+                            fn, *args, repeats=repeats, min_time=min_time, keep_compiled=True
+                        )
+                        compiled = t.pop("compiled")
                         pin_rate = reference[pm_key].get("loop", {}).get(quantity)
                         rec.update(compile_s=t["compile_s"], run_s=t["run_s"], evals_per_s=batch / t["run_s"])
                         rec["ratio_to_pinocchio"] = rec["evals_per_s"] / pin_rate if pin_rate else None
+                        _roofline.annotate(rec, compiled, batch, rates)
                         records.append(rec)
                         log(
                             f"{case:8s} {quantity:13s} {dtype} B={batch:6d}: {rec['evals_per_s']:12.0f} /s "
                             f"(x{rec['ratio_to_pinocchio'] or float('nan'):.2f} pinocchio), compile {t['compile_s']:.2f} s"
                         )
     # the targets are judged by the report (codesign bench report), not here
-    return {"batches": list(batches), "records": records, "pinocchio": reference, "skipped_cases": skipped_cases}
+    return {
+        "batches": list(batches),
+        "records": records,
+        "pinocchio": reference,
+        "skipped_cases": skipped_cases,
+        "peak": rates,
+    }
 
 
 # ---- report -----------------------------------------------------------------------------

@@ -75,6 +75,7 @@ def part_statics(out: Path, clock: Clock, quick: bool, ref) -> dict:
         "peak": rates,
         "rows": rows,
         "not_measured": skipped,
+        **_command("statics"),
     }
     last = 10.0
     ops_text = ""
@@ -137,7 +138,13 @@ def part_dynamics(out: Path, clock: Clock, quick: bool, ref) -> dict:
     rates = _roofline.peak()
     batches = (16, 256) if quick else (65536, 262144, 1048576, 4096)
     records: list[dict] = []
-    payload = {"benchmark": "dynamics", "source": "codesign bench gpu", "peak": rates, "records": records}
+    payload = {
+        "benchmark": "dynamics",
+        "source": "codesign bench gpu",
+        "peak": rates,
+        "records": records,
+        **_command("dynamics"),
+    }
     payload["pinocchio"] = {"robot": {"unavailable": "not timed by 'codesign bench gpu' (see the CPU table)"}}
     last = 5.0
     with _common.precision("float32") as dt:
@@ -216,10 +223,16 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
     os.environ.setdefault("CODESIGN_REFERENCE_DIR", str(Path(ref) / "human"))
     rates = _roofline.peak()
     cfg, humans_source = lifting_config(ref, quick)
-    chunk = 4 if quick else (256 if jax.default_backend() == "cpu" else 512)
+    # CODESIGN_BENCH_LIFTING_CHUNK: another chunk size (the CPU's default 256 is the evaluator's bound)
+    chunk = (
+        4
+        if quick
+        else int(os.environ.get("CODESIGN_BENCH_LIFTING_CHUNK", 256 if jax.default_backend() == "cpu" else 512))
+    )
     payload: dict = {
         "benchmark": "lifting",
         "source": "codesign bench gpu",
+        **_command("lifting"),
         "config": "sweeps/random_large.toml" + (" (1 height x 1 human: --quick)" if quick else ""),
         "humans_source": humans_source,
         "heights": list(cfg.task.heights),
@@ -240,20 +253,22 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
         sampler = Sampler(cfg.design, cfg.sampler)
         dtype = np.dtype(evaluator.dtype)
         first = sampler.designs(np.arange(chunk)).astype(dtype)
-        t0 = time.perf_counter()
-        jax.block_until_ready(compiled(first))
-        payload["first_call_s"] = time.perf_counter() - t0  # one-off set-up of the first execution included
-        _common.write_json(out, "lifting", payload)
         conv, cost, feas, done, eval_s = [], [], [], 0, 0.0
-        per_chunk = payload["first_call_s"]
+        per_chunk = 0.0
         total = 2 * chunk if quick else sampler.n
-        while done < total and clock.fits(1.2 * per_chunk + 5):
+        # The first chunk's call includes the first execution's one-off set-up (on an accelerator):
+        # timed apart (first_call_s), its rows kept; the rate comes from the chunks after it, or
+        # from the first alone when no other fits the budget (rate_includes_first_call).
+        while done < total and (done == 0 or clock.fits(1.2 * per_chunk + 5)):
             x = sampler.designs(np.arange(done, min(done + chunk, sampler.n)))
             pad = np.concatenate([x, np.repeat(x[-1:], chunk - len(x), axis=0)]).astype(dtype)
             t0 = time.perf_counter()
             res = jax.device_get(compiled(pad))
             per_chunk = time.perf_counter() - t0
-            eval_s += per_chunk
+            if done == 0:
+                payload["first_call_s"], first_m = per_chunk, len(x)
+            else:
+                eval_s += per_chunk
             m = len(x)
             conv.append(np.asarray(res["converged"])[:m].reshape(m, -1))
             cost.append(np.asarray(res["cost"])[:m])
@@ -261,10 +276,12 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
             done += m
             c = np.concatenate(cost)
             finite = c[np.isfinite(c)]
+            timed = done - first_m if eval_s > 0 else done  # candidates of the chunks timed for the rate
             payload["sweep"] = {
                 "candidates": done,
-                "evaluate_s": eval_s,
-                "candidates_per_s": done / eval_s,
+                "evaluate_s": eval_s if eval_s > 0 else payload["first_call_s"],
+                "candidates_per_s": timed / (eval_s if eval_s > 0 else payload["first_call_s"]),
+                "rate_includes_first_call": eval_s == 0,
                 "problems_per_candidate": int(conv[0].shape[1]),
                 "problems_converged_fraction": float(np.concatenate(conv).mean()),
                 "feasible_fraction": float(np.concatenate(feas).mean()),
@@ -317,7 +334,12 @@ def part_genetic(out: Path, clock: Clock, quick: bool, ref) -> dict:
             humans = jax.tree_util.tree_map(lambda x: x[:1], humans)
         # CODESIGN_BENCH_GA_POPULATION: a smaller population (the CPU's figure at 64, say)
         population = 2 if quick else int(os.environ.get("CODESIGN_BENCH_GA_POPULATION", O.GA_TARGET["population"]))
-        payload = {"benchmark": "genetic", "source": "codesign bench gpu", "humans_source": source}
+        payload = {
+            "benchmark": "genetic",
+            "source": "codesign bench gpu",
+            "humans_source": source,
+            **_command("genetic"),
+        }
 
         def save(rec: dict) -> None:
             payload["genetic"] = rec
@@ -414,6 +436,12 @@ def main(args) -> dict:
         _common.write_json(out, "gpu", index)
     print(f"wrote {out} ({index['wall_s']:.0f} s)")
     return index
+
+
+def _command(name: str) -> dict:
+    """How a part was run: the command and the environment variables that change it."""
+    keys = ("CODESIGN_BENCH_GA_POPULATION", "CODESIGN_BENCH_LIFTING_CHUNK", "OPENBLAS_NUM_THREADS", "JAX_PLATFORMS")
+    return {"command": f"codesign bench gpu (part {name})", "argv": sys.argv[1:], "environment": {k: os.environ[k] for k in keys if k in os.environ}}  # fmt: skip
 
 
 def _child(argv: list[str]) -> int:

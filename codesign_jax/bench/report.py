@@ -63,6 +63,12 @@ def _title(name: str, pl: dict) -> str:
     return f"#### {pl.get('device', '?')} (jax {pl.get('jax', '?')}, {pl.get('time', '?')}{load}; `{name}`)"
 
 
+def _cmd(pl: dict, default: str) -> str:
+    """The command of a run, with the environment variables that changed it."""
+    env = " ".join(f"{k}={v}" for k, v in (pl.get("environment") or {}).items())
+    return f"`{env + ' ' if env else ''}{pl.get('command') or default}`"
+
+
 def _targets_lines(t: dict) -> list[str]:
     out = []
     for name, v in t.items():
@@ -196,7 +202,7 @@ def lifting_section(folder: Path) -> list[str]:
         L += [
             _title(name, pl),
             "",
-            f"Command: `codesign bench gpu` (part lifting). {pl['config']}, {pl['humans_source']}, {pl['precision']}, chunks of {pl['chunk']}; solver {pl['solver']}.",
+            f"Command: {_cmd(pl, 'codesign bench gpu (part lifting)')}. {pl['config']}, {pl['humans_source']}, {pl['precision']}, chunks of {pl['chunk']}; solver {pl['solver']}.",
             "",
         ]
         L += [
@@ -228,7 +234,12 @@ def genetic_section(folder: Path) -> list[str]:
     L = ["## genetic search (P x G x 8 humans x 4 heights)", ""]
     for name, pl in _load(folder, "genetic_*.json"):
         g = pl.get("genetic") or {}
-        L += [_title(name, pl), "", f"Command: `codesign bench gpu` (part genetic); {pl.get('humans_source')}.", ""]
+        L += [
+            _title(name, pl),
+            "",
+            f"Command: {_cmd(pl, 'codesign bench gpu (part genetic)')}; {pl.get('humans_source')}.",
+            "",
+        ]
         if "per_generation_s" not in g and "warm_start_s" in g:
             L.append(
                 f"P={g['population']}: compile {_fmt(g['compile_s'])} s; one fitness evaluation of the population "

@@ -124,7 +124,11 @@ def reference_timing(count: int, seed: int = 0) -> dict | None:
 
 
 def main(args) -> dict:
+    from . import _roofline
+
     load_before = _common.load_average()
+    blas = _common.limit_blas_threads(1)  # one OpenBLAS thread per LAPACK call (see its docstring)
+    rates = _roofline.peak()  # the CPU's measured, an accelerator's datasheet figures
     quick = bool(getattr(args, "quick", False))
     batches = QUICK_BATCHES if quick else BATCHES
     # e.g. CODESIGN_BENCH_DTYPES=float32 CODESIGN_BENCH_SIZES=1,4096,65536: a shorter run on a time budget
@@ -155,8 +159,9 @@ def main(args) -> dict:
                     scene, models, space, designs, qs = paper_inputs(np.dtype(dtype), b)
                     fn = fn or batched_function(scene, space, method)
                     t = _common.time_compile_and_run(
-                        fn, designs, models["human"], models["load"], qs, repeats=3 if quick else 5
+                        fn, designs, models["human"], models["load"], qs, repeats=3 if quick else 5, keep_compiled=True
                     )
+                    compiled = t.pop("compiled")
                     row = {
                         "method": method,
                         "dtype": dtype,
@@ -166,6 +171,7 @@ def main(args) -> dict:
                         "per_eval_s": t["run_s"] / b,
                         "evals_per_s": b / t["run_s"],
                     }
+                    _roofline.annotate(row, compiled, b, rates)
                     rows.append(row)
                     # a run cut by a time limit keeps the rows done (the final write replaces this)
                     _common.write_json(out_dir, "statics", {"benchmark": "statics", "partial": True, "rows": rows})
@@ -225,6 +231,8 @@ def main(args) -> dict:
         "breakdown": breakdown,
         "reference": {"name": "pinocchio + numpy N_Lambda loop, one thread", **ref} if ref else None,
         "load_average_1min": {"before": load_before, "after": _common.load_average()},
+        "peak": rates,
+        "blas_threads": {"threads": 1, "libraries": blas},
     }
     for key, b in best.items():
         ratio = f", {b['speedup_vs_pinocchio']:.1f}x pinocchio" if ref else ""
