@@ -255,6 +255,15 @@ def genetic_section(folder: Path) -> list[str]:
                 f"warm-start pass {_fmt(g['warm_start_s'])} s."
                 + ("" if g.get("target_run") else " The 100-generation figure: not measured (not run in full).")
             )
+        per_gen = g.get("per_generation_s") or (
+            g["warm_start_s"] / g["warm_start_passes"] if "warm_start_s" in g else None
+        )
+        if per_gen and pl.get("platform") == "cpu":  # the CPU's figure is extrapolated (labelled); a GPU's never
+            proj = per_gen * (1024 / g["population"]) * 101
+            L.append(
+                f"\n**Extrapolated** to P=1024 x 100 generations on this CPU (linear in P x G, 101 population "
+                f"evaluations): {_fmt(proj)} s."
+            )
         L += _targets_lines(_targets.genetic(g, pl.get("platform", "cpu"))) + [""]
     return L
 
