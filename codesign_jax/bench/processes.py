@@ -90,6 +90,7 @@ def main(args) -> dict:
     equal = tables[1].equals(tables[2])
     payload = {
         "benchmark": "processes",
+        "quick": quick,
         "sweep": f"lifting, 1 height x 1 generated human, {n} candidates in chunks of {chunk}, float32, CPU backend",
         "wall_s": {str(k): v for k, v in walls.items()},
         "speedup_2_over_1": walls[1] / walls[2],

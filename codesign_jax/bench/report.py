@@ -114,14 +114,14 @@ def statics_section(folder: Path) -> list[str]:
             f"Command: `{cmd}`. Coupled robot (25 joints, random designs) + human + box scene, per evaluation."
             + (" Ratio: the pinocchio + numpy N_Lambda loop on one thread, same run." if pl.get("reference") else ""),
             "",
-            "| path | dtype | batch | µs/eval | evals/s | × pinocchio | FLOPs/eval | bytes/eval | fraction of bound | compile s |",
+            "| path | dtype | batch | µs/eval | evals/s | × pinocchio | FLOPs/eval | bytes/eval | fraction of bound (binding side); of the FLOP bound | compile s |",
             "|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in sorted(pl.get("rows", []), key=lambda r: (r["method"], r["dtype"], r["batch"])):
             L.append(
                 f"| {r['method']} | {r['dtype']} | {r['batch']} | {_fmt(r['run_s'] / r['batch'] * 1e6)} | {_fmt(r['evals_per_s'])} "
                 f"| {_fmt(r.get('speedup_vs_pinocchio'))} | {_fmt(r.get('flops_per_eval'))} | {_fmt(r.get('bytes_per_eval'))} "
-                f"| {_pct(r.get('fraction_of_bound'))} ({r.get('bound_by') or '-'}) | {_fmt(r['compile_s'])} |"
+                f"| {_pct(r.get('fraction_of_bound'))} ({r.get('bound_by') or '-'}); FLOPs {_pct(r.get('fraction_of_flops_bound'))} | {_fmt(r['compile_s'])} |"
             )
         for r in pl.get("not_measured", []):
             L.append(f"| {r['method']} | float32 | {r['batch']} | not measured ({r['why']}) | | | | | | |")
@@ -327,7 +327,8 @@ def processes_section(folder: Path) -> list[str]:
         L += [
             _title(name, pl),
             "",
-            f"Command: `codesign bench processes`. {pl['sweep']}; wall time of the whole job, process starts and compiles included.",
+            # runs before the "quick" key: the --quick size is the 16-candidate sweep
+            f"Command: `codesign bench processes{' --quick' if pl.get('quick', '16 candidates' in pl['sweep']) else ''}`. {pl['sweep']}; wall time of the whole job, process starts and compiles included.",
             "",
             "| processes | wall s | speedup | merged table equal to one process |",
             "|---|---|---|---|",
