@@ -441,7 +441,11 @@ def main(args) -> dict:
 def _command(name: str) -> dict:
     """How a part was run: the command and the environment variables that change it."""
     keys = ("CODESIGN_BENCH_GA_POPULATION", "CODESIGN_BENCH_LIFTING_CHUNK", "OPENBLAS_NUM_THREADS", "JAX_PLATFORMS")
-    return {"command": f"codesign bench gpu (part {name})", "argv": sys.argv[1:], "environment": {k: os.environ[k] for k in keys if k in os.environ}}  # fmt: skip
+    from . import _common
+
+    env = {k: os.environ[k] for k in keys if k in os.environ}
+    return {"command": f"codesign bench gpu (part {name})", "argv": sys.argv[1:], "environment": env,
+            "load_average_1min_start": _common.load_average()}  # fmt: skip
 
 
 def _child(argv: list[str]) -> int:

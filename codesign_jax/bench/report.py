@@ -46,6 +46,8 @@ def _fmt(x, digits: int = 3) -> str:
         return "-"
     if isinstance(x, bool):
         return "yes" if x else "no"
+    if abs(x) >= 1e9:
+        return f"{x:.{digits}g}"
     if abs(x) >= 1e6:
         return f"{x / 1e6:.{digits}g} M"
     if abs(x) >= 1e4:
@@ -60,6 +62,8 @@ def _pct(x) -> str:
 def _title(name: str, pl: dict) -> str:
     la = pl.get("load_average_1min") or {}
     load = f", load average {la['before']:.2g} -> {la['after']:.2g}" if la.get("before") is not None else ""
+    if not load and pl.get("load_average_1min_start") is not None:
+        load = f", load average {pl['load_average_1min_start']:.2g} at the start"
     return f"#### {pl.get('device', '?')} (jax {pl.get('jax', '?')}, {pl.get('time', '?')}{load}; `{name}`)"
 
 
@@ -237,7 +241,7 @@ def genetic_section(folder: Path) -> list[str]:
         L += [
             _title(name, pl),
             "",
-            f"Command: {_cmd(pl, 'codesign bench gpu (part genetic)')}; {pl.get('humans_source')}.",
+            f"Command: {_cmd(pl, 'codesign bench gpu (part genetic; CODESIGN_BENCH_GA_POPULATION sets P)')}; {pl.get('humans_source')}.",
             "",
         ]
         if "per_generation_s" not in g and "warm_start_s" in g:
