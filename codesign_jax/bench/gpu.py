@@ -32,8 +32,8 @@ import time
 from pathlib import Path
 
 #: Seconds per part (scaled together by ``--budget-s``); the sum leaves room for process starts.
-BUDGETS = {"statics": 100.0, "dynamics": 40.0, "lifting": 140.0, "genetic": 130.0, "walking": 70.0}
-QUICK_BUDGETS = {"statics": 60.0, "dynamics": 20.0, "lifting": 240.0, "genetic": 240.0, "walking": 240.0}
+BUDGETS = {"statics": 90.0, "dynamics": 35.0, "lifting": 170.0, "genetic": 120.0, "walking": 65.0}
+QUICK_BUDGETS = {"statics": 60.0, "dynamics": 20.0, "lifting": 240.0, "genetic": 240.0, "walking": 480.0}
 GRACE_S = 30.0  # past its budget a part is killed (its JSON keeps the rows written so far)
 PARTS = tuple(BUDGETS)
 
@@ -75,6 +75,7 @@ def part_statics(out: Path, clock: Clock, quick: bool, ref) -> dict:
         "peak": rates,
         "rows": rows,
         "not_measured": skipped,
+        **_command("statics"),
     }
     last = 10.0
     ops_text = ""
@@ -137,7 +138,13 @@ def part_dynamics(out: Path, clock: Clock, quick: bool, ref) -> dict:
     rates = _roofline.peak()
     batches = (16, 256) if quick else (65536, 262144, 1048576, 4096)
     records: list[dict] = []
-    payload = {"benchmark": "dynamics", "source": "codesign bench gpu", "peak": rates, "records": records}
+    payload = {
+        "benchmark": "dynamics",
+        "source": "codesign bench gpu",
+        "peak": rates,
+        "records": records,
+        **_command("dynamics"),
+    }
     payload["pinocchio"] = {"robot": {"unavailable": "not timed by 'codesign bench gpu' (see the CPU table)"}}
     last = 5.0
     with _common.precision("float32") as dt:
@@ -216,10 +223,16 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
     os.environ.setdefault("CODESIGN_REFERENCE_DIR", str(Path(ref) / "human"))
     rates = _roofline.peak()
     cfg, humans_source = lifting_config(ref, quick)
-    chunk = 4 if quick else (256 if jax.default_backend() == "cpu" else 512)
+    # CODESIGN_BENCH_LIFTING_CHUNK: another chunk size (the CPU's default 256 is the evaluator's bound)
+    chunk = (
+        4
+        if quick
+        else int(os.environ.get("CODESIGN_BENCH_LIFTING_CHUNK", 256 if jax.default_backend() == "cpu" else 512))
+    )
     payload: dict = {
         "benchmark": "lifting",
         "source": "codesign bench gpu",
+        **_command("lifting"),
         "config": "sweeps/random_large.toml" + (" (1 height x 1 human: --quick)" if quick else ""),
         "humans_source": humans_source,
         "heights": list(cfg.task.heights),
@@ -240,20 +253,22 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
         sampler = Sampler(cfg.design, cfg.sampler)
         dtype = np.dtype(evaluator.dtype)
         first = sampler.designs(np.arange(chunk)).astype(dtype)
-        t0 = time.perf_counter()
-        jax.block_until_ready(compiled(first))
-        payload["first_call_s"] = time.perf_counter() - t0  # one-off set-up of the first execution included
-        _common.write_json(out, "lifting", payload)
         conv, cost, feas, done, eval_s = [], [], [], 0, 0.0
-        per_chunk = payload["first_call_s"]
+        per_chunk = 0.0
         total = 2 * chunk if quick else sampler.n
-        while done < total and clock.fits(1.2 * per_chunk + 5):
+        # The first chunk's call includes the first execution's one-off set-up (on an accelerator):
+        # timed apart (first_call_s), its rows kept; the rate comes from the chunks after it, or
+        # from the first alone when no other fits the budget (rate_includes_first_call).
+        while done < total and (done == 0 or clock.fits(1.2 * per_chunk + 5)):
             x = sampler.designs(np.arange(done, min(done + chunk, sampler.n)))
             pad = np.concatenate([x, np.repeat(x[-1:], chunk - len(x), axis=0)]).astype(dtype)
             t0 = time.perf_counter()
             res = jax.device_get(compiled(pad))
             per_chunk = time.perf_counter() - t0
-            eval_s += per_chunk
+            if done == 0:
+                payload["first_call_s"], first_m = per_chunk, len(x)
+            else:
+                eval_s += per_chunk
             m = len(x)
             conv.append(np.asarray(res["converged"])[:m].reshape(m, -1))
             cost.append(np.asarray(res["cost"])[:m])
@@ -261,10 +276,12 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
             done += m
             c = np.concatenate(cost)
             finite = c[np.isfinite(c)]
+            timed = done - first_m if eval_s > 0 else done  # candidates of the chunks timed for the rate
             payload["sweep"] = {
                 "candidates": done,
-                "evaluate_s": eval_s,
-                "candidates_per_s": done / eval_s,
+                "evaluate_s": eval_s if eval_s > 0 else payload["first_call_s"],
+                "candidates_per_s": timed / (eval_s if eval_s > 0 else payload["first_call_s"]),
+                "rate_includes_first_call": eval_s == 0,
                 "problems_per_candidate": int(conv[0].shape[1]),
                 "problems_converged_fraction": float(np.concatenate(conv).mean()),
                 "feasible_fraction": float(np.concatenate(feas).mean()),
@@ -315,8 +332,14 @@ def part_genetic(out: Path, clock: Clock, quick: bool, ref) -> dict:
         humans, names, source, _ = O.humans_for(Path(ref))
         if quick:
             humans = jax.tree_util.tree_map(lambda x: x[:1], humans)
-        population = 2 if quick else O.GA_TARGET["population"]
-        payload = {"benchmark": "genetic", "source": "codesign bench gpu", "humans_source": source}
+        # CODESIGN_BENCH_GA_POPULATION: a smaller population (the CPU's figure at 64, say)
+        population = 2 if quick else int(os.environ.get("CODESIGN_BENCH_GA_POPULATION", O.GA_TARGET["population"]))
+        payload = {
+            "benchmark": "genetic",
+            "source": "codesign bench gpu",
+            "humans_source": source,
+            **_command("genetic"),
+        }
 
         def save(rec: dict) -> None:
             payload["genetic"] = rec
@@ -350,7 +373,7 @@ def part_walking(out: Path, clock: Clock, quick: bool, ref) -> dict:
 
     from . import walking
 
-    size = 2 if quick else (1024 if clock.left() >= 60 else 256)
+    size = 2 if quick else (1024 if clock.left() >= 55 else 256)
     os.environ["CODESIGN_BENCH_SIZES"] = str(size)
     walking.main(argparse.Namespace(quick=quick, max_batch=None, out=str(out), workers=None))
     return {}
@@ -382,6 +405,11 @@ def main(args) -> dict:
     ref = str(_common.reference_dir(args))
     index: dict = {"benchmark": "gpu", "quick": bool(args.quick), "budgets_s": budgets, "parts": {}}
     t_start = time.perf_counter()
+    # the parts import this package as the parent does, installed or not
+    root = str(Path(__file__).resolve().parents[2])
+    # one OpenBLAS thread per LAPACK call inside XLA's threads (see _common.limit_blas_threads)
+    env = dict(os.environ, PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"))
+    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     for name in PARTS:
         if name not in only:
             index["parts"][name] = {"status": "not run (CODESIGN_BENCH_PARTS)"}
@@ -399,7 +427,7 @@ def main(args) -> dict:
         print(f"== {name} (budget {budgets[name]:.0f} s)", flush=True)
         t0 = time.perf_counter()
         try:
-            rc = subprocess.run(cmd, timeout=budgets[name] + GRACE_S).returncode
+            rc = subprocess.run(cmd, timeout=budgets[name] + GRACE_S, env=env).returncode
             status = "done" if rc == 0 else f"failed (exit status {rc})"
         except subprocess.TimeoutExpired:
             status = "killed at its time limit (rows written before are kept)"
@@ -408,6 +436,16 @@ def main(args) -> dict:
         _common.write_json(out, "gpu", index)
     print(f"wrote {out} ({index['wall_s']:.0f} s)")
     return index
+
+
+def _command(name: str) -> dict:
+    """How a part was run: the command and the environment variables that change it."""
+    keys = ("CODESIGN_BENCH_GA_POPULATION", "CODESIGN_BENCH_LIFTING_CHUNK", "OPENBLAS_NUM_THREADS", "JAX_PLATFORMS")
+    from . import _common
+
+    env = {k: os.environ[k] for k in keys if k in os.environ}
+    return {"command": f"codesign bench gpu (part {name})", "argv": sys.argv[1:], "environment": env,
+            "load_average_1min_start": _common.load_average()}  # fmt: skip
 
 
 def _child(argv: list[str]) -> int:

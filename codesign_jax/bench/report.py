@@ -46,6 +46,8 @@ def _fmt(x, digits: int = 3) -> str:
         return "-"
     if isinstance(x, bool):
         return "yes" if x else "no"
+    if abs(x) >= 1e9:
+        return f"{x:.{digits}g}"
     if abs(x) >= 1e6:
         return f"{x / 1e6:.{digits}g} M"
     if abs(x) >= 1e4:
@@ -60,7 +62,15 @@ def _pct(x) -> str:
 def _title(name: str, pl: dict) -> str:
     la = pl.get("load_average_1min") or {}
     load = f", load average {la['before']:.2g} -> {la['after']:.2g}" if la.get("before") is not None else ""
+    if not load and pl.get("load_average_1min_start") is not None:
+        load = f", load average {pl['load_average_1min_start']:.2g} at the start"
     return f"#### {pl.get('device', '?')} (jax {pl.get('jax', '?')}, {pl.get('time', '?')}{load}; `{name}`)"
+
+
+def _cmd(pl: dict, default: str) -> str:
+    """The command of a run, with the environment variables that changed it."""
+    env = " ".join(f"{k}={v}" for k, v in (pl.get("environment") or {}).items())
+    return f"`{env + ' ' if env else ''}{pl.get('command') or default}`"
 
 
 def _targets_lines(t: dict) -> list[str]:
@@ -108,14 +118,14 @@ def statics_section(folder: Path) -> list[str]:
             f"Command: `{cmd}`. Coupled robot (25 joints, random designs) + human + box scene, per evaluation."
             + (" Ratio: the pinocchio + numpy N_Lambda loop on one thread, same run." if pl.get("reference") else ""),
             "",
-            "| path | dtype | batch | µs/eval | evals/s | × pinocchio | FLOPs/eval | bytes/eval | fraction of bound | compile s |",
+            "| path | dtype | batch | µs/eval | evals/s | × pinocchio | FLOPs/eval | bytes/eval | fraction of bound (binding side); of the FLOP bound | compile s |",
             "|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in sorted(pl.get("rows", []), key=lambda r: (r["method"], r["dtype"], r["batch"])):
             L.append(
                 f"| {r['method']} | {r['dtype']} | {r['batch']} | {_fmt(r['run_s'] / r['batch'] * 1e6)} | {_fmt(r['evals_per_s'])} "
                 f"| {_fmt(r.get('speedup_vs_pinocchio'))} | {_fmt(r.get('flops_per_eval'))} | {_fmt(r.get('bytes_per_eval'))} "
-                f"| {_pct(r.get('fraction_of_bound'))} ({r.get('bound_by') or '-'}) | {_fmt(r['compile_s'])} |"
+                f"| {_pct(r.get('fraction_of_bound'))} ({r.get('bound_by') or '-'}); FLOPs {_pct(r.get('fraction_of_flops_bound'))} | {_fmt(r['compile_s'])} |"
             )
         for r in pl.get("not_measured", []):
             L.append(f"| {r['method']} | float32 | {r['batch']} | not measured ({r['why']}) | | | | | | |")
@@ -196,7 +206,7 @@ def lifting_section(folder: Path) -> list[str]:
         L += [
             _title(name, pl),
             "",
-            f"Command: `codesign bench gpu` (part lifting). {pl['config']}, {pl['humans_source']}, {pl['precision']}, chunks of {pl['chunk']}; solver {pl['solver']}.",
+            f"Command: {_cmd(pl, 'codesign bench gpu (part lifting)')}. {pl['config']}, {pl['humans_source']}, {pl['precision']}, chunks of {pl['chunk']}; solver {pl['solver']}.",
             "",
         ]
         L += [
@@ -228,8 +238,19 @@ def genetic_section(folder: Path) -> list[str]:
     L = ["## genetic search (P x G x 8 humans x 4 heights)", ""]
     for name, pl in _load(folder, "genetic_*.json"):
         g = pl.get("genetic") or {}
-        L += [_title(name, pl), "", f"Command: `codesign bench gpu` (part genetic); {pl.get('humans_source')}.", ""]
-        if "per_generation_s" not in g:
+        L += [
+            _title(name, pl),
+            "",
+            f"Command: {_cmd(pl, 'codesign bench gpu (part genetic; CODESIGN_BENCH_GA_POPULATION sets P)')}; {pl.get('humans_source')}.",
+            "",
+        ]
+        if "per_generation_s" not in g and "warm_start_s" in g:
+            L.append(
+                f"P={g['population']}: compile {_fmt(g['compile_s'])} s; one fitness evaluation of the population "
+                f"(the warm-start pass) {_fmt(g['warm_start_s'] / g['warm_start_passes'])} s; no generation finished "
+                "within the budget: per-generation time not measured."
+            )
+        elif "per_generation_s" not in g:
             L.append(f"Not measured: {g.get('status', 'the run stopped before a generation finished')}.")
         else:
             L.append(
@@ -237,6 +258,15 @@ def genetic_section(folder: Path) -> list[str]:
                 f"compile {_fmt(g['compile_s'])} s, **{_fmt(g['per_generation_s'])} s per generation** (measured), "
                 f"warm-start pass {_fmt(g['warm_start_s'])} s."
                 + ("" if g.get("target_run") else " The 100-generation figure: not measured (not run in full).")
+            )
+        per_gen = g.get("per_generation_s") or (
+            g["warm_start_s"] / g["warm_start_passes"] if "warm_start_s" in g else None
+        )
+        if per_gen and pl.get("platform") == "cpu":  # the CPU's figure is extrapolated (labelled); a GPU's never
+            proj = per_gen * (1024 / g["population"]) * 101
+            L.append(
+                f"\n**Extrapolated** to P=1024 x 100 generations on this CPU (linear in P x G, 101 population "
+                f"evaluations): {_fmt(proj)} s."
             )
         L += _targets_lines(_targets.genetic(g, pl.get("platform", "cpu"))) + [""]
     return L
@@ -294,6 +324,25 @@ def sweep_section(folder: Path) -> list[str]:
     return L
 
 
+def processes_section(folder: Path) -> list[str]:
+    L = ["## processes", ""]
+    for name, pl in _load(folder, "processes_*.json"):
+        w = pl["wall_s"]
+        L += [
+            _title(name, pl),
+            "",
+            # runs before the "quick" key: the --quick size is the 16-candidate sweep
+            f"Command: `codesign bench processes{' --quick' if pl.get('quick', '16 candidates' in pl['sweep']) else ''}`. {pl['sweep']}; wall time of the whole job, process starts and compiles included.",
+            "",
+            "| processes | wall s | speedup | merged table equal to one process |",
+            "|---|---|---|---|",
+            f"| 1 | {_fmt(w['1'])} | 1 | - |",
+            f"| 2 (`--distributed`, 127.0.0.1) | {_fmt(w['2'])} | {_fmt(pl['speedup_2_over_1'])} | {_fmt(pl['merged_table_equal'])} |",
+            "",
+        ]
+    return L
+
+
 def render(folder: Path) -> str:
     """The README text of ``folder`` from its JSON files."""
     folder = Path(folder)
@@ -305,11 +354,12 @@ def render(folder: Path) -> str:
         lifting_section,
         genetic_section,
         sweep_section,
+        processes_section,
         optim_section,
         walking_section,
     ):
         L += section(folder)
-    rendered = {"gpu", "statics", "dynamics", "lifting", "genetic", "sweep", "optim", "walking"}
+    rendered = {"gpu", "statics", "dynamics", "lifting", "genetic", "sweep", "processes", "optim", "walking"}
     other = sorted(
         p.relative_to(folder).as_posix()
         for p in folder.rglob("*")
@@ -332,5 +382,6 @@ def render(folder: Path) -> str:
 def main(args) -> None:
     """Entry point of ``codesign bench report``: rewrite ``<out>/README.md``."""
     folder = Path(args.out)
+    folder.mkdir(parents=True, exist_ok=True)
     (folder / "README.md").write_text(render(folder))
     print(f"wrote {folder / 'README.md'}")
