@@ -289,3 +289,28 @@ def test_genetic_settings_errors(kwargs):
 def test_genetic_bad_bounds_named():
     with pytest.raises(CodesignError, match="lower > upper"):
         genetic_search(_rastrigin_jit, [0.0, 1.0], [1.0, 0.5], GeneticSettings(population=4, generations=1))
+
+
+def test_reverse_mode_through_a_chunked_batched_solve():
+    """jax.grad through a batched solve whose Jacobians take the CPU's chunked path (3 problems,
+    chunks of 2: a padded remainder) equals the all-at-once solve's gradient and central finite
+    differences of the same (fixed-iteration) solve."""
+    lo, hi = np.full(3, -2.5), np.full(3, 2.5)
+    targets = jnp.array([[0.6, 0.7], [0.2, -0.8], [0.9, 0.1]])
+
+    def total_cost(chunk):
+        s = SolverSettings(outer_iterations=4, inner_iterations=5, jacobian_chunk=chunk)
+        return jax.jit(
+            lambda t: jnp.sum(
+                jax.vmap(lambda tt: solve(_chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, tt, s).cost)(t)
+            )
+        )
+
+    chunked, whole = total_cost(2), total_cost(0)
+    g_chunked, g_whole = jax.grad(chunked)(targets), jax.grad(whole)(targets)
+    np.testing.assert_allclose(g_chunked, g_whole, rtol=1e-10, atol=1e-12)
+    eps = 1e-6
+    e = jnp.zeros_like(targets).at[1, 0].set(eps)
+    fd = (whole(targets + e) - whole(targets - e)) / (2 * eps)
+    assert float(g_chunked[1, 0]) == pytest.approx(float(fd), rel=1e-5)
+    assert float(jnp.max(jnp.abs(g_chunked))) > 0.1  # a gradient that is there

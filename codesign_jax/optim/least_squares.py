@@ -53,8 +53,9 @@ class SolverSettings:
             tangents of a whole batch overflow the CPU caches: on the 2-core CPU the posture
             Jacobians of 232 problems take 3x longer at once than in chunks of 16
             (results/bench/README.md, optim). 0 = all at once; None = automatic: 16 on the
-            CPU, all at once elsewhere (the GPU wants the whole batch). A chunked solve is
-            not reverse-differentiable.
+            CPU, all at once elsewhere (the GPU wants the whole batch). Chunked or not, a
+            solve with static iteration counts is reverse-differentiable, with the same
+            gradient (tests/test_optim.py).
     """
 
     outer_iterations: int = 12
@@ -108,7 +109,8 @@ def chunked_under_vmap(fn: Callable[[Array, Any], Any], chunk: int) -> Callable[
     Unbatched, it is ``fn``. Under ``vmap`` (axis size > ``chunk``) the batch is padded
     with copies of its first member to a multiple of ``chunk`` (one traced copy of ``fn``,
     whatever the remainder) and mapped over in a loop, each chunk vectorized. Nested vmaps
-    chunk the innermost axis. Not reverse-differentiable (``jax.custom_batching``).
+    chunk the innermost axis. Reverse mode through it gives the unchunked gradient (tested
+    through a batched solve).
     """
     if chunk <= 0:
         return fn
