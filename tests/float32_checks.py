@@ -23,6 +23,7 @@ precision = "{precision}"
 seed = 3
 [design]
 parameters = ["upper_arm", "thigh"]
+default_bounds = [0.9, 1.1]
 [sampler]
 kind = "uniform"
 n = 3
@@ -32,8 +33,8 @@ generated = [4]
 kind = "lifting"
 heights = [1.0]
 [solver]
-outer_iterations = 4
-inner_iterations = 5
+outer_iterations = 8
+inner_iterations = 10
 restarts = 2
 tol = 1e-4
 """
@@ -58,7 +59,7 @@ def lifting(out: Path, precision: str, designs=None):
             path = run_sweep(cfg.replace_run(name=f"lift_{chunk}"), evaluator=ev, chunk_size=chunk, progress=False).path
             df = load_results(path)
             res[chunk] = {m: df[m].to_numpy().tolist() for m in METRICS if m in df}
-            res[chunk]["converged"] = df["converged__h1__04"].to_numpy().tolist()
+            res[chunk]["converged"] = df["converged__h1__gs04"].to_numpy().tolist()
             designs = df[list(cfg.design.names)].to_numpy()
         return designs, res
     rows = jax.jit(ev.fn)(np.asarray(designs, precision))

@@ -1,0 +1,89 @@
+"""Production precision: x64 off (JAX's default, what sweeps run on accelerators), in a fresh process.
+
+The suite turns x64 on in conftest.py; ``float32_checks.py`` runs in its own process where
+x64 stays off, and computes on the same designs: a float32 lifting sweep end to end at two
+chunk sizes, the float32 lifting evaluator and GA scorer, and the float64 ones (inside
+``jax.enable_x64(True)``). The tolerances below are the claim (docs/sweeps.md, "Precision").
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+HERE = Path(__file__).resolve().parent
+# float32 vs float64, same design, same solver settings:
+COST_RTOL = 1e-3  # paper cost (W1 |tau_R|^2 + W2 |tau_H|^2 + W3 / z_com0^2)
+L5S1_ATOL = 5e-3  # N m, |L5-S1| of the human (its scale: 0.1-1 N m at these postures)
+ROBOT_TORQUE_RTOL = 1e-3  # robot torque norm
+
+
+@pytest.fixture(scope="module")
+def precision_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("float32") / "out.json"
+    env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    env["PYTHONPATH"] = os.pathsep.join([str(HERE.parent), env.get("PYTHONPATH", "")])
+    proc = subprocess.run(
+        [sys.executable, str(HERE / "float32_checks.py"), str(out)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=1800,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    return json.loads(out.read_text())
+
+
+@pytest.mark.slow
+def test_float32_sweep_rows_do_not_depend_on_chunk_size(precision_run):
+    """Chunks of 2 (the last one padded) and of 3: identical rows, bit for bit."""
+    a, b = precision_run["sweep_chunks"]["2"], precision_run["sweep_chunks"]["3"]
+    assert set(a) == set(b)
+    for key in a:
+        np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
+    assert all(a["feasible"]), "the tiny sweep's designs must solve (otherwise nothing is compared)"
+
+
+@pytest.mark.slow
+def test_float32_sweep_equals_the_float32_evaluator(precision_run):
+    """The sweep's rows are the evaluator's on the same designs (the engine adds no rounding)."""
+    sweep, ev = precision_run["sweep_chunks"]["3"], precision_run["evaluator"]["float32"]
+    for key in ("cost", "human_l5s1_torque", "robot_torque_norm", "feasible"):
+        np.testing.assert_array_equal(np.asarray(sweep[key]), np.asarray(ev[key]), err_msg=key)
+
+
+@pytest.mark.slow
+def test_lifting_evaluator_float32_vs_float64(precision_run):
+    f32, f64 = precision_run["evaluator"]["float32"], precision_run["evaluator"]["float64"]
+    assert f32["feasible"] == f64["feasible"] and f32["converged"] == f64["converged"]
+    np.testing.assert_allclose(f32["cost"], f64["cost"], rtol=COST_RTOL)
+    np.testing.assert_allclose(np.abs(f32["human_l5s1_torque"]), np.abs(f64["human_l5s1_torque"]), atol=L5S1_ATOL)
+    np.testing.assert_allclose(f32["robot_torque_norm"], f64["robot_torque_norm"], rtol=ROBOT_TORQUE_RTOL)
+
+
+@pytest.mark.slow
+def test_ga_scorer_float32_vs_float64(precision_run):
+    f32, f64 = precision_run["scorer"]["float32"], precision_run["scorer"]["float64"]
+    assert f32["converged"] == f64["converged"]
+    np.testing.assert_allclose(f32["fitness"], f64["fitness"], rtol=COST_RTOL)
+    np.testing.assert_allclose(f32["cost"], f64["cost"], rtol=COST_RTOL)
+    np.testing.assert_allclose(np.abs(f32["l5s1"]), np.abs(f64["l5s1"]), atol=L5S1_ATOL)
+
+
+def test_the_command_line_restores_the_callers_precision():
+    """A command that switches JAX to 64 bits (--x64) leaves the caller's setting as it was."""
+    code = (
+        "import jax; from codesign_jax.cli import main; "
+        "rc = main(['--x64', 'pareto', 'no-such-results-folder']); "
+        "assert rc == 2 and not jax.config.jax_enable_x64, (rc, jax.config.jax_enable_x64)"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    env["PYTHONPATH"] = os.pathsep.join([str(HERE.parent), env.get("PYTHONPATH", "")])
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
