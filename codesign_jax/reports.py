@@ -65,6 +65,21 @@ register_report(
     "results/collab/collab_gain_search.json",
 )
 
+register_report(
+    "results/collab/design_C/collab.md",
+    ("results/collab/design_C/collab.json",),
+    "codesign_jax.collab.report:render_file",
+    "results/collab/design_C/collab.json",
+)
+register_report(
+    "results/collab/README.md",
+    ("results/collab/collab.json", "results/collab/design_C/collab.json"),
+    "codesign_jax.collab.report:render_comparison_files",
+    _cmd("results/collab/README.md"),
+    original="results/collab/collab.json",
+    C="results/collab/design_C/collab.json",
+)
+
 
 def render(page: str) -> str:
     """The rendered text of a registered page."""

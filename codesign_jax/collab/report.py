@@ -71,7 +71,9 @@ def render_comparison(runs: dict[str, dict], render_command: str) -> str:
     lines += [
         "",
         f"Human {first['human']}, range {first['range'][0]}-{first['range'][1]} m, motion to {first['top']} m, "
-        f"box {first['box_mass']} kg + payload. The paper's hardware experiment used the built robot (design C).",
+        f"box {first['box_mass']} kg + payload. The paper's hardware experiment used the built robot (design C). "
+        '"Alone" is the human in the posture planned together with each design, without the robot\'s support: '
+        "the plan differs between designs, so that column does too.",
         "",
         "| speed m/s | payload kg | "
         + " | ".join(f"{lab}: L5-S1 peak alone -> with robot N m" for lab in labels)
