@@ -1,8 +1,10 @@
 """Production precision, run as its own process by test_float32.py: x64 off (JAX's default).
 
 Computes on the same designs: a float32 lifting sweep end to end (two chunk sizes), the
-float32 lifting evaluator and GA scorer, and their float64 counterparts (inside
-``jax.enable_x64(True)``, restored afterwards); writes the numbers as JSON to argv[1].
+float32 lifting evaluator and GA scorer (``float32`` mode), or their float64 counterparts
+(``float64`` mode, a second process started with JAX_ENABLE_X64=1); writes JSON to argv[1].
+Two processes, not ``jax.enable_x64(True)`` after float32 work in one: that switch fails
+inside forward kinematics (an int32 index meets int64 sizes).
 """
 
 from __future__ import annotations
@@ -78,31 +80,28 @@ def scorer(out: Path, precision: str, designs):
     return {k: np.asarray(r[k]).reshape(len(designs), -1).tolist() for k in ("fitness", "cost", "l5s1", "converged")}
 
 
-def main(out: str) -> None:
+def main(out: str, mode: str) -> None:
+    """``mode`` float32: x64 must be off; sweeps, evaluator and scorer in float32, designs saved.
+    ``mode`` float64 (x64 on, set by the caller): the float32 run's designs in float64."""
     from codesign_jax.compile_cache import enable_compile_cache
 
     if os.environ.get("CODESIGN_TEST_XLA_CACHE"):
         enable_compile_cache(Path(os.environ["CODESIGN_TEST_XLA_CACHE"]))
     work = Path(out).parent / "runs"
-    assert not jax.config.jax_enable_x64, "this process must start with x64 off"
-    designs, sweeps = lifting(work, "float32")
-    _, ev32 = lifting(work, "float32", designs)
-    ga32 = scorer(work, "float32", designs)
-    with jax.enable_x64(True):
-        _, ev64 = lifting(work, "float64", designs.astype(np.float64))
-        ga64 = scorer(work, "float64", designs.astype(np.float64))
-    assert not jax.config.jax_enable_x64, "enable_x64 must restore the precision"
-    Path(out).write_text(
-        json.dumps(
-            {
-                "designs": designs.tolist(),
-                "sweep_chunks": {str(k): v for k, v in sweeps.items()},
-                "evaluator": {"float32": ev32, "float64": ev64},
-                "scorer": {"float32": ga32, "float64": ga64},
-            }
-        )
-    )
+    if mode == "float32":
+        assert not jax.config.jax_enable_x64, "this process must start with x64 off"
+        designs, sweeps = lifting(work, "float32")
+        _, ev = lifting(work, "float32", designs)
+        ga = scorer(work, "float32", designs)
+        extra = {"designs": designs.tolist(), "sweep_chunks": {str(k): v for k, v in sweeps.items()}}
+    else:
+        assert jax.config.jax_enable_x64, "the float64 half runs with JAX_ENABLE_X64=1"
+        designs = np.asarray(json.loads((Path(out).parent / "float32.json").read_text())["designs"], np.float64)
+        _, ev = lifting(work, "float64", designs)
+        ga = scorer(work, "float64", designs)
+        extra = {}
+    Path(out).write_text(json.dumps({"evaluator": ev, "scorer": ga, **extra}))
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(sys.argv[1], sys.argv[2])

@@ -2,8 +2,8 @@
 
 The suite turns x64 on in conftest.py; ``float32_checks.py`` runs in its own process where
 x64 stays off, and computes on the same designs: a float32 lifting sweep end to end at two
-chunk sizes, the float32 lifting evaluator and GA scorer, and the float64 ones (inside
-``jax.enable_x64(True)``). The tolerances below are the claim (docs/sweeps.md, "Precision").
+chunk sizes, the float32 lifting evaluator and GA scorer; a second process with x64 on
+computes the float64 ones. The tolerances below are the claim (docs/sweeps.md, "Precision").
 """
 
 from __future__ import annotations
@@ -18,19 +18,22 @@ import numpy as np
 import pytest
 
 HERE = Path(__file__).resolve().parent
+# float32 rows of one sweep at two chunk sizes (docs/sweeps.md, "Precision"):
+CHUNK_RTOL = 1e-3  # cost and robot torque norm, relative
+CHUNK_L5S1_ATOL = 1e-3  # N m
 # float32 vs float64, same design, same solver settings:
 COST_RTOL = 1e-3  # paper cost (W1 |tau_R|^2 + W2 |tau_H|^2 + W3 / z_com0^2)
 L5S1_ATOL = 5e-3  # N m, |L5-S1| of the human (its scale: 0.1-1 N m at these postures)
 ROBOT_TORQUE_RTOL = 1e-3  # robot torque norm
 
 
-@pytest.fixture(scope="module")
-def precision_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("float32") / "out.json"
+def _run(out: Path, mode: str) -> dict:
     env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    if mode == "float64":
+        env["JAX_ENABLE_X64"] = "1"
     env["PYTHONPATH"] = os.pathsep.join([str(HERE.parent), env.get("PYTHONPATH", "")])
     proc = subprocess.run(
-        [sys.executable, str(HERE / "float32_checks.py"), str(out)],
+        [sys.executable, str(HERE / "float32_checks.py"), str(out), mode],
         env=env,
         capture_output=True,
         text=True,
@@ -40,14 +43,31 @@ def precision_run(tmp_path_factory):
     return json.loads(out.read_text())
 
 
+@pytest.fixture(scope="module")
+def precision_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("float32")
+    f32 = _run(folder / "float32.json", "float32")
+    f64 = _run(folder / "float64.json", "float64")
+    return {
+        "sweep_chunks": f32["sweep_chunks"],
+        "evaluator": {"float32": f32["evaluator"], "float64": f64["evaluator"]},
+        "scorer": {"float32": f32["scorer"], "float64": f64["scorer"]},
+    }
+
+
 @pytest.mark.slow
 def test_float32_sweep_rows_do_not_depend_on_chunk_size(precision_run):
-    """Chunks of 2 (the last one padded) and of 3: identical rows, bit for bit."""
+    """Chunks of 2 (the last one padded) and of 3: the same convergence flags, and values within
+    float32 rounding carried through the iterative solves (XLA vectorizes each batch size its
+    own way). Measured on the 2-core CPU: cost 3e-4 relative, |L5-S1| 2.2e-4 N m, robot torque
+    norm 3.4e-4 relative."""
     a, b = precision_run["sweep_chunks"]["2"], precision_run["sweep_chunks"]["3"]
     assert set(a) == set(b)
-    for key in a:
-        np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
+    assert a["feasible"] == b["feasible"] and a["converged"] == b["converged"]
     assert all(a["feasible"]), "the tiny sweep's designs must solve (otherwise nothing is compared)"
+    np.testing.assert_allclose(a["cost"], b["cost"], rtol=CHUNK_RTOL)
+    np.testing.assert_allclose(a["human_l5s1_torque"], b["human_l5s1_torque"], rtol=0, atol=CHUNK_L5S1_ATOL)
+    np.testing.assert_allclose(a["robot_torque_norm"], b["robot_torque_norm"], rtol=CHUNK_RTOL)
 
 
 @pytest.mark.slow
