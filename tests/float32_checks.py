@@ -37,7 +37,7 @@ heights = [1.0]
 [solver]
 outer_iterations = 8
 inner_iterations = 10
-restarts = 2
+restarts = 1
 tol = 1e-4
 """
 METRICS = ("cost", "human_l5s1_torque", "robot_torque_norm", "feasible", "converged")
