@@ -119,6 +119,8 @@ def _print_summary(s) -> None:
     t.add_row("chunks", f"{s.num_chunks} ({s.computed_chunks} computed now, {s.reused_chunks} kept from before)")
     t.add_row("compile", f"{s.compile_s:.2f} s")
     t.add_row("evaluate", f"{s.evaluate_s:.2f} s" + (f"  ({_rate(s.candidates_per_s)})" if s.evaluate_s > 0 else ""))
+    other = max(0.0, s.total_s - s.compile_s - s.evaluate_s)
+    t.add_row("other", f"{other:.2f} s  (building the evaluator, sampling, reading and writing files)")
     t.add_row("total", f"{s.total_s:.2f} s")
     t.add_row(
         "results",
