@@ -103,3 +103,28 @@ def test_view_checks_the_designs_of_the_folder(tmp_path, capsys, monkeypatch):
     table.to_parquet(dst / "candidates.parquet")
     err = _err(capsys, ["view", str(dst)])
     assert "design parameter 'chest' must be positive and finite" in err
+
+
+@pytest.mark.parametrize("argv", [["walk", "--design", "C"], ["collab", "--subject", "4"], ["hardware"]])
+def test_commands_needing_reference_models_say_where_they_looked(argv, capsys, monkeypatch, tmp_path):
+    from codesign_jax import reference
+
+    monkeypatch.delenv(reference.ENV_VAR, raising=False)
+    monkeypatch.setattr(reference, "default_dirs", lambda: [tmp_path / "none"])
+    err = _err(capsys, argv)
+    assert "reference models not found" in err and str(tmp_path / "none") in err and "--reference-dir DIR" in err
+
+
+def test_walk_finds_design_c_in_the_default_location(monkeypatch):
+    """Without flag or variable, ../shared/reference is found (skipped where it is absent)."""
+    import numpy as np
+
+    from codesign_jax import reference
+    from codesign_jax.cli.walk import designs_from_args
+    from codesign_jax.robots import stickbot_design_space
+
+    monkeypatch.delenv(reference.ENV_VAR, raising=False)
+    if reference.find_reference_dir(None, "robot") is None:
+        pytest.skip("no reference folder in the default locations")
+    _, rows = designs_from_args(stickbot_design_space(lower=0.5), ["C"], None)
+    assert rows.shape == (1, 8) and np.all(rows > 0.5) and not np.allclose(rows, 1.0)
