@@ -261,6 +261,9 @@ def reference_dir_path(reference_dir: str | os.PathLike | None = None) -> Path:
     Raises:
         ReferenceNotFoundError (a ``ModelError``): no folder found; the message lists the paths tried.
     """
+    if reference_dir is not None and Path(reference_dir).is_dir():
+        # A folder given explicitly is used as it is: a missing subject file is then named by the caller.
+        return part_dir(reference_dir, "human")
     root = require_reference_dir(reference_dir, need="human", why="reference human subjects")
     return part_dir(root, "human")
 
