@@ -81,6 +81,51 @@ register_report(
 )
 
 
+# ---- pages whose renderers read a whole folder ------------------------------------------
+def ergonomics_comparison() -> str:
+    """``results/ergonomics/comparison.md`` from the profiles committed beside it."""
+    from .tasks.ergonomics_report import comparison_page
+
+    return comparison_page(ROOT / "results/ergonomics", shown="results/ergonomics")
+
+
+def bench_readme() -> str:
+    """``results/bench/README.md`` from the benchmark JSON files committed beside it."""
+    from .bench.report import render as render_bench
+
+    return render_bench(ROOT / "results/bench")
+
+
+def hardware_readme() -> str:
+    """``results/hardware/README.md`` from ``paper_problem.json``."""
+    import json
+
+    from .paper import markdown
+
+    return markdown(json.loads((ROOT / "results/hardware/paper_problem.json").read_text()))
+
+
+register_report(
+    "results/ergonomics/comparison.md",
+    tuple(sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "results/ergonomics").glob("*/*/profile.json"))),
+    "codesign_jax.reports:ergonomics_comparison",
+)
+register_report(
+    "results/bench/README.md",
+    tuple(sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "results/bench").glob("*.json"))),
+    "codesign_jax.reports:bench_readme",
+)
+register_report(
+    "results/hardware/README.md",
+    ("results/hardware/paper_problem.json",),
+    "codesign_jax.reports:hardware_readme",
+)
+
+#: Index pages: prose that names folders and commands, with no figure or table of results
+#: (the test checks that they carry no table).
+INDEX_PAGES = ("results/ergonomics/README.md",)
+
+
 def render(page: str) -> str:
     """The rendered text of a registered page."""
     if page not in REPORTS:

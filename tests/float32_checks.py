@@ -1,7 +1,8 @@
 """Production precision, run as its own process by test_float32.py: x64 off (JAX's default).
 
 Computes on the same designs: a float32 lifting sweep end to end (two chunk sizes), the
-float32 lifting evaluator and GA scorer (``float32`` mode), or their float64 counterparts
+float32 lifting evaluator (``float32`` mode; the search's GA fitness is the same
+``codesign_jax.problem.score``, tests/test_problem.py), or their float64 counterparts
 (``float64`` mode, a second process started with JAX_ENABLE_X64=1); writes JSON to argv[1].
 Two processes, not ``jax.enable_x64(True)`` after float32 work in one: that switch fails
 inside forward kinematics (an int32 index meets int64 sizes).
@@ -70,25 +71,8 @@ def lifting(out: Path, precision: str, designs=None):
     return designs, out
 
 
-def scorer(out: Path, precision: str, designs):
-    """The search's scores (the problem layer's ``score`` and ``aggregate``) of ``designs``."""
-    from codesign_jax.problem import aggregate, build_problem, score
-
-    problem = build_problem(config(out, precision, "ga"))
-    assert tuple(problem.space.names) == tuple(problem.config.design.names)
-    s = score(problem, designs)
-    agg = aggregate(s)
-    k = len(designs)
-    return {
-        "fitness": np.asarray(agg["fitness"]).reshape(k, -1).tolist(),
-        "cost": np.asarray(s.cost).reshape(k, -1).tolist(),
-        "l5s1": np.asarray(s.l5s1).reshape(k, -1).tolist(),
-        "converged": np.asarray(s.converged).reshape(k, -1).tolist(),
-    }
-
-
 def main(out: str, mode: str) -> None:
-    """``mode`` float32: x64 must be off; sweeps, evaluator and scorer in float32, designs saved.
+    """``mode`` float32: x64 must be off; sweeps and evaluator in float32, designs saved.
     ``mode`` float64 (x64 on, set by the caller): the float32 run's designs in float64."""
     from codesign_jax.compile_cache import enable_compile_cache
 
@@ -99,15 +83,13 @@ def main(out: str, mode: str) -> None:
         assert not jax.config.jax_enable_x64, "this process must start with x64 off"
         designs, sweeps = lifting(work, "float32")
         _, ev = lifting(work, "float32", designs)
-        ga = scorer(work, "float32", designs)
         extra = {"designs": designs.tolist(), "sweep_chunks": {str(k): v for k, v in sweeps.items()}}
     else:
         assert jax.config.jax_enable_x64, "the float64 half runs with JAX_ENABLE_X64=1"
         designs = np.asarray(json.loads((Path(out).parent / "float32.json").read_text())["designs"], np.float64)
         _, ev = lifting(work, "float64", designs)
-        ga = scorer(work, "float64", designs)
         extra = {}
-    Path(out).write_text(json.dumps({"evaluator": ev, "scorer": ga, **extra}))
+    Path(out).write_text(json.dumps({"evaluator": ev, **extra}))
 
 
 if __name__ == "__main__":

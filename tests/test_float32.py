@@ -2,7 +2,8 @@
 
 The suite turns x64 on in conftest.py; ``float32_checks.py`` runs in its own process where
 x64 stays off, and computes on the same designs: a float32 lifting sweep end to end at two
-chunk sizes, the float32 lifting evaluator and GA scorer; a second process with x64 on
+chunk sizes, the float32 lifting evaluator (the sweep's adapter over ``codesign_jax.problem.score``, which the
+genetic search scores through too); a second process with x64 on
 computes the float64 ones. The float32-vs-float64 tolerances are the target; today's gap
 is recorded below (KNOWN_GAP). The tolerances below are the claim (docs/sweeps.md, "Precision").
 """
@@ -52,7 +53,6 @@ def precision_run(tmp_path_factory):
     return {
         "sweep_chunks": f32["sweep_chunks"],
         "evaluator": {"float32": f32["evaluator"], "float64": f64["evaluator"]},
-        "scorer": {"float32": f32["scorer"], "float64": f64["scorer"]},
     }
 
 
@@ -81,8 +81,7 @@ def test_float32_sweep_equals_the_float32_evaluator(precision_run):
 
 # Measured on the 2-core CPU with this configuration (the quickstart's 8 x 10 iterations, tol 1e-4,
 # 1 restart from the nominal design's solutions): float32 vs float64 differ by 17-18 % in the
-# evaluator's cost, 0.06-0.19 N m in |L5-S1| and 18-21 % in robot torque norm (flags equal); the GA
-# scorer's float64 solve did not converge on one design where float32 did. The claim above is not
+# evaluator's cost, 0.06-0.19 N m in |L5-S1| and 18-21 % in robot torque norm (flags equal). The claim above is not
 # met yet: strict xfail, so that a fix turns these into failures that ask for the tolerances.
 KNOWN_GAP = pytest.mark.xfail(
     strict=True, reason="float32 and float64 solves end in different postures at short solver settings"
@@ -97,16 +96,6 @@ def test_lifting_evaluator_float32_vs_float64(precision_run):
     np.testing.assert_allclose(f32["cost"], f64["cost"], rtol=COST_RTOL)
     np.testing.assert_allclose(np.abs(f32["human_l5s1_torque"]), np.abs(f64["human_l5s1_torque"]), atol=L5S1_ATOL)
     np.testing.assert_allclose(f32["robot_torque_norm"], f64["robot_torque_norm"], rtol=ROBOT_TORQUE_RTOL)
-
-
-@pytest.mark.slow
-@KNOWN_GAP
-def test_ga_scorer_float32_vs_float64(precision_run):
-    f32, f64 = precision_run["scorer"]["float32"], precision_run["scorer"]["float64"]
-    assert f32["converged"] == f64["converged"]
-    np.testing.assert_allclose(f32["fitness"], f64["fitness"], rtol=COST_RTOL)
-    np.testing.assert_allclose(f32["cost"], f64["cost"], rtol=COST_RTOL)
-    np.testing.assert_allclose(np.abs(f32["l5s1"]), np.abs(f64["l5s1"]), atol=L5S1_ATOL)
 
 
 def test_the_command_line_restores_the_callers_precision():

@@ -21,15 +21,22 @@ def test_committed_page_equals_its_rendering(page):
     text = report.render()
     diff = "".join(difflib.unified_diff(committed.splitlines(True), text.splitlines(True), page, "rendered", n=1))
     assert text == committed, f"{page} differs from its rendering ({reports._cmd(page)} rewrites it):\n{diff}"
-    assert "python -m codesign_jax.reports" in text or "Reproduce: `" in text  # the command is beside the table
+    # the command that reproduces the page is printed beside its tables
+    assert any(c in text for c in ("python -m codesign_jax.reports", "Reproduce: `", "`codesign ")), page
 
 
 def test_every_committed_results_readme_is_registered():
     """A results README or report page that nobody renders is a page that can drift."""
     pages = {str(p.relative_to(ROOT)) for p in (ROOT / "results").rglob("*.md")}
-    # Pages of other folders join the registry when their renderers land.
-    pending = {"results/bench/README.md", "results/ergonomics/README.md", "results/hardware/README.md"}
-    assert pages - pending <= set(REPORTS), sorted(pages - pending - set(REPORTS))
+    index = set(reports.INDEX_PAGES)
+    assert pages - index <= set(REPORTS), sorted(pages - index - set(REPORTS))
+
+
+@pytest.mark.parametrize("page", reports.INDEX_PAGES)
+def test_index_pages_carry_no_results_table(page):
+    """An index page names folders and commands; a table of figures belongs in a rendered page."""
+    rows = [line for line in (ROOT / page).read_text().splitlines() if line.lstrip().startswith("|")]
+    assert not rows, f"{page} has table rows; render them from JSON instead: {rows[:3]}"
 
 
 def test_walking_json_limits_are_gait_limits_of_its_grid():

@@ -9,7 +9,8 @@ import pytest
 
 from codesign_jax.robots import box_load, generate_human, stickbot
 from codesign_jax.tasks.ergonomics import human_only_task
-from codesign_jax.tasks.lifting import PostureData, lifting_task, nominal_posture, posture_starts
+from codesign_jax.tasks.lifting import PostureData, lifting_task, nominal_posture
+from codesign_jax.tasks.posture_solve import posture_starts
 from codesign_jax.tasks.symmetry import joint_mirror, posture_mirror
 
 

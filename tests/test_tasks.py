@@ -15,15 +15,8 @@ from codesign_jax.robots.box import box_load
 from codesign_jax.robots.human import generate_human
 from codesign_jax.statics import evaluate
 from codesign_jax.tasks.hardware import com_height_zero, hardware_task
-from codesign_jax.tasks.lifting import (
-    LiftingWeights,
-    PostureData,
-    lifting_task,
-    posture_metrics,
-    residual_metrics,
-    solve_posture_batch,
-    solve_postures,
-)
+from codesign_jax.tasks.lifting import LiftingWeights, PostureData, lifting_task
+from codesign_jax.tasks.posture_solve import posture_metrics, residual_metrics, solve_posture_batch, solve_postures
 from codesign_jax.urdf import write_urdf
 
 SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=10)

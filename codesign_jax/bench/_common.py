@@ -25,9 +25,13 @@ def load_average() -> float | None:
 
 
 def reference_dir(args=None) -> Path:
-    """``--reference-dir``, else ``$CODESIGN_REFERENCE_DIR``, else ``../shared/reference``."""
-    given = getattr(args, "reference_dir", None)
-    return Path(given or os.environ.get("CODESIGN_REFERENCE_DIR") or Path("..") / "shared" / "reference")
+    """The reference folder in the search order of every command (:mod:`codesign_jax.reference`):
+    ``--reference-dir``, ``$CODESIGN_REFERENCE_DIR``, then the default places; the first default
+    place when none is found (the benchmarks that need the files then say which is missing)."""
+    from ..reference import default_dirs, find_reference_dir
+
+    found = find_reference_dir(getattr(args, "reference_dir", None))
+    return found if found is not None else default_dirs()[0]
 
 
 def env_sizes(default):

@@ -191,32 +191,6 @@ def bench_hardware(human, heights) -> dict:
 # ---- (c) genetic search ------------------------------------------------------------------
 
 
-def ga_program(task, humans, load, settings, chunk: int):
-    """Jitted ``(pop (P, n), starts (N, H, n_z)) -> (fitness (P,), postures (P, N, H, n_z))``.
-
-    Fitness = mean over humans of ``design_fitness`` (one posture solve per height,
-    warm-started from ``starts``). Candidates are evaluated ``chunk`` at a time
-    (``lax.map``) to bound memory. The same program prepares the warm starts
-    (a population of copies of the original design), so it compiles once.
-    """
-    from ..tasks.hardware import design_fitness
-
-    keys = jax.random.split(jax.random.PRNGKey(1), humans.batch_shape[0])
-
-    def one(pi, starts):
-        f, sol, _ = jax.vmap(
-            lambda hm, k, s: design_fitness(task, pi, hm, load, k, restarts=1, settings=settings, starts=s)
-        )(humans, keys, starts)
-        return jnp.mean(f), sol.z
-
-    return jax.jit(lambda pop, starts: jax.lax.map(lambda p: one(p, starts), pop, batch_size=min(chunk, pop.shape[0])))
-
-
-def nominal_starts(task, humans, load, pi0):
-    """(N, H, n_z) nominal postures of the original design with every human at every height."""
-    return jax.jit(jax.vmap(lambda hm: task.nominal_postures(pi0, hm, load)))(humans)
-
-
 def bench_genetic(
     humans,
     population: int,
@@ -236,14 +210,11 @@ def bench_genetic(
     from ..model import index_model
     from ..optim.genetic import GeneticSettings, genetic_search
     from ..optim.least_squares import SolverSettings
+    from ..problem import aggregate, make_problem, nominal_postures
+    from ..problem.core import _program
     from ..robots import stickbot, stickbot_design_space
-    from ..robots.box import box_load
-    from ..tasks.hardware import hardware_task
 
     space = stickbot_design_space(stickbot(dtype=np.float64))
-    load = box_load(dtype=np.float64)
-    task = hardware_task(space, index_model(humans, 0), load, HARDWARE_HEIGHTS)
-    pi0 = jnp.asarray(space.default, jnp.float64)
     n_h = humans.batch_shape[0]
     from .sweep import LIFTING_SOLVER  # warm-started as in the lifting sweeps
 
@@ -252,18 +223,44 @@ def bench_genetic(
         inner_iterations=LIFTING_SOLVER["inner"],
         broyden=LIFTING_SOLVER["broyden"],
     )
-    program = ga_program(task, humans, load, settings, chunk)
+    # The search's own scoring path (codesign_jax.problem.score): the population's designs x heights x
+    # humans x the 5 kg load, one flat batch of posture problems per chunk of `chunk` designs.
+    problem = make_problem(
+        space,
+        [(f"h{i}", index_model(humans, i)) for i in range(n_h)],
+        heights=HARDWARE_HEIGHTS,
+        settings=settings,
+        restarts=1,
+        dtype=np.float64,
+    )
+    size = min(chunk, population)
+    run = _program(problem, 1, True)
+    fitness_of = jax.jit(lambda sc: aggregate(sc, problem.aggregation)["fitness"])
     lo, hi = np.full(space.size, 0.6), np.full(space.size, 1.8)
-    starts = nominal_starts(task, humans, load, pi0)
-    copies = jnp.broadcast_to(pi0, (population, space.size))
+    starts = jnp.asarray(nominal_postures(problem, space.default))  # (H, N, L, n_z)
+    salts = jnp.zeros(size, jnp.int32)
+
+    def evaluate(pop, st):
+        """(fitness (P,), scores of the first chunk) of designs (P, n) from warm starts st."""
+        pop = jnp.asarray(pop, jnp.float64)
+        P = pop.shape[0]
+        fits, first = [], None
+        for i in range(0, P, size):
+            rows = jnp.minimum(jnp.arange(i, i + size), P - 1)  # the last chunk repeats its last row
+            sc = compiled(pop[rows], salts, jnp.broadcast_to(st, (size, *st.shape)))
+            fits.append(fitness_of(sc)[: min(size, P - i)])
+            first = sc if first is None else first
+        return jnp.concatenate(fits), first
+
+    copies = jnp.broadcast_to(jnp.asarray(space.default, jnp.float64), (population, space.size))
     comp: dict = {}
     with _clock().measure(comp):
-        compiled = program.lower(copies, starts).compile()
+        compiled = run.lower(copies[:size], salts, jnp.broadcast_to(starts, (size, *starts.shape))).compile()
     # Warm starts: passes of the posture solves at the original design, from the nominal postures.
     t0 = time.perf_counter()
     for _ in range(warm_passes):
-        fit0, zs = compiled(copies, starts)
-        starts = jax.block_until_ready(zs[0])
+        fit0, sc0 = evaluate(copies, starts)
+        starts = jax.block_until_ready(sc0.z[0])
     per_gen = (time.perf_counter() - t0) / warm_passes
     left = budget_s - per_gen if deadline is None else deadline - time.perf_counter()
     run_gens = int(max(1, min(generations, left // per_gen - (1 if deadline is not None else 0))))
@@ -298,7 +295,7 @@ def bench_genetic(
             save({**rec, "generations_run": done, "run_s": dt, "per_generation_s": dt / (done + 1), "partial": True})
 
     res = genetic_search(
-        lambda p: compiled(p, starts)[0],
+        lambda p: evaluate(p, starts)[0],
         lo,
         hi,
         GeneticSettings(

@@ -29,7 +29,8 @@ def lifting_demo(height: float = 1.0, seed: int = 0) -> dict:
     from ..robots import stickbot
     from ..robots.box import box_load
     from ..robots.human import generate_human
-    from ..tasks.lifting import PostureData, lifting_task, solve_postures
+    from ..tasks.lifting import PostureData, lifting_task
+    from ..tasks.posture_solve import solve_postures
 
     robot, human, box = stickbot(), generate_human(1.82, 72.7), box_load()
     task = lifting_task(robot, human, box)

@@ -159,21 +159,20 @@ def parse_offsets(text: str) -> tuple[int, ...]:
 def resolve_humans(humans, reference_dir):
     """(HumansConfig to build, note): reference subjects if their files are found, else generated ones."""
     import dataclasses
-    import os
-    from pathlib import Path
 
-    from ..robots.human import ENV_VAR
+    from ..reference import ENV_VAR, find_reference_dir, part_dir
 
     if not humans.subjects:
         return humans, "humans as configured"
-    root = reference_dir or os.environ.get(ENV_VAR)
-    if root:
-        folder = Path(root) / "human" if (Path(root) / "human").is_dir() else Path(root)
+    # The one search order of every command: --reference-dir, $CODESIGN_REFERENCE_DIR, the default places.
+    root = find_reference_dir(reference_dir, need="human")
+    if root is not None:
+        folder = part_dir(root, "human")
         if all((folder / f"humanSubject{s:02d}_48dof.urdf").is_file() for s in humans.subjects):
             return humans, f"reference subjects {list(humans.subjects)} read from {folder}"
     generated = tuple(dict.fromkeys(humans.generated + humans.subjects))
     note = (
-        f"reference files not found (give --reference-dir or set ${ENV_VAR}): using generated humans of the "
+        f"no reference subjects found (give --reference-dir or set ${ENV_VAR}): using generated humans of the "
         f"height and mass of subjects {list(humans.subjects)}"
     )
     return dataclasses.replace(humans, subjects=(), generated=generated), note

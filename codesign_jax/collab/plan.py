@@ -29,15 +29,9 @@ from ..errors import CodesignError
 from ..kinematics import forward_kinematics
 from ..model import Model
 from ..optim.least_squares import SolverSettings, best_of, solve
-from ..tasks.lifting import (
-    LiftingWeights,
-    PostureData,
-    lifting_task,
-    nominal_posture,
-    perturbed_starts,
-    solve_postures,
-)
+from ..tasks.lifting import LiftingWeights, PostureData, lifting_task, nominal_posture
 from ..tasks.posture import posture_to_q
+from ..tasks.posture_solve import perturbed_starts, solve_postures
 from ..tasks.symmetry import concatenate
 
 SOLES = ("l_sole", "r_sole")

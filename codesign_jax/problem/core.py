@@ -29,7 +29,8 @@ from ..robots.box import box_load
 from ..statics.batch import with_load_mass
 from ..tasks.hardware import HardwareTask, com_height_zero, hardware_task, standing_height
 from ..tasks.keys import candidate_key
-from ..tasks.lifting import LiftingWeights, PostureData, nominal_posture, solve_posture_batch
+from ..tasks.lifting import LiftingWeights, PostureData, nominal_posture
+from ..tasks.posture_solve import solve_posture_batch
 from .aggregate import Aggregation
 
 

@@ -6,4 +6,4 @@ from .hardware import hardware_task as hardware_task
 from .lifting import LiftingWeights as LiftingWeights
 from .lifting import PostureData as PostureData
 from .lifting import lifting_task as lifting_task
-from .lifting import solve_postures as solve_postures
+from .posture_solve import solve_postures as solve_postures

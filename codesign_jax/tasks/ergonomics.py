@@ -36,15 +36,8 @@ from .ergonomics_setup import (
     paper_start,
     with_hand_loads,
 )
-from .lifting import (
-    LiftingTask,
-    LiftingWeights,
-    PostureData,
-    lifting_task,
-    posture_starts,
-    residual_metrics,
-    solve_posture_from,
-)
+from .lifting import LiftingTask, LiftingWeights, PostureData, lifting_task
+from .posture_solve import posture_starts, residual_metrics, solve_posture_from
 
 DEFAULT_HEIGHTS = tuple(np.round(np.arange(0.4, 1.8001, 0.05), 4))
 # Continuation offsets (grid steps): each height is re-solved from the best postures found

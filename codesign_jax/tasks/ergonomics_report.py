@@ -178,8 +178,9 @@ def _nm(v: float) -> str:
     return f"{v:.2f}" + ("†" if v < NOISE_FLOOR_NM else "")
 
 
-def write_comparison(root: str | Path) -> Path:
-    """Render ``root/comparison.md`` from every ``root/<preset>/<effort>/profile.json``."""
+def comparison_page(root: str | Path, shown: str | None = None) -> str:
+    """The text of ``comparison.md`` from every ``root/<preset>/<effort>/profile.json``;
+    ``shown``: the folder as the page names it in its command (default ``root``)."""
     root = Path(root)
     files = sorted(root.glob("*/*/profile.json"))
     if not files:
@@ -189,15 +190,20 @@ def write_comparison(root: str | Path) -> Path:
     order = {"torque": 0, "strength": 1, "discomfort": 2}
     entries = [json.loads(f.read_text()) for f in files]
     entries.sort(key=lambda e: (e["setup"]["preset"] != "default", order.get(e["setup"]["effort"], 9)))
-    text = (
+    shown = root.as_posix() if shown is None else shown
+    return (
         "# Appendix B profile under each effort model (generated)\n\n"
-        f"Rendered from `*/*/profile.json` by `codesign ergonomics --render-table {root.as_posix()}`. "
+        f"Rendered from `*/*/profile.json` by `codesign ergonomics --render-table {shown}`. "
         "Mean and std are over the subjects of |L5-S1 flexion torque| (N m); noise floor "
         f"{NOISE_FLOOR_NM:g} N m (a rise counts when the peak above 1.1 m exceeds the plateau's "
         "largest mean by more than it). Heights where fewer than half of the subjects converged are left out. "
         "Solve times: the profile's wall time, compile included, on a shared CPU (compare them only "
         "within one run of the commands).\n\n" + comparison_markdown(entries)
     )
-    out = root / "comparison.md"
-    out.write_text(text)
+
+
+def write_comparison(root: str | Path) -> Path:
+    """Render ``root/comparison.md`` from every ``root/<preset>/<effort>/profile.json``."""
+    out = Path(root) / "comparison.md"
+    out.write_text(comparison_page(root))
     return out

@@ -30,14 +30,8 @@ from ..errors import CodesignError
 from ..kinematics import center_of_mass, forward_kinematics
 from ..model import Model
 from ..optim.least_squares import SolverSettings, best_of, solve
-from .lifting import (
-    LiftingTask,
-    LiftingWeights,
-    PostureData,
-    lifting_task,
-    nominal_posture,
-    solve_posture_batch,
-)
+from .lifting import LiftingTask, LiftingWeights, PostureData, lifting_task, nominal_posture
+from .posture_solve import solve_posture_batch
 
 
 def com_height_zero(model: Model, sole: str = "l_sole") -> jax.Array:
