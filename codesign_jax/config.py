@@ -41,6 +41,8 @@ ERGONOMICS_CHOICES = {
     "search": ("global", "local"),
 }
 ERGONOMICS_PRESETS = ("default", "paper")
+#: Human effort models of ``task.effort`` (codesign_jax.tasks.effort.EFFORT_MODELS).
+EFFORT_MODELS = ERGONOMICS_CHOICES["effort"]
 
 
 def design_space_names(space: str, densities: bool = False) -> tuple[str, ...]:
@@ -107,6 +109,8 @@ class TaskConfig:
     aggregation_humans: str
     aggregation_heights: str
     weights: tuple[float, float, float]  # W1 (robot torque), W2 (human torque), W3 (1 / z_com0)
+    #: The human's effort model of the lifting posture (codesign_jax.tasks.effort): one of EFFORT_MODELS.
+    effort: str = "torque"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -186,6 +190,8 @@ class SweepConfig:
             "solver": dataclasses.asdict(self.solver),
             "run": dataclasses.asdict(self.run),
         }
+        if t.effort != "torque":  # only when not the default, so that older configurations keep their hash
+            out["task"]["effort"] = t.effort
         if self.ergonomics != ErgonomicsConfig():  # only when set, so that older configurations keep their hash
             out["ergonomics"] = {"preset": self.ergonomics.preset, **dict(self.ergonomics.settings)}
         return out
@@ -381,10 +387,16 @@ def _task(r: _Reader, ctx: _Context) -> TaskConfig:
         if w < 0:
             ctx.fail(wr.key(k), f"weights must be >= 0, got {w}")
     wr.finish()
+    effort = ctx.choice(r.key("effort"), r.get("effort", "str", "torque"), EFFORT_MODELS)
     r.finish()  # unknown keys first: a misspelt 'heights' is reported as such
     if kind != "screen" and not heights:
         ctx.fail(r.key("heights"), f"task kind '{kind}' needs load heights")
-    return TaskConfig(kind, heights, masses, objectives, maximize, agg_h, agg_z, weights)
+    if effort != "torque" and kind != "lifting":
+        ctx.fail(
+            r.key("effort"),
+            f"task.effort is for task kind 'lifting' (the ergonomics profile: [ergonomics] effort), got kind '{kind}'",
+        )
+    return TaskConfig(kind, heights, masses, objectives, maximize, agg_h, agg_z, weights, effort)
 
 
 def _solver(r: _Reader, ctx: _Context) -> SolverConfig:

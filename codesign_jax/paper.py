@@ -35,20 +35,38 @@ import numpy as np
 from .errors import ConfigError
 
 HEIGHTS = (0.8, 1.0, 1.2, 1.5)
+#: The paper's two hardware problems: load heights (m) and the published answer's design label.
+PROBLEMS = {"blue": ((0.8, 1.0, 1.2), "B"), "green": (HEIGHTS, "C")}
 SUBJECT = 4
 COMMAND = "codesign hardware"
 RENDER_COMMAND = "codesign hardware --render"
 
 
-def design_c_multipliers(reference_dir) -> np.ndarray:
-    """Design C's 8 length multipliers: ``<reference_dir>/robot/model_C.urdf`` relative to the default robot."""
-    from .robots import stickbot_design_space
+def paper_design_model(reference_dir, label: str = "C"):
+    """The published design ``label`` (``B`` or ``C``) as built in ``<reference_dir>/robot/model_<label>.urdf``:
+    its own geometry and masses (62.6 kg, the original file's four 1 kg dummies included), reduced
+    to the paper's joints."""
+    from .model import reduce_model
+    from .robots.stickbot import PAPER_JOINTS
     from .urdf import read_urdf
 
-    path = Path(reference_dir) / "robot" / "model_C.urdf"
+    path = Path(reference_dir) / "robot" / f"model_{label}.urdf"
     if not path.is_file():
-        raise ConfigError(f"--reference-dir: design C's URDF not found at {path}")
-    return stickbot_design_space().multipliers_between(read_urdf(str(path)))
+        raise ConfigError(f"--reference-dir: design {label}'s URDF not found at {path}")
+    return reduce_model(read_urdf(str(path)), PAPER_JOINTS)
+
+
+def paper_design_multipliers(reference_dir, label: str = "C") -> np.ndarray:
+    """Design ``label``'s 8 length multipliers: ``model_<label>.urdf`` relative to the default robot
+    (:meth:`DesignSpace.multipliers_between`; the space then recomputes masses from the shapes)."""
+    from .robots import stickbot_design_space
+
+    return stickbot_design_space().multipliers_between(paper_design_model(reference_dir, label))
+
+
+def design_c_multipliers(reference_dir) -> np.ndarray:
+    """Design C's 8 length multipliers (:func:`paper_design_multipliers`)."""
+    return paper_design_multipliers(reference_dir, "C")
 
 
 def record(problem, scores) -> dict[str, Any]:
@@ -67,6 +85,7 @@ def record(problem, scores) -> dict[str, Any]:
         "violation": at(scores.violation).astype(float).tolist(),
         "paper_cost": total,
         "paper_cost_per_height": [float(v) if c else None for v, c in zip(paper_h, conv)],
+        "objective_per_height": [float(v) if c else None for v, c in zip(at(scores.cost), conv)],
         "cost": cost if np.isfinite(cost) else None,
         "l5s1": [float(v) if c else None for v, c in zip(at(scores.l5s1), conv)],
         "robot_torque_norm": [float(v) if c else None for v, c in zip(at(scores.robot_torque_norm), conv)],
@@ -89,7 +108,7 @@ def constraint_satisfaction(row: dict, heights, limits) -> dict[str, bool]:
     return out
 
 
-def acceptance(rows: dict[str, dict], heights, limits=None) -> dict[str, Any]:
+def acceptance(rows: dict[str, dict], heights, limits=None, paper: str = "C") -> dict[str, Any]:
     """The verdicts of one formulation's rows (``original``, ``C``, ``optimized``).
 
     Findings, on quantities the optimization did not constrain: the optimized paper cost
@@ -99,17 +118,17 @@ def acceptance(rows: dict[str, dict], heights, limits=None) -> dict[str, Any]:
     design's ``constraints`` (:func:`constraint_satisfaction`) are reported instead, and
     the optimized design's are part of ``pass``. ``reasons``: one line per failed check.
     """
-    opt, c, orig = rows["optimized"], rows["C"], rows["original"]
+    opt, c, orig = rows["optimized"], rows[paper], rows["original"]
     reasons = []
     cost_ok = opt["paper_cost"] is not None and (c["paper_cost"] is None or opt["paper_cost"] <= c["paper_cost"])
     if not cost_ok:
         reasons.append(
             "paper cost: optimized infeasible"
             if opt["paper_cost"] is None
-            else f"paper cost: optimized {opt['paper_cost']:.4g} vs design C {c['paper_cost']:.4g}"
+            else f"paper cost: optimized {opt['paper_cost']:.4g} vs design {paper} {c['paper_cost']:.4g}"
         )
     out: dict[str, Any] = {
-        "cost_not_above_C": bool(cost_ok),
+        "cost_not_above_paper": bool(cost_ok),
         "original_unreachable_heights": [heights[i] for i, ok in enumerate(orig["converged"]) if not ok],
         "constraints": {label: constraint_satisfaction(r, heights, limits) for label, r in rows.items()},
     }
@@ -143,9 +162,12 @@ def acceptance(rows: dict[str, dict], heights, limits=None) -> dict[str, Any]:
     return out
 
 
-def paper_problem(space, human, *, heights=HEIGHTS, limits=None, restarts=4, seed=0, settings=None):
+def paper_problem(
+    space, human, *, heights=HEIGHTS, limits=None, restarts=4, seed=0, settings=None, effort: str = "torque"
+):
     """The paper's problem for one human and the 5 kg box (``limits``: the L5-S1 requirement's
-    bounds per height, N m, inf where free; None: the paper formulation)."""
+    bounds per height, N m, inf where free; None: the paper formulation; ``effort``: the
+    human's effort model)."""
     from .optim.least_squares import SolverSettings
     from .problem import make_problem
 
@@ -156,75 +178,139 @@ def paper_problem(space, human, *, heights=HEIGHTS, limits=None, restarts=4, see
         restarts=restarts,
         seed=seed,
         l5s1_limits=limits,
+        effort=effort,
         settings=settings or SolverSettings(),
     )
 
 
-def score_rows(problem, designs: dict[str, tuple]) -> dict[str, dict]:
+def score_rows(problem, designs: dict[str, tuple], batch: int | None = None) -> dict[str, dict]:
     """JSON rows (:func:`record`) of named designs ``{label: (pi, [starts, ...])}`` scored by
     :func:`codesign_jax.problem.score_designs` (no start sets: the problem's warm starts)."""
     from .problem import score_designs
 
-    return {label: record(problem, s) for label, s in score_designs(problem, designs).items()}
+    return {label: record(problem, s) for label, s in score_designs(problem, designs, batch=batch).items()}
 
 
 def compare_designs(
     reference_dir,
     *,
+    problem: str = "green",
+    formulations: tuple[str, ...] = ("paper", "l5s1_requirement"),
+    effort: str = "torque",
     margin: float = 0.1,
     restarts: int = 4,
     seed: int = 0,
+    joint_iterations: tuple[int, int] = (15, 20),
+    noise_seeds: int = 0,
     log: Callable[[str], None] = lambda msg: None,
 ) -> dict[str, Any]:
-    """Solve the paper's hardware problem in both formulations (module docstring) and score
-    the original robot, design C and the optimized design under each.
+    """Solve one of the paper's hardware problems (``blue`` or ``green``, :data:`PROBLEMS`) in
+    the given formulations (module docstring) and score the original robot, the paper's design
+    (its multipliers, masses from the shapes; and, as ``<label>_file``, its URDF's own geometry
+    and masses) and the optimized design under each.
 
     Args:
-        reference_dir: folder with ``robot/model_C.urdf`` and ``human/humanSubject04_48dof.urdf``.
+        reference_dir: folder with ``robot/model_<B|C>.urdf`` and ``human/humanSubject04_48dof.urdf``.
+        formulations: ``paper`` and/or ``l5s1_requirement`` (the latter needs ``paper`` first:
+            its bounds come from the paper formulation's original design).
+        effort: the human's effort model (:mod:`codesign_jax.tasks.effort`).
         margin: the requirement's relative margin below the original's |L5-S1| (0 <= margin < 1).
         restarts: posture restarts per height when scoring a design.
+        joint_iterations: (outer, inner) iterations of the joint design + postures solve.
+        noise_seeds: > 1: re-score the original, paper and optimized designs from the warm
+            starts with this many restart seeds and report the spread (max - min) of |L5-S1|
+            per height (``noise``).
 
     Returns:
-        ``{"heights", "subject", "margin", "formulations": {name: {"l5s1_limits", "rows":
-        {original, C, optimized}, "acceptance", "seconds"}}}``.
+        ``{"problem", "paper_design", "effort", "budget", "heights", "subject", "margin",
+        "formulations": {name: {"l5s1_limits", "rows", "acceptance", "seconds"[, "noise"]}}}``.
     """
-    from .problem import warm_starts
+    from .optim.least_squares import SolverSettings
+    from .problem import score, score_model, warm_starts
     from .problem.joint import optimize_hardware
     from .robots import stickbot, stickbot_design_space
     from .robots.human import reference_human
 
     if not 0 <= margin < 1:
         raise ConfigError(f"--margin must be in [0, 1), got {margin}")
+    if problem not in PROBLEMS:
+        raise ConfigError(f"--problem must be one of {', '.join(PROBLEMS)}, got '{problem}'")
+    if not formulations or any(f not in ("paper", "l5s1_requirement") for f in formulations):
+        raise ConfigError(f"formulations must be 'paper' and/or 'l5s1_requirement', got {formulations}")
+    if "l5s1_requirement" in formulations and formulations[0] != "paper":
+        raise ConfigError("the 'l5s1_requirement' formulation needs 'paper' first (its bounds come from it)")
+    heights, label = PROBLEMS[problem]
     reference_dir = Path(reference_dir)
     dtype = np.float64
     human = reference_human(SUBJECT, reference_dir=reference_dir, dtype=dtype)
     space = stickbot_design_space(stickbot(dtype=dtype))
-    designs = {"original": space.default, "C": design_c_multipliers(reference_dir)}
-    out: dict[str, Any] = {"heights": list(HEIGHTS), "subject": SUBJECT, "margin": margin, "formulations": {}}
+    designs = {"original": space.default, label: paper_design_multipliers(reference_dir, label)}
+    built = paper_design_model(reference_dir, label)
+    outer, inner = (int(v) for v in joint_iterations)
+    joint = SolverSettings(outer_iterations=outer, inner_iterations=inner)
+    out: dict[str, Any] = {
+        "problem": problem,
+        "paper_design": label,
+        "effort": effort,
+        "budget": {"restarts": restarts, "joint_outer_iterations": outer, "joint_inner_iterations": inner},
+        "heights": list(heights),
+        "subject": SUBJECT,
+        "margin": margin,
+        "formulations": {},
+    }
+    if noise_seeds > 1:
+        out["budget"]["noise_seeds"] = int(noise_seeds)
 
     limits = None
-    for name in ("paper", "l5s1_requirement"):
+    for name in formulations:
         t0 = time.perf_counter()
-        problem = paper_problem(space, human, limits=limits, restarts=restarts, seed=seed)
-        log(f"[{name}] scoring the original design and design C (compiles the posture problem)")
-        rows = score_rows(problem, {label: (pi, []) for label, pi in designs.items()})
+        prob = paper_problem(space, human, heights=heights, limits=limits, restarts=restarts, seed=seed, effort=effort)
+        log(f"[{name}] scoring the original design and design {label} (compiles the posture problem)")
+        # One row per call: every score below runs one compiled program.
+        rows = score_rows(prob, {k: (pi, []) for k, pi in designs.items()}, batch=1)
+        log(f"[{name}] design {label} as built in model_{label}.urdf (its geometry and masses)")
+        warm = warm_starts(prob)
+        rows[f"{label}_file"] = record(prob, score_model(prob, built, warm))
         log(f"[{name}] joint design + postures optimization from the original design")
-        warm = warm_starts(problem)
-        res = optimize_hardware(problem, starts=warm)
+        res = optimize_hardware(prob, starts=warm, joint_settings=joint)
         # Scored like the search's gradient result: from the warm starts and from its own postures.
-        rows.update(score_rows(problem, {"optimized": (res.design, [warm, res.scores.z[0]])}))
+        rows.update(score_rows(prob, {"optimized": (res.design, [warm, res.scores.z[0]])}, batch=1))
         rows["optimized"]["joint_converged"] = bool(res.joint_converged)
         json_limits = None if limits is None else [None if not np.isfinite(v) else v for v in limits]
-        out["formulations"][name] = {
+        entry = {
             "l5s1_limits": json_limits,
             "rows": rows,
-            "acceptance": acceptance(rows, HEIGHTS, json_limits),
-            "seconds": time.perf_counter() - t0,
+            "acceptance": acceptance(rows, heights, json_limits, paper=label),
         }
+        if noise_seeds > 1:
+            log(f"[{name}] restart noise: {noise_seeds} restart seeds per design")
+            pis = {"original": designs["original"], label: designs[label], "optimized": res.design}
+            entry["noise"] = restart_noise(prob, pis, warm, noise_seeds, score)
+        entry["seconds"] = time.perf_counter() - t0
+        out["formulations"][name] = entry
         if limits is None:
             orig = rows["original"]
             limits = tuple((1 - margin) * abs(v) if ok else np.inf for v, ok in zip(orig["l5s1"], orig["converged"]))
     return out
+
+
+def restart_noise(problem, designs: dict, warm, seeds: int, score) -> dict[str, Any]:
+    """|L5-S1| (N m) of each design at each height from ``seeds`` restart seeds (salts 0 ..
+    seeds - 1, all from the warm starts), and ``spread`` per height: the largest max - min
+    over the designs (converged solves only; None where fewer than two converged)."""
+    per = {}
+    for label, pi in designs.items():
+        vals = []
+        for salt in range(seeds):
+            s = score(problem, np.asarray(pi, float)[None], np.asarray(warm)[None], [salt], batch=1)
+            conv = np.asarray(s.converged)[0, :, 0, 0]
+            vals.append([float(abs(v)) if c else None for v, c in zip(np.asarray(s.l5s1)[0, :, 0, 0], conv)])
+        per[label] = vals
+    spread = []
+    for i in range(len(problem.heights)):
+        sp = [max(v) - min(v) for v in ([r[i] for r in rs if r[i] is not None] for rs in per.values()) if len(v) > 1]
+        spread.append(max(sp) if sp else None)
+    return {"l5s1_by_seed": per, "spread": spread}
 
 
 def _fmt(v, spec=".4g") -> str:
@@ -235,22 +321,63 @@ def _yes(ok: bool) -> str:
     return "yes" if ok else "no"
 
 
+#: What each row label of a result is, and which masses it uses.
+ROW_NOTES = {
+    "original": "the default robot (masses from its shapes)",
+    "paper": "the paper's design {X} as the multiplier reconstruction of model_{X}.urdf "
+    "(`multipliers_between`; masses recomputed from the shapes)",
+    "file": "design {X} as built in model_{X}.urdf: the file's own geometry and masses (the original "
+    "robot's masses kept, the four 1 kg dummies of model.urdf included)",
+    "optimized": "the joint design + postures optimization from the original design (masses from the shapes)",
+}
+
+
+def row_note(label: str, paper: str) -> str:
+    """The legend line of a row label (:data:`ROW_NOTES`)."""
+    key = "paper" if label == paper else "file" if label == f"{paper}_file" else label
+    return ROW_NOTES.get(key, label).format(X=paper)
+
+
+def effort_note(effort: str) -> str:
+    """What the solver's objective and the paper cost are under ``effort``."""
+    if effort == "torque":
+        return "Effort model `torque` (the paper's): the solver's objective is the paper cost."
+    return (
+        f"Effort model `{effort}`: the solver weighs the human's effort rows (W2 x sum (tau_i / tau_max,i)^2, "
+        "unitless, for `strength`; plus the discomfort rows for `discomfort`), so its objective is not in "
+        "N^2 m^2. `paper cost` is W1 ||tau_R||^2 + W2 ||tau_H||^2 recomputed from the solved torques in N m; "
+        "`objective` is the solver's."
+    )
+
+
 def markdown(result: dict[str, Any]) -> str:
-    """The README of ``results/hardware``, rendered from ``paper_problem.json``'s content alone."""
+    """The README of a ``codesign hardware`` folder, rendered from its ``paper_problem.json`` alone."""
     hs = result["heights"]
+    problem, paper = result.get("problem", "green"), result.get("paper_design", "C")
+    effort = result.get("effort", "torque")
+    budget = result.get("budget")
     lines = [
-        f"# The paper's hardware problem (subject {result['subject']:02d}, 5 kg box)",
+        f"# The paper's {problem} hardware problem (subject {result['subject']:02d}, 5 kg box, effort {effort})",
         "",
         f"Written by `{COMMAND}` (`codesign_jax.paper`); re-rendered from `paper_problem.json` by "
         f"`{RENDER_COMMAND}`. Cost `W1 ||tau_R||^2 + W2 ||tau_H||^2 + W3 (1/z_CoM0)^2` summed over the load "
         "heights, W1 = 1e5, W2 = 1e10, W3 = 1. Every design is scored by `codesign_jax.problem.score` (the "
-        "path sweeps and `codesign optimize` use); `optimized` is the joint design + postures optimization "
-        "started from the original design. `paper cost` leaves the requirement's penalty out, so the two "
-        "formulations compare directly.",
+        "path sweeps and `codesign optimize` use); the file's design by `codesign_jax.problem.score_model`. "
+        "`paper cost` leaves the requirement's penalty out, so the two formulations compare directly.",
         f"Device: {result.get('device', 'unknown')}; raw numbers in `paper_problem.json`. Why two "
         "formulations: docs/cli.md, `codesign hardware`.",
         "",
+        effort_note(effort),
+        "",
     ]
+    if budget:
+        lines += [
+            f"Budget: {budget['restarts']} posture restarts per height, joint solve {budget['joint_outer_iterations']} "
+            f"outer x {budget['joint_inner_iterations']} inner iterations.",
+            "",
+        ]
+    labels = list(next(iter(result["formulations"].values()))["rows"])
+    lines += [f"- `{label}`: {row_note(label, paper)}." for label in labels] + [""]
     for f in result["formulations"].values():
         req = f["l5s1_limits"] is not None
         title = (
@@ -275,26 +402,43 @@ def markdown(result: dict[str, Any]) -> str:
                 f"| {label} | {_fmt(r['paper_cost'], '.5g')} | {r['robot_height']:.3f} | {r['robot_mass']:.2f} "
                 f"| {r['z_com0']:.3f} |"
             )
-        lines += ["", "| height (m) | design | paper cost | \\|L5-S1\\| (N m) | robot torque norm (N m) |"]
-        lines.append("|---|---|---|---|---|")
+        lines += [
+            "",
+            "| height (m) | design | paper cost | objective | \\|L5-S1\\| (N m) | human torque norm (N m) "
+            "| robot torque norm (N m) |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for i, h in enumerate(hs):
             for label, r in f["rows"].items():
                 l5 = r["l5s1"][i]
+                obj = r.get("objective_per_height")
+                ht = r.get("human_torque_norm")
                 lines.append(
                     f"| {h:g} | {label} | {_fmt(r['paper_cost_per_height'][i], '.5g')} | "
-                    f"{_fmt(None if l5 is None else abs(l5), '.4f')} | {_fmt(r['robot_torque_norm'][i], '.2f')} |"
+                    f"{'n/a' if obj is None else _fmt(obj[i], '.5g')} | "
+                    f"{_fmt(None if l5 is None else abs(l5), '.4f')} | "
+                    f"{'n/a' if ht is None else _fmt(ht[i], '.2f')} | {_fmt(r['robot_torque_norm'][i], '.2f')} |"
                 )
         names = list(next(iter(f["rows"].values()))["design"])
         lines += ["", "| design | " + " | ".join(names) + " |", "|" + "---|" * (1 + len(names))]
         for label, r in f["rows"].items():
             lines.append(f"| {label} | " + " | ".join(f"{v:.3f}" for v in r["design"].values()) + " |")
+        if "noise" in f:
+            sp = ", ".join(f"{h:g} m: {_fmt(v, '.4f')}" for h, v in zip(hs, f["noise"]["spread"]))
+            n = len(next(iter(f["noise"]["l5s1_by_seed"].values())))
+            lines += [
+                "",
+                f"Restart noise: |L5-S1| spread (max - min, N m) over {n} restart seeds from the warm starts, the "
+                f"largest over {', '.join(f['noise']['l5s1_by_seed'])}: {sp}.",
+            ]
         a = f["acceptance"]
         what = "postures converged, |L5-S1| within its bound" if req else "postures converged"
         lines += [""]
         for label, met in a["constraints"].items():
             per = ", ".join(f"{h} m: {_yes(ok)}" for h, ok in met.items())
             lines.append(f"- Constraints met ({what}), {label}: {per}.")
-        lines.append(f"- Finding: optimized paper cost no higher than design C's: **{_yes(a['cost_not_above_C'])}**.")
+        cost_ok = a.get("cost_not_above_paper", a.get("cost_not_above_C"))
+        lines.append(f"- Finding: optimized paper cost no higher than design {paper}'s: **{_yes(cost_ok)}**.")
         if not req:
             lower = ", ".join(f"{h} m: {_yes(ok)}" for h, ok in a["l5s1_lower_than_original"].items())
             lines.append(f"- Finding: optimized |L5-S1| below the original's where the original reaches: {lower}.")
@@ -302,6 +446,13 @@ def markdown(result: dict[str, Any]) -> str:
         verdict = "pass" if a["pass"] else "fail: " + "; ".join(a["reasons"])
         lines += [f"- Checks: **{verdict}** ({f['seconds']:.0f} s for this formulation).", ""]
     return "\n".join(lines)
+
+
+def markdown_file(path) -> str:
+    """:func:`markdown` of a ``paper_problem.json`` file (the reports registry's renderer)."""
+    import json
+
+    return markdown(json.loads(Path(path).read_text()))
 
 
 def screen_lines(result: dict[str, Any]) -> list[str]:
@@ -318,11 +469,18 @@ __all__ = [
     "HEIGHTS",
     "SUBJECT",
     "acceptance",
+    "PROBLEMS",
     "compare_designs",
     "constraint_satisfaction",
     "design_c_multipliers",
+    "effort_note",
     "markdown",
+    "markdown_file",
+    "row_note",
+    "paper_design_model",
+    "paper_design_multipliers",
     "paper_problem",
+    "restart_noise",
     "record",
     "score_rows",
     "screen_lines",

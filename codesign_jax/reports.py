@@ -64,6 +64,28 @@ register_report(
     "codesign_jax.collab.report:render_file",
     "results/collab/collab_gain_search.json",
 )
+register_report(
+    "results/hardware/README.md",
+    ("results/hardware/paper_problem.json",),
+    "codesign_jax.paper:markdown_file",
+    "results/hardware/paper_problem.json",
+)
+
+
+def _register_hardware_efforts() -> None:
+    """The effort runs of the paper's hardware problems (each folder's README and the comparison page)."""
+    runs = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "results/hardware").glob("*/*/paper_problem.json"))
+    for src in runs:
+        register_report(src.replace("paper_problem.json", "README.md"), (src,), "codesign_jax.paper:markdown_file", src)
+    register_report(
+        "results/hardware/efforts.md",
+        tuple(runs),
+        "codesign_jax.paper_report:effort_comparison",
+        root=str(ROOT / "results/hardware"),
+    )
+
+
+_register_hardware_efforts()
 
 
 def render(page: str) -> str:

@@ -28,7 +28,7 @@ def test_every_committed_results_readme_is_registered():
     """A results README or report page that nobody renders is a page that can drift."""
     pages = {str(p.relative_to(ROOT)) for p in (ROOT / "results").rglob("*.md")}
     # Pages of other folders join the registry when their renderers land.
-    pending = {"results/bench/README.md", "results/ergonomics/README.md", "results/hardware/README.md"}
+    pending = {"results/bench/README.md", "results/ergonomics/README.md"}
     assert pages - pending <= set(REPORTS), sorted(pages - pending - set(REPORTS))
 
 

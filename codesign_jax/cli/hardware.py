@@ -24,6 +24,38 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--restarts", type=positive_int, default=4, help="posture restarts per height when scoring a design")
     p.add_argument("--seed", type=int, default=0, help="seed of the posture restarts (default 0)")
+    p.add_argument(
+        "--problem",
+        choices=("blue", "green"),
+        default="green",
+        help="the paper's blue problem (0.8, 1.0, 1.2 m; its answer design B) or green problem (0.8-1.5 m; design C)",
+    )
+    p.add_argument(
+        "--formulation",
+        choices=("paper", "requirement", "both"),
+        default="both",
+        help="the paper's cost, the L5-S1 requirement (solves the paper formulation first for its bounds), or both",
+    )
+    p.add_argument(
+        "--effort",
+        choices=("torque", "strength", "discomfort"),
+        default="torque",
+        help="the human's effort model (docs/ergonomics.md; default torque, the paper's)",
+    )
+    p.add_argument(
+        "--joint-iterations",
+        type=positive_int,
+        nargs=2,
+        default=(15, 20),
+        metavar=("OUTER", "INNER"),
+        help="outer and inner iterations of the joint design + postures solve (default 15 20)",
+    )
+    p.add_argument(
+        "--noise-seeds",
+        type=int,
+        default=0,
+        help="re-score the designs with this many restart seeds and report the |L5-S1| spread (default 0: none)",
+    )
     p.add_argument("--out", default="results/hardware", help="output folder (default: results/hardware)")
     p.add_argument("--render", action="store_true", help="no solve: re-render README.md from <out>/paper_problem.json")
     p.set_defaults(func=run, force_x64=True)
@@ -55,11 +87,22 @@ def run(args: argparse.Namespace) -> int:
         from ..bench._common import device_name
 
         root = require_reference_dir(args.reference_dir, why="the paper's hardware problem (design C, subject 04)")
-        for part in ("robot/model_C.urdf", "human/humanSubject04_48dof.urdf"):
+        label = {"blue": "B", "green": "C"}[args.problem]
+        for part in (f"robot/model_{label}.urdf", "human/humanSubject04_48dof.urdf"):
             if not (root / part).is_file():
                 raise ConfigError(f"reference folder {root}: {part} not found")
+        forms = {
+            "paper": ("paper",),
+            "requirement": ("paper", "l5s1_requirement"),
+            "both": ("paper", "l5s1_requirement"),
+        }
         result = compare_designs(
             root,
+            problem=args.problem,
+            formulations=forms[args.formulation],
+            effort=args.effort,
+            joint_iterations=tuple(args.joint_iterations),
+            noise_seeds=args.noise_seeds,
             margin=args.margin,
             restarts=args.restarts,
             seed=args.seed,

@@ -18,3 +18,5 @@ from .core import score as score
 from .core import score_designs as score_designs
 from .core import score_traced as score_traced
 from .core import warm_starts as warm_starts
+from .fixed import as_space_model as as_space_model
+from .fixed import score_model as score_model

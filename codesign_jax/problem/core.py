@@ -34,11 +34,26 @@ from .aggregate import Aggregation
 
 
 def posture_task(
-    space: DesignSpace, human: Model, load: Model, heights, weights: LiftingWeights, l5s1_limits=None
+    space: DesignSpace,
+    human: Model,
+    load: Model,
+    heights,
+    weights: LiftingWeights,
+    l5s1_limits=None,
+    effort: str = "torque",
 ) -> HardwareTask:
     """The posture task of every problem (the only place it is built: effort models, new
-    objectives and requirements are added here once for every consumer)."""
-    return hardware_task(space, human, load, heights, weights, l5s1_limits=l5s1_limits)
+    objectives and requirements are added here once for every consumer).
+
+    ``effort``: the human's effort model, one of :data:`codesign_jax.tasks.effort.EFFORT_MODELS`
+    (``torque``: the paper's ``sum tau^2``). Under another model the solver's cost weighs the
+    human's effort rows, while :attr:`Scores.paper_cost` stays the paper's cost in N m.
+    """
+    from ..tasks.effort import EFFORT_MODELS
+
+    if effort not in EFFORT_MODELS:
+        raise ConfigError(f"effort: must be one of {', '.join(EFFORT_MODELS)}, got '{effort}'")
+    return hardware_task(space, human, load, heights, weights, l5s1_limits=l5s1_limits, effort=effort)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -108,6 +123,7 @@ def make_problem(
     seed: int = 0,
     aggregation: Aggregation = Aggregation(),
     l5s1_limits=None,
+    effort: str = "torque",
     dtype=None,
     vary=None,
     base=None,
@@ -116,6 +132,7 @@ def make_problem(
     """A :class:`Problem` from Python arguments; ``humans`` as ``(label, model)`` pairs.
 
     ``l5s1_limits`` (H,): the ergonomic requirement's bound on |L5-S1| per height (N m, inf: none).
+    ``effort``: the human's effort model (:func:`posture_task`).
     """
     if not humans:
         raise ConfigError("humans: at least one human is needed")
@@ -127,7 +144,7 @@ def make_problem(
     box = box_load(dtype=dtype)
     loads = stack_models([with_load_mass(box, m) for m in masses])
     first = jax.tree_util.tree_map(lambda x: x[0], human)
-    task = posture_task(space, first, box, heights, weights, l5s1_limits)
+    task = posture_task(space, first, box, heights, weights, l5s1_limits, effort)
     n = space.size
     vary = np.arange(n) if vary is None else np.asarray(vary, np.int64)
     base = np.asarray(space.default, float) if base is None else np.asarray(base, float)
@@ -194,6 +211,7 @@ def build_problem(config, reference_dir=None) -> Problem:
         restarts=config.solver.restarts,
         seed=config.run.seed,
         aggregation=Aggregation(humans=config.task.aggregation_humans, heights=config.task.aggregation_heights),
+        effort=config.task.effort,
         dtype=dtype,
         vary=vary,
         base=base,
@@ -258,8 +276,13 @@ def design_keys(problem: Problem, designs: jax.Array, salts: jax.Array | None = 
     return jnp.where((salts != 0)[:, None], folded, keys)
 
 
-def score_traced(problem: Problem, designs: jax.Array, keys: jax.Array, starts=None, restarts=None) -> Scores:
+def score_traced(
+    problem: Problem, designs: jax.Array, keys: jax.Array, starts=None, restarts=None, robots: Model | None = None
+) -> Scores:
     """:func:`score`'s traced core: designs (B, n), keys (B, 2), starts (B, H, N, L, n_z) or None.
+
+    ``robots``: (B,) stacked robot models scored in place of the designs' robots (fixed
+    models, :func:`score_model`); ``designs`` then only key the restarts.
 
     One flat batch of B x H x N x L posture problems, each from ``restarts`` starts
     (default ``problem.restarts``): the given start (or the nominal posture) and
@@ -272,7 +295,7 @@ def score_traced(problem: Problem, designs: jax.Array, keys: jax.Array, starts=N
     P = H * N * L
     restarts = problem.restarts if restarts is None else int(restarts)
     of_b, of_h, of_n, of_l = (a.reshape(-1) for a in np.indices((B, H, N, L)))
-    robots = jax.vmap(task.robot)(designs)
+    robots = jax.vmap(task.robot)(designs) if robots is None else robots
     hs, limits = task.height_inputs(designs.dtype)
     data = PostureData(
         index_model(robots, of_b),

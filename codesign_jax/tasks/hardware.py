@@ -110,7 +110,7 @@ class HardwareTask:
         r, c = jax.vmap(
             lambda z, h, lim: self.posture.residual_and_constraint(z, PostureData(robot, human, load, h, lim))
         )(zs, hs, limits)
-        com = jnp.sqrt(w.com / w.scale) / com_height_zero(robot)
+        com = jnp.sqrt(w.com / self.posture.scale) / com_height_zero(robot)
         return jnp.concatenate([r.reshape(-1), com[None]]), c.reshape(-1)
 
     def residual_jacobian(self, x: jax.Array, data: tuple[Model, Model]):
@@ -142,7 +142,9 @@ class HardwareTask:
             return out.reshape(H * m, n + H * P)
 
         w = self.posture.weights
-        com_fn = lambda p: jnp.sqrt(w.com / w.scale) / com_height_zero(self.robot(p))  # noqa: E731
+        # The posture task's normalization (equal to ``w.scale`` under the torque effort), so the
+        # CoM row weighs W3 against the posture rows whichever effort model scales the human's.
+        com_fn = lambda p: jnp.sqrt(w.com / self.posture.scale) / com_height_zero(self.robot(p))  # noqa: E731
         com, com_grad = jax.value_and_grad(com_fn)(pi)
         J_com = jnp.concatenate([com_grad, jnp.zeros(H * P, x.dtype)])[None]
         r_all = jnp.concatenate([r.reshape(-1), com[None]])
@@ -167,24 +169,26 @@ def hardware_task(
     *,
     l5s1_limits=None,
     l5s1_weight: float | None = None,
+    effort: str = "torque",
 ) -> HardwareTask:
     """The joint problem of ``space`` (the robot's design space) with a human, a load and heights.
 
     ``l5s1_limits``: (H,) bounds on the human's |L5-S1 torque| (N m) per height (+inf: none),
     enforced by a penalty of weight ``l5s1_weight`` (default ``L5S1_WEIGHT_FACTOR * W2``).
+    ``effort``: the human's effort model (:mod:`.effort`; ``torque``, the paper's).
     """
     heights = tuple(float(h) for h in np.atleast_1d(heights))
     if not heights or any(not np.isfinite(h) or h <= 0 for h in heights):
         raise CodesignError(f"load heights must be positive numbers, got {heights}")
     if l5s1_limits is None:
-        return HardwareTask(space, lifting_task(space.model, human, load, weights=weights), heights)
+        return HardwareTask(space, lifting_task(space.model, human, load, weights=weights, effort=effort), heights)
     limits = tuple(float(v) for v in np.atleast_1d(l5s1_limits))
     if len(limits) != len(heights):
         raise CodesignError(f"l5s1_limits: one bound per load height ({len(heights)}), got {len(limits)}")
     if any(np.isnan(v) or v < 0 for v in limits):
         raise CodesignError(f"l5s1_limits must be >= 0 (N m; inf for none), got {limits}")
     wl = L5S1_WEIGHT_FACTOR * max(weights.human, 1.0) if l5s1_weight is None else float(l5s1_weight)
-    posture = lifting_task(space.model, human, load, weights=weights, l5s1_weight=wl)
+    posture = lifting_task(space.model, human, load, weights=weights, l5s1_weight=wl, effort=effort)
     return HardwareTask(space, posture, heights, limits)
 
 

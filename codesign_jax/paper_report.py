@@ -1,0 +1,133 @@
+"""The paper's hardware problems under each human effort model, compared: one page rendered from the
+``paper_problem.json`` of every ``codesign hardware --problem P --effort E`` run under a folder.
+
+The page is a function of the committed JSON alone (:func:`effort_comparison`), registered
+in :mod:`codesign_jax.reports`; runs not committed are listed as missing, never filled in.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from .paper import PROBLEMS, row_note
+
+EFFORTS = ("torque", "strength", "discomfort")
+RUN_COMMAND = (
+    "codesign hardware --problem P --formulation paper --effort E --restarts 2 --joint-iterations 8 20 "
+    "--noise-seeds 3 --out results/hardware/P/E"
+)
+
+
+def run_paths(root) -> list[Path]:
+    """The committed runs under ``root``: ``<root>/<problem>/<effort>/paper_problem.json``, in
+    problem then effort order."""
+    root = Path(root)
+    return [
+        root / p / e / "paper_problem.json"
+        for p in PROBLEMS
+        for e in EFFORTS
+        if (root / p / e / "paper_problem.json").is_file()
+    ]
+
+
+def _f(v, spec=".4f") -> str:
+    return "infeasible" if v is None else format(v, spec)
+
+
+def lowers_beyond_noise(rows: dict, spread: list, heights) -> dict[str, Any]:
+    """Whether the optimized design's |L5-S1| is below the original's by more than the restart
+    noise (``spread``, N m per height) at every height the original reaches; ``margins``:
+    ``|orig| - |opt|`` per such height (None where the optimized posture is infeasible)."""
+    orig, opt = rows["original"], rows["optimized"]
+    margins, ok = {}, True
+    for i, h in enumerate(heights):
+        if not orig["converged"][i]:
+            continue
+        o, n = opt["l5s1"][i], spread[i]
+        m = None if o is None else abs(orig["l5s1"][i]) - abs(o)
+        margins[f"{h:g}"] = m
+        ok = ok and m is not None and n is not None and m > n
+    return {"every_reachable_height": bool(ok and margins), "margins": margins}
+
+
+def _section(result: dict, source: str) -> tuple[list[str], bool | None]:
+    hs, paper = result["heights"], result["paper_design"]
+    f = result["formulations"]["paper"]
+    rows, b = f["rows"], result["budget"]
+    spread = f.get("noise", {}).get("spread")
+    lines = [
+        f"## {result['problem']} ({', '.join(f'{h:g}' for h in hs)} m), effort `{result['effort']}`",
+        "",
+        f"From `{source}`. Budget: {b['restarts']} posture restarts per height, joint solve "
+        f"{b['joint_outer_iterations']} x {b['joint_inner_iterations']} iterations, "
+        f"{b.get('noise_seeds', 0)} restart seeds for the noise; {f['seconds']:.0f} s on {result.get('device', '?')}.",
+        "",
+    ]
+    lines += [f"- `{label}`: {row_note(label, paper)}; {r['robot_mass']:.2f} kg." for label, r in rows.items()]
+    lines += [
+        "",
+        "| height (m) | design | \\|L5-S1\\| (N m) | human torque norm (N m) | robot torque norm (N m) | paper cost |",
+        "|---|---|---|---|---|---|",
+    ]
+    for i, h in enumerate(hs):
+        for label, r in rows.items():
+            l5 = r["l5s1"][i]
+            lines.append(
+                f"| {h:g} | {label} | {_f(None if l5 is None else abs(l5))} | {_f(r['human_torque_norm'][i], '.2f')} "
+                f"| {_f(r['robot_torque_norm'][i], '.2f')} | {_f(r['paper_cost_per_height'][i], '.5g')} |"
+            )
+    lines += ["", "| design | paper cost (all heights, + W3 term) |", "|---|---|"]
+    lines += [f"| {label} | {_f(r['paper_cost'], '.5g')} |" for label, r in rows.items()]
+    verdict = None
+    if spread is not None:
+        v = lowers_beyond_noise(rows, spread, hs)
+        verdict = v["every_reachable_height"]
+        sp = ", ".join(f"{h:g} m: {_f(s)}" for h, s in zip(hs, spread))
+        mg = ", ".join(f"{h} m: {_f(m)}" for h, m in v["margins"].items())
+        lines += [
+            "",
+            f"- Restart noise (|L5-S1| spread, N m): {sp}.",
+            f"- |L5-S1| original minus optimized where the original reaches (N m): {mg}.",
+            f"- Optimized lowers |L5-S1| at every reachable height by more than the noise: **{'yes' if verdict else 'no'}**.",
+        ]
+    return lines + [""], verdict
+
+
+def effort_comparison(root) -> str:
+    """The comparison page of the runs under ``root`` (:func:`run_paths`)."""
+    root = Path(root)
+    found = {(json.loads(p.read_text())["problem"], json.loads(p.read_text())["effort"]): p for p in run_paths(root)}
+    lines = [
+        "# The paper's hardware problems under each human effort model",
+        "",
+        f"Each run: `{RUN_COMMAND}` (paper formulation only, a smaller budget than `codesign hardware`'s "
+        "default 4 restarts and 15 x 20 joint iterations, stated per run). Rendered from the runs' "
+        "`paper_problem.json` by `python -m codesign_jax.reports results/hardware/efforts.md`.",
+        "",
+        "Paper cost = W1 ||tau_R||^2 + W2 ||tau_H||^2 (W1 = 1e5, W2 = 1e10) recomputed from the solved torques "
+        "in N m, whichever effort model chose the posture. Under `strength` the solver's W2 weighs squared "
+        "strength fractions (tau_i / tau_max,i)^2 instead of N^2 m^2, so the human term of its objective is "
+        "about tau_max^2 (1e3-1e5 N^2 m^2) times smaller than in the paper cost and the robot's torques weigh "
+        "relatively more; the paper cost of such a posture measures it by the paper's yardstick, not by what "
+        "the solver minimized. Restart noise: the largest spread (max - min) of |L5-S1| over the restart seeds "
+        "of the original, the paper's and the optimized design, per height.",
+        "",
+        "| problem | effort | optimized lowers \\|L5-S1\\| at every reachable height beyond the noise |",
+        "|---|---|---|",
+    ]
+    body = []
+    for p in PROBLEMS:
+        for e in EFFORTS:
+            if (p, e) not in found:
+                lines.append(f"| {p} | {e} | not run |")
+                continue
+            path = found[(p, e)]
+            sec, verdict = _section(json.loads(path.read_text()), str(path.relative_to(root.parent.parent)))
+            lines.append(f"| {p} | {e} | {'n/a' if verdict is None else 'yes' if verdict else 'no'} |")
+            body += sec
+    return "\n".join(lines + [""] + body)
+
+
+__all__ = ["EFFORTS", "RUN_COMMAND", "effort_comparison", "lowers_beyond_noise", "run_paths"]
