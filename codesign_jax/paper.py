@@ -350,6 +350,18 @@ def effort_note(effort: str) -> str:
     )
 
 
+def command_of(result: dict[str, Any]) -> str:
+    """The ``codesign hardware`` command line that writes ``result`` (its output folder left out)."""
+    b = result.get("budget")
+    if b is None:  # written before the options existed: the defaults
+        return COMMAND
+    forms = tuple(result["formulations"])
+    cmd = f"{COMMAND} --problem {result['problem']} --formulation {'paper' if forms == ('paper',) else 'both'}"
+    cmd += f" --effort {result['effort']} --restarts {b['restarts']}"
+    cmd += f" --joint-iterations {b['joint_outer_iterations']} {b['joint_inner_iterations']}"
+    return cmd + (f" --noise-seeds {b['noise_seeds']}" if b.get("noise_seeds") else "")
+
+
 def markdown(result: dict[str, Any]) -> str:
     """The README of a ``codesign hardware`` folder, rendered from its ``paper_problem.json`` alone."""
     hs = result["heights"]
@@ -359,8 +371,8 @@ def markdown(result: dict[str, Any]) -> str:
     lines = [
         f"# The paper's {problem} hardware problem (subject {result['subject']:02d}, 5 kg box, effort {effort})",
         "",
-        f"Written by `{COMMAND}` (`codesign_jax.paper`); re-rendered from `paper_problem.json` by "
-        f"`{RENDER_COMMAND}`. Cost `W1 ||tau_R||^2 + W2 ||tau_H||^2 + W3 (1/z_CoM0)^2` summed over the load "
+        f"Reproduce: `{command_of(result)}` (`codesign_jax.paper`); re-rendered from `paper_problem.json` by "
+        f"`{RENDER_COMMAND}` or `python -m codesign_jax.reports`. Cost `W1 ||tau_R||^2 + W2 ||tau_H||^2 + W3 (1/z_CoM0)^2` summed over the load "
         "heights, W1 = 1e5, W2 = 1e10, W3 = 1. Every design is scored by `codesign_jax.problem.score` (the "
         "path sweeps and `codesign optimize` use); the file's design by `codesign_jax.problem.score_model`. "
         "`paper cost` leaves the requirement's penalty out, so the two formulations compare directly.",
@@ -473,6 +485,7 @@ __all__ = [
     "compare_designs",
     "constraint_satisfaction",
     "design_c_multipliers",
+    "command_of",
     "effort_note",
     "markdown",
     "markdown_file",

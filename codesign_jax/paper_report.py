@@ -109,7 +109,7 @@ def effort_comparison(root) -> str:
         "Paper cost = W1 ||tau_R||^2 + W2 ||tau_H||^2 (W1 = 1e5, W2 = 1e10) recomputed from the solved torques "
         "in N m, whichever effort model chose the posture. Under `strength` the solver's W2 weighs squared "
         "strength fractions (tau_i / tau_max,i)^2 instead of N^2 m^2, so the human term of its objective is "
-        "about tau_max^2 (1e3-1e5 N^2 m^2) times smaller than in the paper cost and the robot's torques weigh "
+        "about tau_max,i^2 (1e2-6e4 N^2 m^2, strengths of 10-240 N m) times smaller than in the paper cost and the robot's torques weigh "
         "relatively more; the paper cost of such a posture measures it by the paper's yardstick, not by what "
         "the solver minimized. Restart noise: the largest spread (max - min) of |L5-S1| over the restart seeds "
         "of the original, the paper's and the optimized design, per height.",
