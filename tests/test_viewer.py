@@ -419,3 +419,20 @@ def test_browser_renders_scene(app, tmp_path):
     # Torque-coloured robot and skin-coloured human are saturated; background, grid and ghost are grey.
     saturated = (scene.max(axis=2) - scene.min(axis=2)) > 40
     assert saturated.mean() > 0.005, f"no coloured shapes rendered ({saturated.mean():.4f} of the pixels)"
+
+
+def test_solved_provider_gets_the_sweeps_effort_model(tmp_path, space):
+    """The viewer's posture solver uses the sweep's ``task.effort`` (torque when not named)."""
+    from codesign_jax.viewer.results import Results
+
+    root = write_results(tmp_path / "e", np.ones((1, len(space.names))), {"l5s1_worst": np.ones(1)}, space.names)
+    assert Results(root, space.names, space.default).effort == "torque"
+    meta = json.loads((root / "metadata.json").read_text())
+    meta["config"]["task"]["effort"] = "strength"
+    (root / "metadata.json").write_text(json.dumps(meta))
+    results = Results(root, space.names, space.default)
+    assert results.effort == "strength"
+    provider, _ = default_provider(space, humans_from_config(results.config), results.heights, effort=results.effort)
+    assert provider.provider.effort == "strength"
+    problem, _ = provider.provider._problem(0.8)  # builds the task only; no solve
+    assert problem.task.posture.effort.kind == "strength"

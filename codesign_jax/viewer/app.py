@@ -89,7 +89,7 @@ class ViewerApp:
         self.provider, self.provider_name = (
             (provider, getattr(provider, "__name__", type(provider).__name__))
             if provider
-            else default_provider(self.design_space, self.humans, self.results.heights)
+            else default_provider(self.design_space, self.humans, self.results.heights, effort=self.results.effort)
         )
         if hasattr(self.provider, "on_ready"):  # a background provider: redraw when a solve ends
             self.provider.on_ready = self.refresh

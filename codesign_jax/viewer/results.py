@@ -131,6 +131,11 @@ class Results:
         return str(_nested(self.config, "run", "name", default=self.root.name))
 
     @property
+    def effort(self) -> str:
+        """The sweep's human effort model (``task.effort``; ``torque`` when the metadata names none)."""
+        return str(_nested(self.config, "task", "effort", default="torque") or "torque")
+
+    @property
     def heights(self) -> tuple[float, ...]:
         """Load heights of the sweep (m); the paper's when the metadata names none."""
         h = _nested(self.config, "task", "heights")

@@ -33,6 +33,7 @@ class SolvedPostures(NeutralPostures):
         restarts: solver restarts per problem (the best converged one is kept).
         seed: random seed of the restarts.
         settings: posture solver settings.
+        effort: the human's effort model (the sweep's ``task.effort``).
     """
 
     solved = True
@@ -45,8 +46,10 @@ class SolvedPostures(NeutralPostures):
         restarts: int = 4,
         seed: int = 0,
         settings=None,
+        effort: str = "torque",
     ) -> None:
         super().__init__(design_space, humans)
+        self.effort = effort
         self.heights = tuple(float(h) for h in heights)
         self.restarts, self.seed = int(restarts), int(seed)
         self.settings = settings
@@ -68,6 +71,7 @@ class SolvedPostures(NeutralPostures):
                 settings=self.settings or SolverSettings(),
                 restarts=self.restarts,
                 seed=self.seed,
+                effort=self.effort,
             )
             posture = problem.task.posture
             # Configurations and coupled statics of a solution, jitted once per problem (eager is far slower).
@@ -130,13 +134,14 @@ class SolvedPostures(NeutralPostures):
 
 
 def default_provider(
-    design_space: DesignSpace, humans: Sequence[HumanChoice], heights: Sequence[float] = ()
+    design_space: DesignSpace, humans: Sequence[HumanChoice], heights: Sequence[float] = (), effort: str = "torque"
 ) -> tuple[Any, str]:
     """The default posture provider and its name: the lifting posture solver
-    (:class:`SolvedPostures`) run in the background, showing :class:`NeutralPostures`
-    until each solve ends."""
+    (:class:`SolvedPostures`, the human under ``effort``) run in the background, showing
+    :class:`NeutralPostures` until each solve ends."""
     fallback = NeutralPostures(design_space, humans)
-    return Background(SolvedPostures(design_space, humans, heights), fallback), "lifting posture solver"
+    solver = SolvedPostures(design_space, humans, heights, effort=effort)
+    return Background(solver, fallback), "lifting posture solver"
 
 
 class Background:
