@@ -66,6 +66,9 @@ def _section(result: dict, source: str) -> tuple[list[str], bool | None]:
         "",
     ]
     lines += [f"- `{label}`: {row_note(label, paper)}; {r['robot_mass']:.2f} kg." for label, r in rows.items()]
+    jc = rows["optimized"].get("joint_converged")
+    if jc is not None:
+        lines.append(f"- Joint design + postures solve converged within its budget: {'yes' if jc else 'no'}.")
     lines += [
         "",
         "| height (m) | design | \\|L5-S1\\| (N m) | human torque norm (N m) | robot torque norm (N m) | paper cost |",
