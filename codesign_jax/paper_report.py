@@ -98,39 +98,62 @@ def _section(result: dict, source: str) -> tuple[list[str], bool | None]:
     return lines + [""], verdict
 
 
+#: Sets of runs on the page: (sub-folder of the root, its name in the summary table).
+RUN_SETS = (("", "small budget"), ("default_budget", "default budget"))
+
+
 def effort_comparison(root) -> str:
-    """The comparison page of the runs under ``root`` (:func:`run_paths`)."""
+    """The comparison page of the runs under ``root`` (:func:`run_paths`) and, where present, of
+    those under ``root/default_budget`` (the same runs at `codesign hardware`'s default budget)."""
     root = Path(root)
-    found = {(json.loads(p.read_text())["problem"], json.loads(p.read_text())["effort"]): p for p in run_paths(root)}
+    sets = []
+    for sub, name in RUN_SETS:
+        paths = run_paths(root / sub) if sub else run_paths(root)
+        if sub and not paths:
+            continue
+        found = {}
+        for path in paths:
+            d = json.loads(path.read_text())
+            found[(d["problem"], d["effort"])] = (path, d)
+        sets.append((name, found))
     lines = [
         "# The paper's hardware problems under each human effort model",
         "",
-        f"Each run: `{RUN_COMMAND}` (paper formulation only, a smaller budget than `codesign hardware`'s "
-        "default 4 restarts and 15 x 20 joint iterations, stated per run). Rendered from the runs' "
+        f"Each run: `{RUN_COMMAND}` (paper formulation only; the small budget is 2 restarts and 8 x 20 joint "
+        "iterations; the default budget, where a run finished in time, is `codesign hardware`'s 4 restarts and "
+        "15 x 20, in `default_budget/`; each run states its own). Rendered from the runs' "
         "`paper_problem.json` by `python -m codesign_jax.reports results/hardware/efforts.md`.",
         "",
         "Paper cost = W1 ||tau_R||^2 + W2 ||tau_H||^2 (W1 = 1e5, W2 = 1e10) recomputed from the solved torques "
         "in N m, whichever effort model chose the posture. Under `strength` the solver's W2 weighs squared "
         "strength fractions (tau_i / tau_max,i)^2 instead of N^2 m^2, so the human term of its objective is "
-        "about tau_max,i^2 (1e2-6e4 N^2 m^2, strengths of 10-240 N m) times smaller than in the paper cost and the robot's torques weigh "
-        "relatively more; the paper cost of such a posture measures it by the paper's yardstick, not by what "
-        "the solver minimized. Restart noise: the largest spread (max - min) of |L5-S1| over the restart seeds "
-        "of the original, the paper's and the optimized design, per height.",
+        "about tau_max,i^2 (1e2-6e4 N^2 m^2, strengths of 10-240 N m) times smaller than in the paper cost and "
+        "the robot's torques weigh relatively more; the paper cost of such a posture measures it by the paper's "
+        "yardstick, not by what the solver minimized. Restart noise: the largest spread (max - min) of |L5-S1| "
+        "over the restart seeds of the original, the paper's and the optimized design, per height.",
         "",
-        "| problem | effort | optimized lowers \\|L5-S1\\| at every reachable height beyond the noise |",
-        "|---|---|---|",
+        "Optimized design lowers |L5-S1| against the original at every reachable height by more than the noise:",
+        "",
+        "| problem | effort | " + " | ".join(name for name, _ in sets) + " |",
+        "|---|---|" + "---|" * len(sets),
     ]
     body = []
+    verdicts = {}
+    for name, found in sets:
+        body += [f"# Runs: {name}", ""]
+        for p in PROBLEMS:
+            for e in EFFORTS:
+                if (p, e) not in found:
+                    verdicts[name, p, e] = "not run"
+                    continue
+                path, d = found[(p, e)]
+                sec, v = _section(d, str(path.relative_to(root.parent.parent)))
+                verdicts[name, p, e] = "n/a" if v is None else "yes" if v else "no"
+                body += sec
     for p in PROBLEMS:
         for e in EFFORTS:
-            if (p, e) not in found:
-                lines.append(f"| {p} | {e} | not run |")
-                continue
-            path = found[(p, e)]
-            sec, verdict = _section(json.loads(path.read_text()), str(path.relative_to(root.parent.parent)))
-            lines.append(f"| {p} | {e} | {'n/a' if verdict is None else 'yes' if verdict else 'no'} |")
-            body += sec
+            lines.append(f"| {p} | {e} | " + " | ".join(verdicts[name, p, e] for name, _ in sets) + " |")
     return "\n".join(lines + [""] + body)
 
 
-__all__ = ["EFFORTS", "RUN_COMMAND", "effort_comparison", "lowers_beyond_noise", "run_paths"]
+__all__ = ["EFFORTS", "RUN_COMMAND", "RUN_SETS", "effort_comparison", "lowers_beyond_noise", "run_paths"]

@@ -74,7 +74,9 @@ register_report(
 
 def _register_hardware_efforts() -> None:
     """The effort runs of the paper's hardware problems (each folder's README and the comparison page)."""
-    runs = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "results/hardware").glob("*/*/paper_problem.json"))
+    folder = ROOT / "results/hardware"
+    found = [*folder.glob("*/*/paper_problem.json"), *folder.glob("default_budget/*/*/paper_problem.json")]
+    runs = sorted(str(p.relative_to(ROOT)) for p in found)
     for src in runs:
         register_report(src.replace("paper_problem.json", "README.md"), (src,), "codesign_jax.paper:markdown_file", src)
     register_report(

@@ -149,6 +149,7 @@ def test_effort_comparison_verdict_against_the_noise_and_missing_runs(tmp_path):
     _effort_run(tmp_path, "green", "torque", (-2.0, 1.5, 1.0), (-1.0, 1.0, 0.5), [0.01, 0.01, 0.1])
     text = effort_comparison(tmp_path / "hardware")
     assert "| blue | strength | no |" in text and "| green | torque | yes |" in text
+    assert "# Runs: small budget" in text and "# Runs: default budget" not in text
     assert "| blue | torque | not run |" in text and "| green | discomfort | not run |" in text
     assert "| 1.2 | optimized | 0.9500 | 3.00 | 50.00 | 1e+11 |" in text
     assert "design B as built in model_B.urdf: the file's own geometry and masses" in text
