@@ -64,6 +64,30 @@ register_report(
     "codesign_jax.collab.report:render_file",
     "results/collab/collab_gain_search.json",
 )
+register_report(
+    "results/hardware/README.md",
+    ("results/hardware/paper_problem.json",),
+    "codesign_jax.paper:markdown_file",
+    "results/hardware/paper_problem.json",
+)
+
+
+def _register_hardware_efforts() -> None:
+    """The effort runs of the paper's hardware problems (each folder's README and the comparison page)."""
+    folder = ROOT / "results/hardware"
+    found = [*folder.glob("*/*/paper_problem.json"), *folder.glob("default_budget/*/*/paper_problem.json")]
+    runs = sorted(str(p.relative_to(ROOT)) for p in found)
+    for src in runs:
+        register_report(src.replace("paper_problem.json", "README.md"), (src,), "codesign_jax.paper:markdown_file", src)
+    register_report(
+        "results/hardware/efforts.md",
+        tuple(runs),
+        "codesign_jax.paper_report:effort_comparison",
+        root=str(ROOT / "results/hardware"),
+    )
+
+
+_register_hardware_efforts()
 
 register_report(
     "results/collab/design_C/collab.md",
@@ -96,15 +120,6 @@ def bench_readme() -> str:
     return render_bench(ROOT / "results/bench")
 
 
-def hardware_readme() -> str:
-    """``results/hardware/README.md`` from ``paper_problem.json``."""
-    import json
-
-    from .paper import markdown
-
-    return markdown(json.loads((ROOT / "results/hardware/paper_problem.json").read_text()))
-
-
 register_report(
     "results/ergonomics/comparison.md",
     tuple(sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "results/ergonomics").glob("*/*/profile.json"))),
@@ -114,11 +129,6 @@ register_report(
     "results/bench/README.md",
     tuple(sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "results/bench").glob("*.json"))),
     "codesign_jax.reports:bench_readme",
-)
-register_report(
-    "results/hardware/README.md",
-    ("results/hardware/paper_problem.json",),
-    "codesign_jax.reports:hardware_readme",
 )
 
 #: Index pages: prose that names folders and commands, with no figure or table of results
