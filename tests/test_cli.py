@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from codesign_jax.tasks.ergonomics_report import NOISE_FLOOR_NM
 import pytest
 
 from codesign_jax import cli
@@ -223,7 +225,12 @@ def test_ergonomics_one_human_two_heights(tmp_path, capsys):
     ok = table["converged"].to_numpy()
     assert ok.any(), rep["violation"]
     norm = table.loc[ok, "l5s1_normalized"].to_numpy()
-    np.testing.assert_allclose(np.max(norm), 1.0)  # normalized by its own maximum
+    peak = np.max(np.abs(table.loc[ok, "l5s1_torque"].to_numpy()))
+    # Normalized by the human's own maximum, and only where that maximum is above the noise floor.
+    if peak >= NOISE_FLOOR_NM:
+        np.testing.assert_allclose(np.nanmax(norm), 1.0)
+    else:
+        assert np.all(np.isnan(norm)), (peak, norm)
     np.testing.assert_allclose(norm, np.abs(table.loc[ok, "l5s1_torque"]) / np.abs(table.loc[ok, "l5s1_torque"]).max())
     np.testing.assert_allclose(table.loc[ok, "normalized_std"], 0.0, atol=1e-12)  # one human: no spread
 

@@ -183,5 +183,7 @@ def test_bad_effort_input_is_named():
         EffortModel("sqrt", "none", (1.0,), (1.0,))
     with pytest.raises(CodesignError, match="positive"):
         EffortModel("strength", "scaled", (0.0,), (1.0,))
-    with pytest.raises(CodesignError, match="needs a human"):
-        lifting_task(None, None, box_load(), effort="strength")
+    from codesign_jax.robots import stickbot
+
+    with pytest.raises(CodesignError, match="effort model 'strength' needs a human"):
+        lifting_task(stickbot(), None, box_load(), effort="strength")

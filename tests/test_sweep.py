@@ -282,13 +282,12 @@ def test_results_pandas_polars_and_metadata(screen_run, tmp_path):
 
 
 def test_unregistered_task_kind_says_so(monkeypatch):
-    from codesign_jax.sweep import evaluators
+    from codesign_jax.sweep import registry
 
     cfg = load_config(SWEEPS / "ergocub.toml")
-    assert "lifting" in registered_kinds()  # codesign_jax.tasks registers it
-    # Without the task modules (their import fails or registers nothing), the kind is unknown.
-    monkeypatch.delitem(evaluators._REGISTRY, "lifting")
-    monkeypatch.setattr(evaluators, "_import_tasks", lambda: None)
+    assert "lifting" in registered_kinds()  # the sweep registers its lifting adapter
+    # Without it, the kind is unknown and the message says how to register one.
+    monkeypatch.delitem(registry._REGISTRY, "lifting")
     with pytest.raises(ConfigError, match="no evaluator is registered for task kind 'lifting'"):
         make_evaluator(cfg)
 

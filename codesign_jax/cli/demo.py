@@ -9,7 +9,11 @@ import numpy as np
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "demo", help="print static joint torques of the default robot and a human at a solved lifting posture"
+        "demo",
+        help="print static joint torques of the default robot and a human at a solved lifting posture",
+        description="Solve the coupled lifting posture of the default robot and a generated human (subject 04's "
+        "height and mass) holding the 5 kg box at --height, then print both agents' static joint torques (N m) "
+        "from the coupled statics. About two minutes on a 2-core CPU, most of it compilation; writes no files.",
     )
     p.add_argument("--height", type=float, default=1.0, help="box height in m (default 1.0)")
     p.set_defaults(func=run)
