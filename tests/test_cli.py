@@ -9,13 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
-from codesign_jax.tasks.ergonomics_report import NOISE_FLOOR_NM
 import pytest
 
 from codesign_jax import cli
 from codesign_jax.config import load_config, loads_config
 from codesign_jax.errors import ConfigError
+from codesign_jax.tasks.ergonomics_report import NOISE_FLOOR_NM
 
 SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
 COMMANDS = ("bench", "demo", "ergonomics", "export", "optimize", "pareto", "sweep", "view", "walk")
