@@ -227,19 +227,25 @@ def test_ergonomics_one_human_two_heights(tmp_path, capsys):
     peak = np.max(np.abs(table.loc[ok, "l5s1_torque"].to_numpy()))
     # Normalized by the human's own maximum, and only where that maximum is above the noise floor.
     if peak >= NOISE_FLOOR_NM:
-        np.testing.assert_allclose(np.nanmax(norm), 1.0)
+        np.testing.assert_allclose(norm, np.abs(table.loc[ok, "l5s1_torque"]) / peak)
+        np.testing.assert_allclose(table.loc[ok, "normalized_std"], 0.0, atol=1e-12)  # one human: no spread
     else:
         assert np.all(np.isnan(norm)), (peak, norm)
-    np.testing.assert_allclose(norm, np.abs(table.loc[ok, "l5s1_torque"]) / np.abs(table.loc[ok, "l5s1_torque"]).max())
-    np.testing.assert_allclose(table.loc[ok, "normalized_std"], 0.0, atol=1e-12)  # one human: no spread
+        assert np.all(np.isnan(table.loc[ok, "normalized_std"].to_numpy()))
 
 
 def test_ergonomics_says_when_it_generates_humans(tmp_path, monkeypatch):
+    import codesign_jax.reference as reference
     from codesign_jax.cli.ergonomics import parse_heights, resolve_humans
 
     monkeypatch.delenv("CODESIGN_REFERENCE_DIR", raising=False)
     cfg = load_config(SWEEPS / "ergonomics_profile.toml")
-    humans, note = resolve_humans(cfg.humans, str(tmp_path))
+    # A folder named explicitly must hold the files: the error names it.
+    with pytest.raises(reference.ReferenceNotFoundError, match="--reference-dir"):
+        resolve_humans(cfg.humans, str(tmp_path))
+    # Nothing named and nothing in the default places: generated humans, said once.
+    monkeypatch.setattr(reference, "default_dirs", lambda: [tmp_path / "nowhere"])
+    humans, note = resolve_humans(cfg.humans, None)
     assert humans.subjects == () and humans.generated == tuple(range(1, 9)) and "generated humans" in note
     assert parse_heights("0.4:1.8:0.05")[-1] == 1.8 and len(parse_heights("0.4:1.8:0.05")) == 29
     with pytest.raises(ConfigError, match="--heights"):
