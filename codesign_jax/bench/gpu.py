@@ -444,8 +444,10 @@ def _command(name: str) -> dict:
     from . import _common
 
     env = {k: os.environ[k] for k in keys if k in os.environ}
-    return {"command": f"codesign bench gpu (part {name})", "argv": sys.argv[1:], "environment": env,
-            "load_average_1min_start": _common.load_average()}  # fmt: skip
+    # The part's budget and mode, not its raw argv: that names this machine's output and reference folders.
+    _, _, budget, quick, _ = sys.argv[1:6]
+    return {"command": f"codesign bench gpu (part {name})", "budget_s": float(budget), "quick": quick == "1",
+            "environment": env, "load_average_1min_start": _common.load_average()}  # fmt: skip
 
 
 def _child(argv: list[str]) -> int:

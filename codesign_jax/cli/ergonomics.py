@@ -159,6 +159,7 @@ def parse_offsets(text: str) -> tuple[int, ...]:
 def resolve_humans(humans, reference_dir):
     """(HumansConfig to build, note): reference subjects if their files are found, else generated ones."""
     import dataclasses
+    import os
 
     from ..reference import ENV_VAR, find_reference_dir, part_dir
 
@@ -169,7 +170,8 @@ def resolve_humans(humans, reference_dir):
     if root is not None:
         folder = part_dir(root, "human")
         if all((folder / f"humanSubject{s:02d}_48dof.urdf").is_file() for s in humans.subjects):
-            return humans, f"reference subjects {list(humans.subjects)} read from {folder}"
+            # Relative to the working directory: the note is saved in profile.json, which must not name this machine.
+            return humans, f"reference subjects {list(humans.subjects)} read from {os.path.relpath(folder)}"
     generated = tuple(dict.fromkeys(humans.generated + humans.subjects))
     note = (
         f"no reference subjects found (give --reference-dir or set ${ENV_VAR}): using generated humans of the "
