@@ -63,3 +63,19 @@ def mirror_symmetric_configuration(model: Model, rng: np.random.Generator, sprea
     pitch = rng.uniform(-0.3, 0.3)
     q = np.concatenate([[0.1, 0.0, 1.0], [np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0], s])
     return jnp.asarray(q)
+
+
+def forward_mode(fn):
+    """Jitted ``x -> (r, c, J_r, J_c)`` of ``fn(x) -> (r, c)`` by ``jax.jacfwd`` (one program:
+    eager calls of the model would compile every primitive on its own)."""
+    import jax
+
+    def both(x):
+        rc = fn(x)
+        return rc, rc
+
+    def run(x):
+        (Jr, Jc), (r, c) = jax.jacfwd(both, has_aux=True)(x)
+        return r, c, Jr, Jc
+
+    return jax.jit(run)

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from statics_helpers import forward_mode
 
 from codesign_jax.errors import CodesignError
 from codesign_jax.optim import SolverSettings
@@ -40,18 +41,6 @@ def bar():
 
 def _ones(D: int, kind: str = "strength") -> EffortModel:
     return EffortModel(kind, "scaled", (1.0,) * D, (1.0,) * D, scale_to_subject=False)
-
-
-def _forward_mode(fn):
-    def both(x):
-        rc = fn(x)
-        return rc, rc
-
-    def run(x):
-        (Jr, Jc), (r, c) = jax.jacfwd(both, has_aux=True)(x)
-        return r, c, Jr, Jc
-
-    return jax.jit(run)
 
 
 def test_subject_scale_is_mass_times_stature_ratio(human):
@@ -107,7 +96,7 @@ def test_effort_jacobian_equals_forward_mode_and_finite_differences(human, bar, 
     data = PostureData(None, human, bar if hand_mode == "grasp" else None, jnp.asarray(0.8))
     zs = jnp.asarray(np.random.default_rng(7).normal(scale=0.15, size=(2, task.size)))
     r, c, Jr, Jc = jax.jit(jax.vmap(lambda z: task.residual_jacobian(z, data)))(zs)
-    r_d, c_d, Jr_d, Jc_d = jax.vmap(_forward_mode(lambda z: task.residual_and_constraint(z, data)))(zs)
+    r_d, c_d, Jr_d, Jc_d = jax.vmap(forward_mode(lambda z: task.residual_and_constraint(z, data)))(zs)
     np.testing.assert_allclose(r, r_d, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(c, c_d, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(Jr, Jr_d, rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d))))

@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pinocchio as pin
 import pytest
+from statics_helpers import forward_mode
 
 from codesign_jax.errors import CodesignError
 from codesign_jax.optim import SolverSettings
@@ -20,21 +21,6 @@ from codesign_jax.tasks.posture_solve import posture_metrics, residual_metrics, 
 from codesign_jax.urdf import write_urdf
 
 SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=10)
-
-
-def _forward_mode(fn):
-    """Jitted ``x -> (r, c, J_r, J_c)`` of ``fn(x) -> (r, c)`` by ``jax.jacfwd`` (one program:
-    eager calls of the model would compile every primitive on its own)."""
-
-    def both(x):
-        rc = fn(x)
-        return rc, rc
-
-    def run(x):
-        (Jr, Jc), (r, c) = jax.jacfwd(both, has_aux=True)(x)
-        return r, c, Jr, Jc
-
-    return jax.jit(run)
 
 
 @pytest.fixture(scope="module")
@@ -231,7 +217,7 @@ def test_block_jacobian_of_joint_problem_equals_dense(human):
     )
     x = x.at[space.size + 2].add(0.7).at[space.size + task.posture.size + 2].add(0.7)
     r, c, Jr, Jc = jax.jit(lambda x: task.residual_jacobian(x, (human, box)))(x)
-    r_d, c_d, Jr_d, Jc_d = _forward_mode(lambda x: task.residual_and_constraint(x, (human, box)))(x)
+    r_d, c_d, Jr_d, Jc_d = forward_mode(lambda x: task.residual_and_constraint(x, (human, box)))(x)
     np.testing.assert_allclose(r, r_d, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(c, c_d, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(Jr, Jr_d, rtol=1e-8, atol=1e-10)
@@ -242,7 +228,7 @@ def test_block_jacobian_of_joint_problem_equals_dense(human):
 
 
 @pytest.mark.parametrize("agents", ["robot+human", "human", "robot"])
-def test_structured_posture_jacobian_equals_forward_mode(human, agents):
+def test_structured_posture_jacobian_equalsforward_mode(human, agents):
     """The posture solver's Jacobian (per-agent tangents, implicit KKT tangent) is jax.jacfwd's."""
     robot = stickbot() if "robot" in agents else None
     hum = human if "human" in agents else None
@@ -252,7 +238,7 @@ def test_structured_posture_jacobian_equals_forward_mode(human, agents):
     rng = np.random.default_rng(11)
     zs = jnp.asarray(rng.normal(scale=0.15, size=(3, task.size)))
     r, c, Jr, Jc = jax.jit(jax.vmap(lambda z: task.residual_jacobian(z, data)))(zs)
-    r_d, c_d, Jr_d, Jc_d = jax.vmap(_forward_mode(lambda z: task.residual_and_constraint(z, data)))(zs)
+    r_d, c_d, Jr_d, Jc_d = jax.vmap(forward_mode(lambda z: task.residual_and_constraint(z, data)))(zs)
     # The fast path's shift (1e-9 relative) meets rounding differences of the two programs
     # amplified by the human-only scene's conditioning: agreement to 1e-6, not 1e-12.
     np.testing.assert_allclose(r, r_d, rtol=1e-6, atol=1e-9)
@@ -281,7 +267,7 @@ def test_structured_posture_jacobian_equals_finite_differences(human):
     np.testing.assert_allclose(Jr[0, :, k], fd, rtol=1e-5, atol=1e-7)
 
 
-def test_l5s1_requirement_rows_equal_forward_mode(human):
+def test_l5s1_requirement_rows_equalforward_mode(human):
     """The L5-S1 requirement's penalty row and its structured gradient are jax.jacfwd's (hardware problem too)."""
     space = stickbot_design_space()
     box = box_load()
@@ -291,7 +277,7 @@ def test_l5s1_requirement_rows_equal_forward_mode(human):
     z = jnp.asarray(rng.normal(scale=0.15, size=task.size))
     structured = jax.jit(task.residual_jacobian)  # one program for both bounds (data is an argument)
     r, _, Jr, _ = structured(z, data)
-    r_d, _, Jr_d, _ = _forward_mode(lambda z: task.residual_and_constraint(z, data))(z)
+    r_d, _, Jr_d, _ = forward_mode(lambda z: task.residual_and_constraint(z, data))(z)
     assert r.shape[0] == 25 + 33 + 1 and float(r[-1]) > 0
     np.testing.assert_allclose(r, r_d, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(Jr[-1], Jr_d[-1], rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d[-1]))))
