@@ -4,6 +4,7 @@ The core is re-exported here; tasks, optimizers, walking and the sweep engine
 live in their own subpackages.
 """
 
+from ._blas import single_threaded_lapack as _single_threaded_lapack
 from .design import DesignGroup as DesignGroup
 from .design import DesignSpace as DesignSpace
 from .errors import CodesignError as CodesignError
@@ -19,3 +20,7 @@ from .urdf import read_urdf as read_urdf
 from .urdf import write_urdf as write_urdf
 
 __version__ = "0.1.0"
+
+# XLA's CPU LAPACK calls run from several threads at once; a multi-threaded OpenBLAS under
+# them can deadlock (codesign_jax._blas).
+_single_threaded_lapack()

@@ -120,6 +120,7 @@ class SolverConfig:
     restarts: int
     tol: float
     broyden: bool = False
+    jacobian_every: int = 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,7 +222,7 @@ class SweepConfig:
 
 
 #: (table, key, default) of configuration keys added after results were first written.
-_LATER_KEYS = (("solver", "broyden", False),)
+_LATER_KEYS = (("solver", "broyden", False), ("solver", "jacobian_every", 1))
 
 
 def _design(r: _Reader, ctx: _Context) -> DesignConfig:
@@ -409,8 +410,13 @@ def _solver(r: _Reader, ctx: _Context) -> SolverConfig:
     if tol <= 0:
         ctx.fail(r.key("tol"), f"must be > 0, got {tol}")
     broyden = r.get("broyden", "bool", False)
+    every = r.get("jacobian_every", "int", 1)
+    if every < 1:
+        ctx.fail(r.key("jacobian_every"), f"must be >= 1, got {every}")
+    if every > 1 and not broyden:
+        ctx.fail(r.key("jacobian_every"), "needs broyden = true (exact steps evaluate the Jacobian at every step)")
     r.finish()
-    return SolverConfig(tol=tol, broyden=broyden, **vals)
+    return SolverConfig(tol=tol, broyden=broyden, jacobian_every=every, **vals)
 
 
 def _ergonomics(r: _Reader, ctx: _Context) -> ErgonomicsConfig:

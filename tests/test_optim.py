@@ -182,6 +182,8 @@ def test_solver_settings_validate():
         SolverSettings(tol=0.0)
     with pytest.raises(CodesignError, match="jacobian_chunk"):
         SolverSettings(jacobian_chunk=-1)
+    with pytest.raises(CodesignError, match="jacobian_every"):
+        SolverSettings(jacobian_every=0)
     assert SolverSettings(jacobian_chunk=0).chunk() == 0 and SolverSettings(jacobian_chunk=5).chunk() == 5
 
 
@@ -314,3 +316,31 @@ def test_reverse_mode_through_a_chunked_batched_solve():
     fd = (whole(targets + e) - whole(targets - e)) / (2 * eps)
     assert float(g_chunked[1, 0]) == pytest.approx(float(fd), rel=1e-5)
     assert float(jnp.max(jnp.abs(g_chunked))) > 0.1  # a gradient that is there
+
+
+@pytest.mark.parametrize("every", [2, 3])
+def test_jacobian_every_reaches_the_same_optimum_with_fewer_exact_jacobians(every):
+    """Exact Jacobians at every k-th multiplier update only: SLSQP's answer still, and the
+    exact Jacobian is evaluated ceil(outer / k) times (counted by a host callback)."""
+    target = jnp.array([0.6, 0.7])
+    lo, hi = np.full(3, -2.5), np.full(3, 2.5)
+    calls = []
+
+    def jacobian(x, a):
+        jax.debug.callback(lambda: calls.append(1))
+
+        def f(x):
+            rc = (_chain_residual(x, a), _chain_constraint(x, a))
+            return rc, rc
+
+        (Jr, Jc), (r, c) = jax.jacfwd(f, has_aux=True)(x)
+        return r, c, Jr, Jc
+
+    settings = SolverSettings(outer_iterations=13, inner_iterations=15, broyden=True, jacobian_every=every)
+    r = solve(_chain_residual, _chain_constraint, jnp.zeros(3), lo, hi, target, settings, jacobian=jacobian)
+    jax.effects_barrier()
+    assert len(calls) == -(-13 // every)
+    exact = jax.jit(lambda x0: solve(_chain_residual, _chain_constraint, x0, lo, hi, target))(jnp.zeros(3))
+    assert bool(r.converged)
+    np.testing.assert_allclose(r.x, exact.x, atol=1e-5)
+    np.testing.assert_allclose(r.cost, exact.cost, rtol=1e-6)

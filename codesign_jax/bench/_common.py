@@ -58,40 +58,11 @@ def precision(dtype: str):
 
 
 def limit_blas_threads(n: int = 1) -> list[str]:
-    """Set the thread count of every OpenBLAS loaded in this process; returns the libraries set.
+    """Every OpenBLAS loaded in this process (numpy's too) to ``n`` threads
+    (:func:`codesign_jax._blas.set_openblas_threads`: why one thread per LAPACK call)."""
+    from .._blas import set_openblas_threads
 
-    XLA's CPU LAPACK calls (SVD, eigh, Cholesky, triangular solves) go through scipy's
-    OpenBLAS, inside XLA's own threads. With OpenBLAS threads of its own on top, a machine
-    whose cores are busy with other work stalls each small factorization on threads that
-    wait for a core: a 76 x 70 SVD took 25-330 ms instead of 2-4 ms on the loaded 2-core
-    CPU, the N_Lambda path 36 ms instead of 3.4 ms per evaluation (docs/bench_gpu.md).
-    One thread per call is also the right size for these small matrices.
-    """
-    import ctypes
-
-    import scipy.linalg.cython_lapack  # noqa: F401  loads the library XLA's LAPACK calls use
-
-    names = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads")
-    try:
-        with open("/proc/self/maps") as f:
-            paths = sorted(
-                {line.split()[-1] for line in f if "openblas" in line.lower() and line.split()[-1].startswith("/")}
-            )
-    except OSError:  # not Linux: the environment variable OPENBLAS_NUM_THREADS=1 does the same at start-up
-        return []
-    done = []
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for name in names:
-            fn = getattr(lib, name, None)
-            if fn is not None:
-                fn(int(n))
-                done.append(f"{Path(path).name}:{name}")
-                break
-    return done
+    return set_openblas_threads(n, lapack_only=False)
 
 
 def device_name() -> str:

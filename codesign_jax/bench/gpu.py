@@ -238,7 +238,8 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
         "heights": list(cfg.task.heights),
         "humans": cfg.humans.count,
         "solver": {
-            k: getattr(cfg.solver, k) for k in ("outer_iterations", "inner_iterations", "restarts", "tol", "broyden")
+            k: getattr(cfg.solver, k)
+            for k in ("outer_iterations", "inner_iterations", "restarts", "tol", "broyden", "jacobian_every")
         },
         "precision": cfg.run.precision,
         "chunk": chunk,
@@ -299,6 +300,13 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
                 f"lifting: {s['candidates']} candidates, {s['candidates_per_s']:.1f} cand/s, converged {s['problems_converged_fraction']:.3f}",
                 flush=True,
             )
+        # The same first chunk with the exact Jacobian at every multiplier update or at every
+        # second one (whichever the configuration does not use): speed, convergence and costs
+        # of both solvers on the same candidates.
+        if s and clock.fits(2.5 * payload["compile_s"] + 3 * per_chunk + 10):
+            other = 2 if cfg.solver.jacobian_every == 1 else 1
+            payload["solver_variant"] = _solver_variant(ref, quick, first, conv[0], cost[0], other)
+            _common.write_json(out, "lifting", payload)
         # One-iteration posture solver: XLA counts a loop body once, so with one multiplier update of
         # one quasi-Newton step its cost analysis is exact, and its time is measured on the same batch.
         if clock.fits(2.0 * payload["compile_s"] + payload["build_s"] + 10):
@@ -317,6 +325,44 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
             payload["one_iteration"] = {"not_measured": "time budget"}
     _common.write_json(out, "lifting", payload)
     return payload
+
+
+def _solver_variant(ref, quick: bool, first, conv0, cost0, jacobian_every: int) -> dict:
+    """The first chunk ``first`` solved with another ``jacobian_every``: its rate (the second
+    call) and, beside the configured solver's ``conv0`` / ``cost0`` on the same candidates,
+    the converged fraction and the cost percentiles of both."""
+    import jax
+    import numpy as np
+
+    from ..sweep.evaluators import make_evaluator
+
+    cfg1, _ = lifting_config(ref, quick, jacobian_every=jacobian_every)
+    fn = jax.jit(make_evaluator(cfg1).fn)
+    t0 = time.perf_counter()
+    compiled = fn.lower(first).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(first))
+    t0 = time.perf_counter()
+    res = jax.device_get(compiled(first))
+    run_s = time.perf_counter() - t0
+
+    def summary(conv, cost) -> dict:
+        c = np.asarray(cost)[np.isfinite(cost)]
+        pct = {f"p{q}": float(np.percentile(c, q)) for q in (10, 50, 90)} if c.size else None
+        return {"problems_converged_fraction": float(np.mean(conv)), "cost_percentiles": pct}
+
+    m = len(cost0)
+    return {
+        "solver": {
+            **{k: getattr(cfg1.solver, k) for k in ("outer_iterations", "inner_iterations", "broyden")},
+            "jacobian_every": jacobian_every,
+        },  # fmt: skip
+        "candidates": m,
+        "compile_s": compile_s,
+        "candidates_per_s": len(first) / run_s,
+        "variant": summary(np.asarray(res["converged"])[:m], np.asarray(res["cost"])[:m]),
+        "configured": summary(conv0, cost0),
+    }
 
 
 # ---- genetic search --------------------------------------------------------------------

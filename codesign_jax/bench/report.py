@@ -221,6 +221,14 @@ def lifting_section(folder: Path) -> list[str]:
             )
         else:
             L.append("| not measured (the run stopped before a chunk finished) | | | | | | |")
+        var = pl.get("solver_variant")
+        if var and s:
+            v, c = var["variant"], var["configured"]
+            vp, cp_ = v.get("cost_percentiles") or {}, c.get("cost_percentiles") or {}
+            L += ["", f"The same first {var['candidates']} candidates with jacobian_every = {var['solver']['jacobian_every']} "
+                  f"(the configured solver: {pl['solver'].get('jacobian_every', 1)}): {_fmt(var['candidates_per_s'])} vs {_fmt(s['candidates_per_s'])} candidates/s; "
+                  f"problems converged {_pct(v['problems_converged_fraction'])} vs {_pct(c['problems_converged_fraction'])}; candidate cost p10 / p50 / p90 "
+                  f"{_fmt(vp.get('p10'))} / {_fmt(vp.get('p50'))} / {_fmt(vp.get('p90'))} vs {_fmt(cp_.get('p10'))} / {_fmt(cp_.get('p50'))} / {_fmt(cp_.get('p90'))}."]  # fmt: skip
         if "evals_per_s" in one:
             L += ["", f"One posture-solver iteration (1 multiplier update x 1 step, batch {one['batch']}): {_fmt(one['evals_per_s'])} candidates/s, "
                   f"{_fmt(one['flops_per_eval'])} FLOPs and {_fmt(one['bytes_per_eval'])} bytes per candidate, {_pct(one['fraction_of_bound'])} of the roofline bound ({one['bound_by']})."]  # fmt: skip

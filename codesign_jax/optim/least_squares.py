@@ -56,6 +56,9 @@ class SolverSettings:
             CPU, all at once elsewhere (the GPU wants the whole batch). Chunked or not, a
             solve with static iteration counts is reverse-differentiable, with the same
             gradient (tests/test_optim.py).
+        jacobian_every: with ``broyden``, the exact Jacobian is evaluated at every
+            ``jacobian_every``-th multiplier update only; the updates between carry the
+            secant-corrected Jacobian on. 1: at every update.
     """
 
     outer_iterations: int = 12
@@ -67,6 +70,7 @@ class SolverSettings:
     tol: float = 1e-5
     broyden: bool = False
     jacobian_chunk: int | None = None
+    jacobian_every: int = 1
 
     @classmethod
     def from_config(cls, solver) -> SolverSettings:
@@ -76,6 +80,7 @@ class SolverSettings:
             inner_iterations=solver.inner_iterations,
             tol=solver.tol,
             broyden=solver.broyden,
+            jacobian_every=solver.jacobian_every,
         )
 
     def __post_init__(self) -> None:
@@ -87,6 +92,8 @@ class SolverSettings:
             raise CodesignError("solver penalty settings must satisfy rho0 > 0, rho_growth >= 1, rho_max >= rho0")
         if not self.tol > 0:
             raise CodesignError("solver tolerance must be positive")
+        if self.jacobian_every < 1:
+            raise CodesignError(f"jacobian_every must be >= 1, got {self.jacobian_every}")
         if self.jacobian_chunk is not None and self.jacobian_chunk < 0:
             raise CodesignError(f"jacobian_chunk must be >= 0 or None, got {self.jacobian_chunk}")
 
@@ -338,9 +345,9 @@ def solve(
             f=keep(f_new, st.f),
         )
 
-    def outer(carry):
+    def outer(carry, fresh: bool = True):
         st, lam, rho, viol_prev = carry
-        if settings.broyden:
+        if settings.broyden and fresh:
             # A fresh exact Jacobian at the current iterate (the first outer iteration
             # evaluates x0 here: its state holds zero placeholders).
             r0, c0, Jr0, Jc0 = evaluate(st.x)
@@ -388,7 +395,23 @@ def solve(
         f=tied((), jnp.inf),
     )
     init = (state0, tied(c_shape.shape), tied((), settings.rho0), tied((), jnp.inf))
-    st, lam, _rho, _v = _repeat(outer, init, settings.outer_iterations, n_outer)
+    k = settings.jacobian_every if settings.broyden else 1
+    if k > 1 and n_outer is not None:
+        from ..errors import CodesignError
+
+        raise CodesignError("jacobian_every > 1 needs the settings' static iteration counts, not traced ones")
+    if k == 1:
+        st, lam, _rho, _v = _repeat(outer, init, settings.outer_iterations, n_outer)
+    else:
+        # Groups of k multiplier updates: an exact Jacobian at the first, Broyden's secant
+        # Jacobian carried through the others (the last group may be shorter).
+        def group(carry, size):
+            carry = outer(carry)
+            return _repeat(lambda c: outer(c, fresh=False), carry, size - 1) if size > 1 else carry
+
+        full, rest = divmod(settings.outer_iterations, k)
+        carry = _repeat(lambda c: group(c, k), init, full)
+        st, lam, _rho, _v = group(carry, rest) if rest else carry
     x, r, c = st.x, st.r, st.c
     cost = _sq(r)
     viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
