@@ -54,3 +54,17 @@ def test_a_quick_run_without_out_writes_to_the_scratch_folder(tmp_path, monkeypa
     assert main(["bench", "report", "--quick"]) == 0
     assert (tmp_path / "tmp" / "codesign_bench_scratch" / "README.md").is_file()
     assert not (tmp_path / "results").exists()
+
+
+def test_a_rate_above_the_bytes_bound_is_judged_against_the_flop_bound():
+    """XLA's bytes include cached traffic: a rate above their bound leaves the FLOP bound."""
+    from codesign_jax.bench._roofline import judge
+
+    rates = {"flops_per_s": 1e12, "bytes_per_s": 1e10}
+    # 1e6 FLOPs (bound 1e6 evals/s) and 1e5 bytes (bound 1e5 evals/s) per evaluation
+    below = judge(1e6, 1e5, 5e4, rates)
+    assert below["bound_by"] == "bytes" and below["fraction_of_bound"] == pytest.approx(0.5)
+    above = judge(1e6, 1e5, 4e5, rates)
+    assert above["bound_by"] == "flops (bytes cached)"
+    assert above["fraction_of_bound"] == pytest.approx(0.4) == above["fraction_of_flops_bound"]
+    assert judge(1e6, 1e5, 4e5, None)["fraction_of_bound"] is None

@@ -9,7 +9,7 @@ over that bound is the "fraction of bound" printed beside evaluations per second
 Caveats, stated with the figures: XLA counts a loop's body once, whatever its trip
 count (a program with one-iteration loops is counted exactly); its bytes are those of
 every HLO operation before caching, so a kernel that keeps data in cache can run above
-a bandwidth-bound figure (the fraction then exceeds 1 for bytes, never for FLOPs).
+a bandwidth-bound figure: the FLOP bound is then the one left (:func:`judge`).
 
 Peak rates: accelerators from the vendor's datasheet (fp32 without tensor cores, HBM
 bandwidth), the CPU measured here (a float32 matrix product for FLOP/s, an array
@@ -98,19 +98,38 @@ def bound(flops: float | None, nbytes: float | None, rates: dict | None) -> dict
     return {"bound_evals_per_s": min(by_flops, by_bytes), "bound_by": "flops" if by_flops < by_bytes else "bytes"}
 
 
+def judge(flops: float | None, nbytes: float | None, rate: float | None, rates: dict | None) -> dict:
+    """The bound and the fractions of it of a measured ``rate`` (evaluations/s).
+
+    XLA's bytes count every operation's operands, cached or not. Where the measured rate is
+    above the bytes bound, the program's traffic demonstrably stayed in caches, so that
+    count is no bound: the FLOP bound is the one left (``bound_by`` says "flops (bytes
+    cached)"). A fraction above 1 thus never appears.
+    """
+    b = bound(flops, nbytes, rates)
+    fl = rates["flops_per_s"] / flops if rates and flops else None
+    if b["bound_by"] == "bytes" and rate and fl and rate > b["bound_evals_per_s"]:
+        b = {"bound_evals_per_s": fl, "bound_by": "flops (bytes cached)"}
+    frac = rate / b["bound_evals_per_s"] if rate and b["bound_evals_per_s"] else None
+    return {**b, "fraction_of_bound": frac, "fraction_of_flops_bound": rate / fl if rate and fl else None}
+
+
 def annotate(row: dict, compiled, batch: int, rates: dict | None) -> dict:
-    """Add per-evaluation FLOPs/bytes, the bound and the fraction of it to a timing ``row`` (with evals_per_s)."""
+    """Add per-evaluation FLOPs/bytes, the bound and the fractions of it (:func:`judge`) to a
+    timing ``row`` (with evals_per_s)."""
     c = cost(compiled)
     per = {k: (v / batch if v is not None else None) for k, v in c.items()}
-    b = bound(per["flops"], per["bytes"], rates)
-    row.update(flops_per_eval=per["flops"], bytes_per_eval=per["bytes"], **b)
-    rate = row.get("evals_per_s")
-    row["fraction_of_bound"] = rate / b["bound_evals_per_s"] if rate and b["bound_evals_per_s"] else None
-    # The FLOP side alone: XLA's bytes count every operation's operands, cached or not, so the
-    # bytes bound can sit below a measured rate; the FLOP fraction never passes 1.
-    fl = rates["flops_per_s"] / per["flops"] if rates and per["flops"] else None
-    row["fraction_of_flops_bound"] = rate / fl if rate and fl else None
+    row.update(flops_per_eval=per["flops"], bytes_per_eval=per["bytes"])
+    row.update(judge(per["flops"], per["bytes"], row.get("evals_per_s"), rates))
     return row
+
+
+def judged(row: dict, rates: dict | None) -> dict:
+    """:func:`judge` of a recorded row (its flops_per_eval, bytes_per_eval, evals_per_s) under the
+    run's recorded ``rates``: how reports render rows written before the rule on cached bytes."""
+    if rates is None or row.get("flops_per_eval") is None:
+        return {k: row.get(k) for k in ("bound_by", "fraction_of_bound", "fraction_of_flops_bound")}
+    return judge(row.get("flops_per_eval"), row.get("bytes_per_eval"), row.get("evals_per_s"), rates)
 
 
 def op_summary(compiled, top: int = 25) -> str:

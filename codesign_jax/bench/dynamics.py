@@ -309,9 +309,12 @@ def _rate(x: float | None) -> str:
     return f"{x / 1e6:.2f} M" if x >= 1e6 else f"{x / 1e3:.1f} k"
 
 
-def _fraction(rec: dict) -> str:
-    f = rec.get("fraction_of_bound")
-    return "-" if f is None else f"{100 * f:.3g} % ({rec.get('bound_by')})"
+def _fraction(rec: dict, rates: dict | None) -> str:
+    from ._roofline import judged
+
+    j = judged(rec, rates)
+    f = j.get("fraction_of_bound")
+    return "-" if f is None else f"{100 * f:.3g} % ({j.get('bound_by')})"
 
 
 def markdown(payloads: Sequence[dict]) -> str:
@@ -349,7 +352,7 @@ def markdown(payloads: Sequence[dict]) -> str:
             cells = [_rate(rows[b]["evals_per_s"]) if b in rows else "-" for b in batches]
             lines.append(
                 f"| {' | '.join(key)} | {' | '.join(cells)} | {top['ratio_to_pinocchio'] or float('nan'):.2f} "
-                f"| {_fraction(top)} | {last['compile_s']:.2f} |"
+                f"| {_fraction(top, pl.get('peak'))} | {last['compile_s']:.2f} |"
             )
         for name, ref in pl["pinocchio"].items():
             if "loop" not in ref:

@@ -257,10 +257,16 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
         conv, cost, feas, done, eval_s = [], [], [], 0, 0.0
         per_chunk = 0.0
         total = 2 * chunk if quick else sampler.n
+
         # The first chunk's call includes the first execution's one-off set-up (on an accelerator):
         # timed apart (first_call_s), its rows kept; the rate comes from the chunks after it, or
         # from the first alone when no other fits the budget (rate_includes_first_call).
-        while done < total and (done == 0 or clock.fits(1.2 * per_chunk + 5)):
+        # Time kept for the rows after the sweep (the other solver on the first chunk, the
+        # one-iteration cost analysis): each compiles once more and runs a few chunks.
+        def follow_ups() -> float:
+            return 4.5 * payload["compile_s"] + 3 * per_chunk + payload["build_s"] + 20
+
+        while done < total and (done == 0 or clock.fits(1.2 * per_chunk + 5 + follow_ups())):
             x = sampler.designs(np.arange(done, min(done + chunk, sampler.n)))
             pad = np.concatenate([x, np.repeat(x[-1:], chunk - len(x), axis=0)]).astype(dtype)
             t0 = time.perf_counter()

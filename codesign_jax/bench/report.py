@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from . import _targets
+from . import _roofline, _targets
 
 HEADER = """# Benchmarks
 
@@ -122,6 +122,7 @@ def statics_section(folder: Path) -> list[str]:
             "|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in sorted(pl.get("rows", []), key=lambda r: (r["method"], r["dtype"], r["batch"])):
+            r = {**r, **_roofline.judged(r, pl.get("peak"))}
             L.append(
                 f"| {r['method']} | {r['dtype']} | {r['batch']} | {_fmt(r['run_s'] / r['batch'] * 1e6)} | {_fmt(r['evals_per_s'])} "
                 f"| {_fmt(r.get('speedup_vs_pinocchio'))} | {_fmt(r.get('flops_per_eval'))} | {_fmt(r.get('bytes_per_eval'))} "
@@ -230,6 +231,7 @@ def lifting_section(folder: Path) -> list[str]:
                   f"problems converged {_pct(v['problems_converged_fraction'])} vs {_pct(c['problems_converged_fraction'])}; candidate cost p10 / p50 / p90 "
                   f"{_fmt(vp.get('p10'))} / {_fmt(vp.get('p50'))} / {_fmt(vp.get('p90'))} vs {_fmt(cp_.get('p10'))} / {_fmt(cp_.get('p50'))} / {_fmt(cp_.get('p90'))}."]  # fmt: skip
         if "evals_per_s" in one:
+            one = {**one, **_roofline.judged(one, pl.get("peak"))}
             L += ["", f"One posture-solver iteration (1 multiplier update x 1 step, batch {one['batch']}): {_fmt(one['evals_per_s'])} candidates/s, "
                   f"{_fmt(one['flops_per_eval'])} FLOPs and {_fmt(one['bytes_per_eval'])} bytes per candidate, {_pct(one['fraction_of_bound'])} of the roofline bound ({one['bound_by']})."]  # fmt: skip
         else:
