@@ -96,14 +96,21 @@ def record(problem, scores) -> dict[str, Any]:
     }
 
 
+#: Slack (N m) of "|L5-S1| within its bound": the requirement is a penalty, whose solutions sit
+#: above the bound by a residue (up to 2e-4 N m in results/hardware, the green problem), far
+#: below the restart noise of |L5-S1| (results/hardware/efforts.md). A slack of 1e-6 N m made
+#: every design fail its bound by that residue alone.
+BOUND_SLACK = 1e-3
+
+
 def constraint_satisfaction(row: dict, heights, limits) -> dict[str, bool]:
     """Per height, whether a design's solved posture meets its constraints: converged and,
-    where ``limits`` bound it, |L5-S1| <= the bound (1e-6 N m slack for the penalty's residue)."""
+    where ``limits`` bound it, |L5-S1| <= the bound + :data:`BOUND_SLACK`."""
     out = {}
     for i, h in enumerate(heights):
         ok = bool(row["converged"][i])
         if ok and limits is not None and limits[i] is not None:
-            ok = abs(row["l5s1"][i]) <= limits[i] + 1e-6
+            ok = abs(row["l5s1"][i]) <= limits[i] + BOUND_SLACK
         out[f"{h:g}"] = ok
     return out
 

@@ -92,6 +92,9 @@ def test_requirement_is_constraint_satisfaction_not_a_finding():
     rows["optimized"] = _row(2.1e12, (0.2, 0.02, -0.14, 0.3))
     a = acceptance(rows, HEIGHTS, limits)
     assert not a["pass"] and a["reasons"] == ["1 m: |L5-S1| 0.02 N m above the bound 0.018 N m"]
+    # the penalty's residue (here 2e-4 N m above the bound) is within the slack; 2e-3 N m (above) is not
+    rows["optimized"] = _row(2.1e12, (0.2, 0.0182, -0.14, 0.3))
+    assert acceptance(rows, HEIGHTS, limits)["pass"]
 
 
 def test_bad_margin_is_refused():
