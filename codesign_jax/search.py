@@ -30,19 +30,25 @@ from .problem import Problem, Scores, aggregate, score_designs, warm_starts
 METHODS = ("gradient", "genetic", "hybrid")
 
 
+def fitness_program(problem: Problem) -> Callable:
+    """Jitted ``Scores -> fitness (B,)`` of :func:`~codesign_jax.problem.aggregate` under the
+    problem's aggregation (cached on the problem)."""
+    import jax
+
+    if "fitness_of" not in problem._programs:
+        problem._programs["fitness_of"] = jax.jit(lambda s: aggregate(s, problem.aggregation)["fitness"])
+    return problem._programs["fitness_of"]
+
+
 def fitness_function(problem: Problem, starts) -> Callable:
     """``fitness(designs (P, n)) -> (P,)`` from warm starts (H, N, L, n_z), the designs' own
     restarts: the compiled program of :func:`~codesign_jax.problem.score` (so a search compiles
     the posture solve once for the population and the designs it scores), then
     :func:`~codesign_jax.problem.aggregate`'s fitness."""
-    import jax
+    from .problem.core import scoring_program
 
-    from .problem.core import _program
-
-    run = _program(problem, problem.restarts, True)
-    if "fitness_of" not in problem._programs:
-        problem._programs["fitness_of"] = jax.jit(lambda s: aggregate(s, problem.aggregation)["fitness"])
-    fitness_of = problem._programs["fitness_of"]
+    run = scoring_program(problem, problem.restarts, True)
+    fitness_of = fitness_program(problem)
     st = jnp.asarray(starts, problem.dtype)
 
     def fitness(designs):
@@ -184,4 +190,4 @@ def design_c(problem: Problem, reference_dir) -> np.ndarray:
     return problem.space.validate(pi, check_bounds=False)
 
 
-__all__ = ["METHODS", "design_c", "fitness_function", "optimize_design"]
+__all__ = ["METHODS", "design_c", "fitness_function", "fitness_program", "optimize_design"]

@@ -224,9 +224,9 @@ def test_genetic_fitness_compiles_once(problem):
     with lowerings() as events:
         second = np.asarray(fitness_function(problem, warm)(pop * 1.01))
     assert events == []
-    from codesign_jax.problem.core import _program
+    from codesign_jax.problem.core import scoring_program
 
-    program = _program(problem, problem.restarts, True)
+    program = scoring_program(problem, problem.restarts, True)
     size = program._cache_size()
     scored = score(problem, pop, warm)  # the same compiled program (only its eager input conversions differ)
     assert program._cache_size() == size

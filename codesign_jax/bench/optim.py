@@ -210,9 +210,10 @@ def bench_genetic(
     from ..model import index_model
     from ..optim.genetic import GeneticSettings, genetic_search
     from ..optim.least_squares import SolverSettings
-    from ..problem import aggregate, make_problem, nominal_postures
-    from ..problem.core import _program
+    from ..problem import make_problem, nominal_postures
+    from ..problem.core import scoring_program
     from ..robots import stickbot, stickbot_design_space
+    from ..search import fitness_program
 
     space = stickbot_design_space(stickbot(dtype=np.float64))
     n_h = humans.batch_shape[0]
@@ -234,8 +235,8 @@ def bench_genetic(
         dtype=np.float64,
     )
     size = min(chunk, population)
-    run = _program(problem, 1, True)
-    fitness_of = jax.jit(lambda sc: aggregate(sc, problem.aggregation)["fitness"])
+    run = scoring_program(problem, 1, True)
+    fitness_of = fitness_program(problem)
     lo, hi = np.full(space.size, 0.6), np.full(space.size, 1.8)
     starts = jnp.asarray(nominal_postures(problem, space.default))  # (H, N, L, n_z)
     salts = jnp.zeros(size, jnp.int32)

@@ -333,8 +333,10 @@ def score_traced(
     )
 
 
-def _program(problem: Problem, restarts: int, with_starts: bool):
-    """The compiled scoring program of ``problem`` (one per restarts / starts-or-not, cached on it)."""
+def scoring_program(problem: Problem, restarts: int, with_starts: bool):
+    """The jitted scoring program of ``problem``: ``(designs (B, n), salts (B,), starts) -> Scores``
+    of :func:`score_traced` (one per restarts / starts-or-not, cached on the problem; the
+    program :func:`score` runs, for callers that keep the arrays on the device)."""
     key = (restarts, with_starts)
     if key not in problem._programs:
 
@@ -390,7 +392,7 @@ def score(problem: Problem, designs, starts=None, salts=None, *, restarts=None, 
             raise ConfigError(f"starts: expected shape ({k}, {H}, {N}, {L}, n_z), got {starts.shape}")
     salts = np.zeros(k, np.int32) if salts is None else np.asarray(salts, np.int32)
     restarts = problem.restarts if restarts is None else max(int(restarts), 1)
-    fn = _program(problem, restarts, starts is not None)
+    fn = scoring_program(problem, restarts, starts is not None)
     size = k if batch is None else int(batch)
     out = []
     for lo in range(0, k, size):
@@ -466,4 +468,5 @@ __all__ = [
     "posture_task",
     "score",
     "score_traced",
+    "scoring_program",
 ]
