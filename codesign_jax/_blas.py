@@ -41,7 +41,7 @@ def set_openblas_threads(n: int = 1, lapack_only: bool = True) -> list[str]:
         return []
     done = []
     for path in paths:
-        if lapack_only and "scipy.libs" not in Path(path).parts and "scipy" not in Path(path).parent.name:
+        if lapack_only and "scipy" not in Path(path).parent.name:  # scipy.libs/ (wheels) or a scipy folder
             continue
         try:
             lib = ctypes.CDLL(path)

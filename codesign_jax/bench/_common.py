@@ -57,14 +57,6 @@ def precision(dtype: str):
         jax.config.update("jax_enable_x64", old)
 
 
-def limit_blas_threads(n: int = 1) -> list[str]:
-    """Every OpenBLAS loaded in this process (numpy's too) to ``n`` threads
-    (:func:`codesign_jax._blas.set_openblas_threads`: why one thread per LAPACK call)."""
-    from .._blas import set_openblas_threads
-
-    return set_openblas_threads(n, lapack_only=False)
-
-
 def device_name() -> str:
     """Human-readable name of the default JAX device (e.g. 'NVIDIA H100 80GB HBM3' or 'cpu (2 cores)')."""
     d = jax.devices()[0]

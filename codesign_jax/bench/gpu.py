@@ -459,8 +459,8 @@ def main(args) -> dict:
     t_start = time.perf_counter()
     # the parts import this package as the parent does, installed or not
     root = str(Path(__file__).resolve().parents[2])
-    # one OpenBLAS thread per LAPACK call inside XLA's threads (see _common.limit_blas_threads)
-    env = dict(os.environ, PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"))
+    # (each part's `import codesign_jax` puts XLA's LAPACK on one OpenBLAS thread: codesign_jax._blas)
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
     env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     for name in PARTS:
         if name not in only:

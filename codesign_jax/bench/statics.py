@@ -124,10 +124,12 @@ def reference_timing(count: int, seed: int = 0) -> dict | None:
 
 
 def main(args) -> dict:
+    from .._blas import set_openblas_threads
     from . import _roofline
 
     load_before = _common.load_average()
-    blas = _common.limit_blas_threads(1)  # one OpenBLAS thread per LAPACK call (see its docstring)
+    # every OpenBLAS of this process (numpy's too) on one thread, whatever the environment (codesign_jax._blas)
+    blas = set_openblas_threads(1, lapack_only=False)
     rates = _roofline.peak()  # the CPU's measured, an accelerator's datasheet figures
     quick = bool(getattr(args, "quick", False))
     batches = QUICK_BATCHES if quick else BATCHES
