@@ -258,15 +258,18 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
         per_chunk = 0.0
         total = 2 * chunk if quick else sampler.n
 
+        # Time the rows after the sweep need, kept free by the sweep (each compiles once more):
+        # the other solver on the first chunk, and the one-iteration cost analysis.
+        def variant_s() -> float:
+            return 2.5 * payload["compile_s"] + 3 * per_chunk + 10
+
+        def one_iteration_s() -> float:
+            return 2.0 * payload["compile_s"] + payload["build_s"] + 10
+
         # The first chunk's call includes the first execution's one-off set-up (on an accelerator):
         # timed apart (first_call_s), its rows kept; the rate comes from the chunks after it, or
         # from the first alone when no other fits the budget (rate_includes_first_call).
-        # Time kept for the rows after the sweep (the other solver on the first chunk, the
-        # one-iteration cost analysis): each compiles once more and runs a few chunks.
-        def follow_ups() -> float:
-            return 4.5 * payload["compile_s"] + 3 * per_chunk + payload["build_s"] + 20
-
-        while done < total and (done == 0 or clock.fits(1.2 * per_chunk + 5 + follow_ups())):
+        while done < total and (done == 0 or clock.fits(1.2 * per_chunk + 5 + variant_s() + one_iteration_s())):
             x = sampler.designs(np.arange(done, min(done + chunk, sampler.n)))
             pad = np.concatenate([x, np.repeat(x[-1:], chunk - len(x), axis=0)]).astype(dtype)
             t0 = time.perf_counter()
@@ -309,13 +312,13 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
         # The same first chunk with the exact Jacobian at every multiplier update or at every
         # second one (whichever the configuration does not use): speed, convergence and costs
         # of both solvers on the same candidates.
-        if s and clock.fits(2.5 * payload["compile_s"] + 3 * per_chunk + 10):
+        if s and clock.fits(variant_s()):
             other = 2 if cfg.solver.jacobian_every == 1 else 1
             payload["solver_variant"] = _solver_variant(ref, quick, first, conv[0], cost[0], other)
             _common.write_json(out, "lifting", payload)
         # One-iteration posture solver: XLA counts a loop body once, so with one multiplier update of
         # one quasi-Newton step its cost analysis is exact, and its time is measured on the same batch.
-        if clock.fits(2.0 * payload["compile_s"] + payload["build_s"] + 10):
+        if clock.fits(one_iteration_s()):
             cfg1, _ = lifting_config(ref, quick, outer_iterations=1, inner_iterations=1)
             ev1 = make_evaluator(cfg1)
             f1 = jax.jit(ev1.fn)

@@ -254,10 +254,14 @@ def genetic_section(folder: Path) -> list[str]:
             f"Command: {_cmd(pl, 'codesign bench gpu (part genetic; CODESIGN_BENCH_GA_POPULATION sets P)')}; {pl.get('humans_source')}.",
             "",
         ]
+        # one fitness evaluation of the population: a measured generation, else the warm-start pass
+        per_gen = g.get("per_generation_s") or (
+            g["warm_start_s"] / g["warm_start_passes"] if "warm_start_s" in g else None
+        )
         if "per_generation_s" not in g and "warm_start_s" in g:
             L.append(
                 f"P={g['population']}: compile {_fmt(g['compile_s'])} s; one fitness evaluation of the population "
-                f"(the warm-start pass) {_fmt(g['warm_start_s'] / g['warm_start_passes'])} s; no generation finished "
+                f"(the warm-start pass) {_fmt(per_gen)} s; no generation finished "
                 "within the budget: per-generation time not measured."
             )
         elif "per_generation_s" not in g:
@@ -269,9 +273,6 @@ def genetic_section(folder: Path) -> list[str]:
                 f"warm-start pass {_fmt(g['warm_start_s'])} s."
                 + ("" if g.get("target_run") else " The 100-generation figure: not measured (not run in full).")
             )
-        per_gen = g.get("per_generation_s") or (
-            g["warm_start_s"] / g["warm_start_passes"] if "warm_start_s" in g else None
-        )
         if per_gen and pl.get("platform") == "cpu":  # the CPU's figure is extrapolated (labelled); a GPU's never
             proj = per_gen * (1024 / g["population"]) * 101
             L.append(
