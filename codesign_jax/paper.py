@@ -369,8 +369,13 @@ def command_of(result: dict[str, Any]) -> str:
     return cmd + (f" --noise-seeds {b['noise_seeds']}" if b.get("noise_seeds") else "")
 
 
-def markdown(result: dict[str, Any]) -> str:
-    """The README of a ``codesign hardware`` folder, rendered from its ``paper_problem.json`` alone."""
+def markdown(result: dict[str, Any], folder: str | None = None) -> str:
+    """The README of a ``codesign hardware`` folder, rendered from its ``paper_problem.json`` alone.
+
+    ``folder`` (the folder's path as a command would name it) goes into the commands it quotes as
+    ``--out folder``: without it they would write to ``runs/hardware``, not here.
+    """
+    out = f" --out {folder}" if folder else ""
     hs = result["heights"]
     problem, paper = result.get("problem", "green"), result.get("paper_design", "C")
     effort = result.get("effort", "torque")
@@ -378,8 +383,8 @@ def markdown(result: dict[str, Any]) -> str:
     lines = [
         f"# The paper's {problem} hardware problem (subject {result['subject']:02d}, 5 kg box, effort {effort})",
         "",
-        f"Reproduce: `{command_of(result)}` (`codesign_jax.paper`); re-rendered from `paper_problem.json` by "
-        f"`{RENDER_COMMAND}` or `python -m codesign_jax.reports`. Cost `W1 ||tau_R||^2 + W2 ||tau_H||^2 + W3 (1/z_CoM0)^2` summed over the load "
+        f"Reproduce: `{command_of(result)}{out}` (`codesign_jax.paper`); re-rendered from `paper_problem.json` by "
+        f"`{RENDER_COMMAND}{out}` or `python -m codesign_jax.reports`. Cost `W1 ||tau_R||^2 + W2 ||tau_H||^2 + W3 (1/z_CoM0)^2` summed over the load "
         "heights, W1 = 1e5, W2 = 1e10, W3 = 1. Every design is scored by `codesign_jax.problem.score` (the "
         "path sweeps and `codesign optimize` use); the file's design by `codesign_jax.problem.score_model`. "
         "`paper cost` leaves the requirement's penalty out, so the two formulations compare directly.",
@@ -470,8 +475,16 @@ def markdown(result: dict[str, Any]) -> str:
 def markdown_file(path) -> str:
     """:func:`markdown` of a ``paper_problem.json`` file (the reports registry's renderer)."""
     import json
+    import os
 
-    return markdown(json.loads(Path(path).read_text()))
+    from .reference import repository_root
+
+    path = Path(path).resolve()
+    try:
+        folder = path.parent.relative_to(repository_root()).as_posix()
+    except ValueError:  # outside the repository: the path as given
+        folder = os.path.relpath(path.parent)
+    return markdown(json.loads(path.read_text()), folder=folder)
 
 
 def screen_lines(result: dict[str, Any]) -> list[str]:

@@ -104,7 +104,7 @@ def test_bad_margin_is_refused():
 
 def test_committed_readme_is_rendered_from_its_json():
     result = json.loads((RESULTS / "paper_problem.json").read_text())
-    assert (RESULTS / "README.md").read_text() == markdown(result)
+    assert (RESULTS / "README.md").read_text() == markdown(result, folder="results/hardware")
 
 
 def test_bad_problem_and_formulations_are_refused():

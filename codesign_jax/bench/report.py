@@ -16,8 +16,9 @@ from . import _roofline, _targets
 
 HEADER = """# Benchmarks
 
-Rendered by `codesign bench report` from the JSON files in this folder; do not edit by hand
-(each benchmark writes its JSON, then `codesign bench report` rewrites this file). Each table names
+Rendered by `codesign bench report --update-results` from the JSON files in this folder; do not edit
+by hand (each benchmark run with `--update-results` writes its JSON here, then `codesign bench report
+--update-results` rewrites this file). Each table names
 the command that measured it, the device and the UTC time. Throughput rows carry the fraction of
 the roofline bound where the run recorded XLA's cost analysis (docs/bench_gpu.md says how it is
 derived); "-" where the run predates it. A row that was not run reads "not measured": figures are

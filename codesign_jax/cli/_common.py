@@ -30,6 +30,47 @@ def add_reference_dir(p: argparse.ArgumentParser, what: str) -> None:
     )
 
 
+#: Where commands write when neither --out nor --update-results is given: a folder git ignores.
+SCRATCH_ROOT = "runs"
+
+
+def add_output(p: argparse.ArgumentParser, command: str, committed: str | None, what: str) -> None:
+    """``--out DIR`` (and ``--update-results`` where the command has committed results) of a command.
+
+    Without either flag the command writes to ``runs/<command>/`` (git-ignored), so that trying a
+    command never replaces a committed result; ``--update-results`` writes into ``committed``
+    (to regenerate it), ``--out`` anywhere. :func:`output_dir` resolves the choice.
+    """
+    scratch = f"{SCRATCH_ROOT}/{command}"
+    where = f"; --update-results writes {committed} instead" if committed else ""
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help=f"output folder of the {what} (default: {scratch}, which git ignores{where})",
+    )
+    if committed:
+        p.add_argument(
+            "--update-results",
+            action="store_true",
+            help=f"write into the committed {committed} (regenerates the repository's results; same as --out {committed})",
+        )
+    p.set_defaults(scratch_out=scratch, committed_out=committed)
+
+
+def output_dir(args: argparse.Namespace):
+    """The output folder chosen by :func:`add_output`'s flags: --out, else --update-results, else runs/<command>."""
+    from pathlib import Path
+
+    from ..errors import ConfigError
+
+    if getattr(args, "update_results", False):
+        if args.out is not None and Path(args.out) != Path(args.committed_out):
+            raise ConfigError(f"give --out {args.out} or --update-results ({args.committed_out}), not both")
+        return Path(args.committed_out)
+    return Path(args.out) if args.out is not None else Path(args.scratch_out)
+
+
 def parse_design(text: str, space, allow_c: bool = False, reference_dir=None, check_bounds: bool = True):
     """One design vector from a ``--design`` value, checked before any compilation.
 

@@ -16,9 +16,10 @@ def _targets() -> list[str]:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "bench",
-        help="run a benchmark and write its JSON under results/bench/",
+        help="run a benchmark and write its JSON (runs/bench/, or results/bench/ with --update-results)",
         description="Run a benchmark. Each target times compile and run separately (medians after warm-up), "
-        "measures the reference implementation in the same run, and writes results/bench/<target>_<device>.json.",
+        "measures the reference implementation in the same run, and writes <target>_<device>.json to runs/bench/ "
+        "(git-ignored), to the committed results/bench/ with --update-results, or to --out.",
         epilog="Shorter runs on a time limit, through the environment: "
         "CODESIGN_BENCH_SIZES=1,4096,65536 (batch sizes), CODESIGN_BENCH_DTYPES=float32 (statics); "
         "CODESIGN_BENCH_GA_BUDGET_S=60 (genetic search seconds before extrapolating), "
@@ -30,12 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="small batches only (a smoke run; written to a scratch folder unless --out)",
     )
-    p.add_argument(
-        "--out",
-        default=None,
-        help="output folder (default: results/bench; with --quick a scratch folder, so that a smoke run never "
-        "overwrites the committed results)",
-    )
+    from ._common import add_output
+
+    add_output(p, "bench", "results/bench", "benchmark JSON (with --quick: a folder under the temporary directory)")
     p.add_argument(
         "--budget-s",
         type=float,
@@ -63,10 +61,14 @@ def scratch_dir() -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.out is None:
-        args.out = scratch_dir() if args.quick else "results/bench"
-        if args.quick:
-            print(f"--quick without --out: writing to {args.out}")
+    from ._common import output_dir
+
+    if args.quick and args.out is None and not args.update_results:
+        args.out = scratch_dir()
+        print(f"--quick without --out: writing to {args.out}")
+    args.out = str(output_dir(args))
+    if args.out == "runs/bench":
+        print("writing to runs/bench (git-ignored); --update-results writes the committed results/bench")
     module = importlib.import_module(f"codesign_jax.bench.{args.target}")
     module.main(args)
     return 0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_reference_dir, positive_int
+from ._common import add_output, add_reference_dir, positive_int
 
 PAPER = {
     "tracking_mean": 0.0084,
@@ -53,14 +53,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--population", type=positive_int, default=8, help="gain search: gain vectors per generation (default 8)"
     )
     p.add_argument("--generations", type=positive_int, default=4, help="gain search: generations (default 4)")
-    p.add_argument("--out", default="results/collab", help="output folder (JSON)")
+    add_output(p, "collab", "results/collab", "JSON and Markdown report")
     p.set_defaults(func=run, force_x64=True)  # the posture solver and the statics run in float64
 
 
 def run(args: argparse.Namespace) -> int:
     import json
     import time
-    from pathlib import Path
 
     import numpy as np
     from rich.table import Table
@@ -72,10 +71,11 @@ def run(args: argparse.Namespace) -> int:
     from ..collab.sim import motion_duration
     from ..errors import ConfigError
     from ..robots import box_load, generate_human, reference_human, stickbot, stickbot_design_space
-    from ._common import check_number, console, parse_design, parse_numbers, stage_logger
+    from ._common import check_number, console, output_dir, parse_design, parse_numbers, stage_logger
 
     out_console = console()
     log = stage_logger("collab")
+    dest = output_dir(args)  # checked before the work: a run without --out never replaces committed results
     # Every input is checked before the planner compiles (minutes): same messages as the other commands.
     ds = stickbot_design_space()
     design = parse_design(args.design, ds, check_bounds=False)
@@ -143,25 +143,23 @@ def run(args: argparse.Namespace) -> int:
         f"mean tracking error {np.mean(m['tracking_mean']):.4f} m (paper 0.0084), mean max "
         f"{np.mean(m['tracking_max']):.4f} m (paper 0.0339); plan {plan_s:.1f} s, simulation {sim_s:.1f} s"
     )
-    if args.out:
-        outdir = Path(args.out)
-        outdir.mkdir(parents=True, exist_ok=True)
-        plan = prep.plans[0]
-        payload = {
-            "design": args.design, "multipliers": np.asarray(design).tolist(), "human": hlabel,
-            "range": [args.low, args.high], "planned_hand_heights": np.asarray(plan.hand_heights).tolist(),
-            "top": args.top, "box_mass": args.box_mass, "cycles": args.cycles, "duration_s": duration,
-            "gains": dict(zip(("k_psi", "kp_scale", "kd_scale", "k_i", "psi_lo", "psi_hi"),
-                              (float(np.asarray(g)) for g in gains))),
-            "sim": {k: getattr(prep.cfg, k) for k in prep.cfg.__dataclass_fields__},
-            "threshold": args.threshold, "rollouts": rows, "summary": summary({k: v for k, v in m.items()}),
-            "search": search, "paper": PAPER, "plan_s": plan_s, "simulate_s": sim_s, "device": device_name(),
-            "command": " ".join(["codesign collab", *_argv()]),
-        }  # fmt: skip
-        name = "collab_gain_search" if args.optimize_gains else "collab"
-        (outdir / f"{name}.json").write_text(json.dumps(payload, indent=1))
-        (outdir / f"{name}.md").write_text(render_report(payload))
-        out_console.print(f"wrote {outdir / name}.json and .md")
+    dest.mkdir(parents=True, exist_ok=True)
+    plan = prep.plans[0]
+    payload = {
+        "design": args.design, "multipliers": np.asarray(design).tolist(), "human": hlabel,
+        "range": [args.low, args.high], "planned_hand_heights": np.asarray(plan.hand_heights).tolist(),
+        "top": args.top, "box_mass": args.box_mass, "cycles": args.cycles, "duration_s": duration,
+        "gains": dict(zip(("k_psi", "kp_scale", "kd_scale", "k_i", "psi_lo", "psi_hi"),
+                          (float(np.asarray(g)) for g in gains))),
+        "sim": {k: getattr(prep.cfg, k) for k in prep.cfg.__dataclass_fields__},
+        "threshold": args.threshold, "rollouts": rows, "summary": summary({k: v for k, v in m.items()}),
+        "search": search, "paper": PAPER, "plan_s": plan_s, "simulate_s": sim_s, "device": device_name(),
+        "command": " ".join(["codesign collab", *_argv()]),
+    }  # fmt: skip
+    name = "collab_gain_search" if args.optimize_gains else "collab"
+    (dest / f"{name}.json").write_text(json.dumps(payload, indent=1))
+    (dest / f"{name}.md").write_text(render_report(payload))
+    out_console.print(f"wrote {dest / name}.json and .md")
     return 0
 
 

@@ -21,7 +21,7 @@ Humans: the configuration's reference subjects when their files are found
 (--reference-dir or $CODESIGN_REFERENCE_DIR); otherwise generated humans of the
 same subjects' height and mass, and the output says so. Writes profile.png,
 profile.csv (one row per human x height: L5-S1 torque, normalized profile,
-mean and std across humans) and profile.json to <run.output>/ergonomics/ (or --out).
+mean and std across humans) and profile.json to runs/ergonomics/ (git-ignored) or --out.
 """
 
 DEFAULT_CONFIG = "sweeps/ergonomics_profile.toml"
@@ -141,7 +141,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="solve nothing: render DIR/comparison.md from DIR/<preset>/<effort>/profile.json",
     )
-    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/ergonomics)")
+    from ._common import add_output
+
+    add_output(p, "ergonomics", None, "profile (PNG, CSV, JSON)")
     p.set_defaults(func=run)
 
 
@@ -190,6 +192,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..config import ERGONOMICS_CHOICES, load_config
     from ..errors import ConfigError
+    from ._common import output_dir
 
     if args.render_table:
         from ..tasks.ergonomics_report import write_comparison
@@ -278,7 +281,7 @@ def run(args: argparse.Namespace) -> int:
     )
     n_ok = int(prof.converged.sum())
     log(f"solved in {prof.seconds:.1f} s: {n_ok} of {prof.converged.size} postures converged")
-    dest = Path(args.out) if args.out else Path(config.run.output) / "ergonomics"
+    dest = output_dir(args)
     table = prof.table()
     summ = prof.summary()
     by_h = dict(zip(np.round(prof.heights, 10), zip(summ["mean"], summ["std"])))

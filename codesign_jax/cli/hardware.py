@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_reference_dir, positive_int
+from ._common import add_output, add_reference_dir, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -56,14 +56,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=0,
         help="re-score the designs with this many restart seeds and report the |L5-S1| spread (default 0: none)",
     )
-    p.add_argument("--out", default="results/hardware", help="output folder (default: results/hardware)")
-    p.add_argument("--render", action="store_true", help="no solve: re-render README.md from <out>/paper_problem.json")
+    add_output(p, "hardware", "results/hardware", "paper_problem.json and README.md")
+    p.add_argument(
+        "--render",
+        action="store_true",
+        help="no solve: re-render README.md from the output folder's paper_problem.json",
+    )
     p.set_defaults(func=run, force_x64=True)
 
 
 def run(args: argparse.Namespace) -> int:
     import json
-    from pathlib import Path
 
     from rich.console import Console
 
@@ -77,11 +80,15 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(
             f"--margin must be in [0, 1) (the bound is (1 - margin) x the original's |L5-S1|), got {args.margin}"
         )
-    out = Path(args.out)
+    from ._common import output_dir
+
+    out = output_dir(args)
     if args.render:
         path = out / "paper_problem.json"
         if not path.is_file():
-            raise ConfigError(f"--render: no {path} to render (run `codesign hardware --out {out}` first)")
+            raise ConfigError(
+                f"--render: no {path} to render (run `codesign hardware --out {out}` first, or give --out DIR)"
+            )
         result = json.loads(path.read_text())
     else:
         from ..bench._common import device_name
@@ -111,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
         result["device"] = device_name()
         out.mkdir(parents=True, exist_ok=True)
         (out / "paper_problem.json").write_text(json.dumps(result, indent=1) + "\n")
-    text = markdown(result)
+    text = markdown(result, folder=out.as_posix())
     (out / "README.md").write_text(text)
     print(text)
     for line in screen_lines(result):
