@@ -20,7 +20,14 @@ from codesign_jax.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The arguments a command needs besides its defaults.
-REQUIRED = {"bench": ["statics"], "export": ["results/screen_small", "--candidate", "1"], "view": ["results/x"]}
+REQUIRED = {
+    "bench": ["statics"],
+    "export": ["results/screen_small", "--candidate", "1"],
+    "view": ["results/x"],
+    "optimize": ["sweeps/quickstart.toml"],
+    "sweep": ["sweeps/quickstart.toml"],
+    "pareto": ["results/x"],
+}
 
 
 def _commands() -> dict:
