@@ -26,6 +26,8 @@ from ._config_reader import _REQUIRED, _Context, _Reader
 from .errors import ConfigError
 
 SAMPLERS = ("grid", "uniform", "sobol", "latin")
+#: Samplers whose first rows do not depend on sampler.n (a larger n extends a sweep; grid and latin redraw).
+PREFIX_SAMPLERS = ("uniform", "sobol")
 TASKS = ("screen", "lifting", "ergonomics")
 AGGREGATIONS = ("mean", "worst")
 PRECISIONS = ("float32", "float64")
@@ -203,6 +205,9 @@ class SweepConfig:
         ``run.name``, ``run.output`` and ``run.chunk_size`` are left out: they
         say where and in which pieces rows are computed, not what they contain.
         """
+        return hashlib.sha256(self._hashed_json().encode()).hexdigest()[:16]
+
+    def _hashed_json(self) -> str:
         d = self.to_dict()
         d["run"] = {k: v for k, v in d["run"].items() if k not in ("name", "output", "chunk_size")}
         # Keys added to the format later count only when set away from their default, so that
@@ -210,8 +215,20 @@ class SweepConfig:
         for table, key, default in _LATER_KEYS:
             if d[table].get(key) == default:
                 del d[table][key]
+        return json.dumps(d, sort_keys=True, separators=(",", ":"))
+
+    def rows_hash(self) -> str:
+        """Hash of what the row of a given candidate id depends on: :meth:`hash` without ``sampler.n``
+        where the sampler's first rows do not depend on n (``PREFIX_SAMPLERS``).
+
+        Two configurations with the same rows hash give identical rows for the ids both hold, so a
+        folder of one is extended (not replaced) by the other.
+        """
+        d = json.loads(self._hashed_json())
+        if self.sampler.kind in PREFIX_SAMPLERS:
+            d["sampler"].pop("n", None)
         text = json.dumps(d, sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        return hashlib.sha256(b"rows:" + text.encode()).hexdigest()[:16]
 
     def replace_run(self, **changes) -> SweepConfig:
         return dataclasses.replace(self, run=dataclasses.replace(self.run, **changes))

@@ -253,19 +253,19 @@ def test_ergonomics_says_when_it_generates_humans(tmp_path, monkeypatch):
 
 
 def test_sweep_accepts_a_folder_holding_only_an_optimize_report(tmp_path):
-    from codesign_jax.sweep.engine import _prepare_folder
     from codesign_jax.sweep.results import ResultsError
+    from codesign_jax.sweep.store import prepare_folder
 
     cfg = load_config(_write(tmp_path, TINY))
     out = cfg.output_dir
     out.mkdir(parents=True)
     (out / "optimize.json").write_text("{}")
     (out / "optimize.csv").write_text("")
-    _prepare_folder(out, cfg, overwrite=False)  # `codesign optimize` first, `codesign sweep` next
+    prepare_folder(out, cfg, overwrite=False)  # `codesign optimize` first, `codesign sweep` next
     (out / "notes.txt").write_text("x")
     (out / "chunks").rmdir()
     with pytest.raises(ResultsError, match="not a results folder"):
-        _prepare_folder(out, cfg, overwrite=False)
+        prepare_folder(out, cfg, overwrite=False)
 
 
 def test_compile_cache_choice(monkeypatch, tmp_path):

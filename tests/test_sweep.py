@@ -14,8 +14,9 @@ import pytest
 from codesign_jax.config import load_config, loads_config
 from codesign_jax.errors import ConfigError
 from codesign_jax.sweep import Evaluator, Sampler, load_results, make_evaluator, registered_kinds, run_sweep
-from codesign_jax.sweep.engine import chunk_is_valid, process_chunk_range
+from codesign_jax.sweep.engine import process_chunk_range
 from codesign_jax.sweep.results import ResultsError, validate_results
+from codesign_jax.sweep.store import Chunk, chunk_is_valid
 
 SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
 CHUNK = 16  # every screen run in this file uses one batch size, so each device set compiles once
@@ -232,11 +233,11 @@ def test_corrupt_chunk_is_recomputed(tmp_path):
     ev = _toy_evaluator(cfg.design.names)
     first = run_sweep(cfg, evaluator=ev, chunk_size=8, max_candidates=40, progress=False)
     ref = load_results(first.path)
-    chunk = first.path / "chunks" / "chunk_000002.parquet"
+    chunk = first.path / "chunks" / "chunk_000000016.parquet"
     chunk.write_bytes(chunk.read_bytes()[:100])  # truncated
-    (first.path / "chunks" / "chunk_000003.json").unlink()  # killed between data and sidecar
+    (first.path / "chunks" / "chunk_000000024.json").unlink()  # killed between data and sidecar
     (first.path / "candidates.parquet").unlink()  # ... before the merge (else its rows would be reused)
-    assert not chunk_is_valid(first.path, 2, 16, 8, cfg.hash())
+    assert not chunk_is_valid(first.path, Chunk(16, 8, "chunk_000000016"), frozenset({cfg.hash()}), cfg.rows_hash())
     again = run_sweep(cfg, evaluator=ev, chunk_size=8, max_candidates=40, progress=False)
     assert (again.computed_chunks, again.reused_chunks) == (2, 3)
     pd.testing.assert_frame_equal(load_results(again.path), ref, check_exact=True)

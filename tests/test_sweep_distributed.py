@@ -93,7 +93,7 @@ def test_a_process_killed_midway_is_resumed_alone(tmp_path, single):
     # process 1 (chunks 3-5) writes slowly and is killed after its first chunk
     slow = _sweep(config, "--process-index", "1", "--process-count", "2", CODESIGN_SWEEP_THROTTLE_S="30")
     deadline = time.time() + 180
-    while not any(chunks.glob("chunk_000003.json")) if chunks.is_dir() else True:
+    while not any(chunks.glob("chunk_000000048.json")) if chunks.is_dir() else True:
         assert time.time() < deadline and slow.poll() is None, "process 1 wrote no chunk"
         time.sleep(0.2)
     slow.kill()

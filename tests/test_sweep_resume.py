@@ -50,7 +50,7 @@ def test_kill_and_resume_gives_the_uninterrupted_table(tmp_path):
     done = sorted(chunks.glob("chunk_*.json"))
     assert 3 <= len(done) < 8, "the kill should land before the last of the 8 chunks"
     assert not (tmp_path / "results" / "screen_small" / "candidates.parquet").exists()
-    victim = chunks / "chunk_000001.parquet"
+    victim = chunks / "chunk_000000016.parquet"
     victim.write_bytes(victim.read_bytes()[: victim.stat().st_size // 2])  # truncate one finished chunk
 
     proc = _sweep(tmp_path, _env(tmp_path))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -80,18 +81,119 @@ def test_other_chunk_size_after_a_finished_run_keeps_every_row(tmp_path, toy):
     pd.testing.assert_frame_equal(table, full, check_exact=True)
 
 
-def test_other_chunk_size_of_an_unfinished_run_refuses_and_keeps_files(tmp_path, toy):
+def test_other_chunk_size_of_an_unfinished_run_keeps_every_chunk(tmp_path, toy):
     cfg = _config(tmp_path)
-    _run(cfg, toy, max_candidates=40, chunk_size=8)
-    (cfg.output_dir / "candidates.parquet").unlink()  # as if stopped before the merge
-    before = {p.name: p.read_bytes() for p in (cfg.output_dir / "chunks").iterdir()}
-    with pytest.raises(ResultsError, match=r"--chunk-size 8.*--overwrite"):
-        _run(cfg, toy, max_candidates=40, chunk_size=16)
-    assert {p.name: p.read_bytes() for p in (cfg.output_dir / "chunks").iterdir()} == before
-    resumed = _run(cfg, toy, max_candidates=40, chunk_size=8)
-    assert resumed.computed_chunks == 0 and resumed.merged
+    ref = load_results(_run(cfg, toy, max_candidates=40, chunk_size=8).path)
+    chunks = cfg.output_dir / "chunks"
+    (cfg.output_dir / "candidates.parquet").unlink()  # as if stopped before the merge ...
+    for stem in ("chunk_000000024", "chunk_000000032"):  # ... with chunks 3 and 4 not written
+        for suffix in (".parquet", ".json"):
+            (chunks / f"{stem}{suffix}").unlink()
+    before = {p.name: p.read_bytes() for p in chunks.iterdir()}
+    again = _run(cfg, toy, max_candidates=40, chunk_size=16)
+    # The three finished chunks of 8 are kept byte for byte; rows 24..39 are one new chunk of 16.
+    assert (again.computed_chunks, again.reused_chunks) == (1, 3)
+    assert {p.name: p.read_bytes() for p in chunks.iterdir() if p.name in before} == before
+    assert any("remaining rows are cut into chunks of 16" in note for note in again.notes)
+    pd.testing.assert_frame_equal(load_results(again.path), ref, check_exact=True)
     replaced = _run(cfg, toy, max_candidates=40, chunk_size=16, overwrite=True)
     assert replaced.computed_chunks == 3
+
+
+def _cli_sweep(config: Path, *flags: str) -> None:
+    assert main(["sweep", str(config), "--no-progress", *flags]) == 0
+
+
+@pytest.fixture
+def screen_reference(tmp_path_factory):
+    """The uninterrupted CLI run of screen_small's first 64 candidates (the table to match)."""
+    folder = tmp_path_factory.mktemp("reference")
+    cfg = load_config(SWEEPS / "screen_small.toml").replace_run(output=str(folder))
+    return load_results(run_sweep(cfg, max_candidates=64, chunk_size=16, progress=False).path)
+
+
+def test_cli_resume_with_a_larger_chunk_size_keeps_the_finished_chunk(tmp_path, monkeypatch, capsys, screen_reference):
+    """The issue's case: chunk 0 finished, killed, resumed with a larger --chunk-size: chunk 0 is not rewritten."""
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "results" / "screen_small"
+    _cli_sweep(SWEEPS / "screen_small.toml", "--chunk-size", "16", "--max-candidates", "64")
+    (out / "candidates.parquet").unlink()  # killed after chunk 0: only it is on disk
+    for p in (out / "chunks").iterdir():
+        if not p.name.startswith("chunk_000000000."):
+            p.unlink()
+    first = {p.name: p.read_bytes() for p in (out / "chunks").iterdir()}
+    capsys.readouterr()
+    _cli_sweep(SWEEPS / "screen_small.toml", "--chunk-size", "32", "--max-candidates", "64")
+    printed = capsys.readouterr()
+    assert "2 computed now, 1 kept from before" in printed.out  # rows 16..47 and 48..63
+    assert {p.name: p.read_bytes() for p in (out / "chunks").iterdir() if p.name in first} == first
+    pd.testing.assert_frame_equal(load_results(out), screen_reference, check_exact=True)
+
+
+def _with_n(tmp_path: Path, kind: str, n: int) -> Path:
+    text = (SWEEPS / "screen_small.toml").read_text().replace('kind = "sobol"', f'kind = "{kind}"')
+    path = tmp_path / f"{kind}_{n}.toml"
+    path.write_text(text.replace("n = 512", f"n = {n}"))
+    return path
+
+
+def test_cli_larger_sampler_n_extends_the_folder(tmp_path, monkeypatch, capsys, screen_reference):
+    """sampler.n 32 -> 64 with the same Sobol' seed: the first 32 rows are kept, 32 are computed."""
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "results" / "screen_small"
+    _cli_sweep(_with_n(tmp_path, "sobol", 32), "--chunk-size", "16")
+    chunk0 = (out / "chunks" / "chunk_000000000.parquet").read_bytes()
+    capsys.readouterr()
+    _cli_sweep(_with_n(tmp_path, "sobol", 64), "--chunk-size", "16")
+    printed = capsys.readouterr()
+    assert "the folder is extended to sampler.n = 64" in printed.err
+    assert "2 computed now" in printed.out
+    assert (out / "chunks" / "chunk_000000000.parquet").read_bytes() == chunk0
+    pd.testing.assert_frame_equal(load_results(out), screen_reference, check_exact=True)
+
+
+def test_cli_larger_n_of_a_latin_hypercube_is_another_configuration(tmp_path, monkeypatch, capsys):
+    """A Latin hypercube of 64 points is not 32 points plus 32: refused, naming the key that differs."""
+    monkeypatch.chdir(tmp_path)
+    _cli_sweep(_with_n(tmp_path, "latin", 32), "--chunk-size", "16")
+    capsys.readouterr()
+    assert main(["sweep", str(_with_n(tmp_path, "latin", 64)), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "different configuration" in err and "sampler.n (32 -> 64)" in err and "change run.name" in err
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "missing"])
+def test_cli_damaged_metadata_is_repaired_keeping_valid_chunks(damage, tmp_path, monkeypatch, capsys, screen_reference):
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "results" / "screen_small"
+    _cli_sweep(SWEEPS / "screen_small.toml", "--chunk-size", "16", "--max-candidates", "64")
+    meta = out / "metadata.json"
+    if damage == "truncated":
+        meta.write_bytes(meta.read_bytes()[:200])
+    elif damage == "empty":
+        meta.write_text("{}")
+    else:
+        meta.unlink()
+    victim = out / "chunks" / "chunk_000000032.parquet"
+    victim.write_bytes(victim.read_bytes()[:50])  # one chunk damaged too
+    capsys.readouterr()
+    _cli_sweep(SWEEPS / "screen_small.toml", "--chunk-size", "16", "--max-candidates", "64")
+    printed = capsys.readouterr()
+    assert "rebuilt from" in printed.err and "kept 3 chunk(s) whose checksums hold (48 candidates)" in printed.err
+    assert "chunk_000000032: its checksum does not match" in printed.err
+    assert "moved to candidates.unverified.parquet" in printed.err  # set aside, not deleted
+    assert "1 computed now, 3 kept from before" in printed.out
+    pd.testing.assert_frame_equal(load_results(out), screen_reference, check_exact=True)
+
+
+def test_damaged_metadata_with_only_foreign_chunks_is_refused(tmp_path, toy):
+    cfg = _config(tmp_path)
+    _run(cfg, toy, max_candidates=16, chunk_size=8)
+    (cfg.output_dir / "metadata.json").write_text("{}")
+    (cfg.output_dir / "candidates.parquet").unlink()
+    other = dataclasses.replace(cfg, sampler=dataclasses.replace(cfg.sampler, seed=99))
+    with pytest.raises(ResultsError, match=r"2 chunk\(s\) are of another configuration.*--overwrite"):
+        _run(other, toy, max_candidates=16, chunk_size=8)
 
 
 def test_a_copied_results_folder_is_not_rewritten(tmp_path, toy):

@@ -15,8 +15,11 @@ examples:
 Stopping and resuming: every finished chunk is kept (results/<name>/chunks/).
 Run the same command again after a crash or Ctrl-C and it continues where it
 stopped; the final results/<name>/candidates.parquet is the same as that of an
-uninterrupted run. Finished rows are never dropped: a smaller --max-candidates
-keeps them, a finished table is reused, and only --overwrite replaces a folder. The configuration keys are documented in docs/sweeps.md.
+uninterrupted run. Finished rows are never dropped: any --chunk-size keeps the
+finished chunks, a smaller --max-candidates keeps them, a larger sampler.n of a
+sobol or uniform sampler extends the folder, a damaged metadata.json is rebuilt
+around the valid chunks, and only --overwrite deletes a folder. The configuration
+keys are documented in docs/sweeps.md.
 
 Several processes: give each '--process-index I --process-count P' (same
 shared results folder), or start them under jax.distributed with --distributed.
@@ -36,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--overwrite",
         action="store_true",
-        help="start afresh: clear the results folder first (needed when it holds another configuration's results)",
+        help="start afresh: delete the results folder's rows first (needed only when it holds another "
+        "configuration's results)",
     )
     p.add_argument(
         "--max-candidates",
@@ -50,7 +54,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=positive_int,
         default=None,
         metavar="N",
-        help="candidates per chunk, the unit of resuming (default: run.chunk_size); the compiled batch is halved automatically if it does not fit device memory",
+        help="candidates per new chunk, the unit of resuming (default: run.chunk_size; finished chunks of another "
+        "size are kept); the compiled batch is halved automatically if it does not fit device memory",
     )
     add_reference_dir(p, "reference subjects of humans.subjects")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or stage timings")
@@ -105,8 +110,9 @@ def run(args: argparse.Namespace) -> int:
         process_count=args.process_count,
         progress=not args.no_progress,
     )
-    for note in summary.notes:
-        print(f"codesign sweep: {note}", file=sys.stderr)
+    if args.no_progress:  # otherwise shown as they were found
+        for note in summary.notes:
+            print(f"codesign sweep: {note}", file=sys.stderr)
     _print_summary(summary)
     return 0
 

@@ -1,23 +1,19 @@
 """The sweep engine: chunked, sharded over local devices, resumable, written as Parquet.
 
-Candidates ``0 .. n-1`` are cut into chunks of ``chunk_size`` (chunk ``k`` holds
-candidates ``[k * chunk_size, (k + 1) * chunk_size)``). Each chunk's designs come
-from the sampler by index, are sharded along the candidate axis over the local
-devices (padded to the compiled batch, padding dropped), evaluated by one
-compiled function, and written atomically (temporary file, fsync, ``os.replace``)
-as ``chunks/chunk_000123.parquet`` plus a sidecar ``chunk_000123.json`` with its
-row range and SHA-256. A chunk counts as done only when the sidecar matches the
-file, so a chunk cut short by a kill, a full disk or a corruption is computed
-again, never read. At the end the chunks are merged into ``candidates.parquet``.
+Candidates ``0 .. n-1`` are cut into chunks of ``chunk_size`` rows. Each chunk's designs
+come from the sampler by index, are sharded along the candidate axis over the local
+devices (padded to the compiled batch, padding dropped), evaluated by one compiled
+function, and written atomically with a checksummed sidecar (:mod:`.store`). A chunk
+counts as done only when its sidecar matches the file, so a chunk cut short by a kill, a
+full disk or a corruption is computed again, never read; a resume keeps every valid chunk,
+whatever chunk size wrote it, and cuts only the missing rows into new chunks. At the end
+the chunks are merged into ``candidates.parquet``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -31,8 +27,19 @@ import numpy as np
 from ..batching import fixed_batches
 from ..config import SweepConfig
 from .evaluators import Evaluator, make_evaluator
-from .results import CANDIDATES, CHUNKS, FORMAT, METADATA, ResultsError, read_metadata
+from .results import CANDIDATES, FORMAT, METADATA, ResultsError, read_metadata
 from .samplers import Sampler
+from .store import (
+    Planned,
+    chunk_is_valid,
+    finished_table,
+    merge_chunks,
+    plan_chunks,
+    prepare_folder,
+    scan_chunks,
+    write_chunk,
+    write_metadata,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,110 +76,6 @@ def process_chunk_range(num_chunks: int, process_index: int, process_count: int)
     return range(num_chunks * process_index // process_count, num_chunks * (process_index + 1) // process_count)
 
 
-# ---- atomic files --------------------------------------------------------------------
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that a reader sees either the old file or the whole new one."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    _fsync_dir(path.parent)
-
-
-def _parquet_bytes(table) -> bytes:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, compression="zstd")
-    return sink.getvalue().to_pybytes()
-
-
-def _chunk_paths(out: Path, k: int) -> tuple[Path, Path]:
-    base = out / CHUNKS / f"chunk_{k:06d}"
-    return base.with_suffix(".parquet"), base.with_suffix(".json")
-
-
-def chunk_is_valid(out: Path, k: int, start: int, count: int, config_hash: str) -> bool:
-    """Whether chunk ``k`` exists, covers ``[start, start + count)`` of this config and matches its checksum."""
-    data_path, side_path = _chunk_paths(out, k)
-    try:
-        side = json.loads(side_path.read_text())
-        if (side.get("start"), side.get("count"), side.get("config_hash")) != (start, count, config_hash):
-            return False
-        return hashlib.sha256(data_path.read_bytes()).hexdigest() == side.get("sha256")
-    except (OSError, ValueError, AttributeError):
-        return False
-
-
-def _write_chunk(out: Path, k: int, start: int, table, config_hash: str) -> None:
-    data_path, side_path = _chunk_paths(out, k)
-    data = _parquet_bytes(table)
-    atomic_write_bytes(data_path, data)
-    side = {
-        "chunk": k,
-        "start": start,
-        "count": table.num_rows,
-        "sha256": hashlib.sha256(data).hexdigest(),
-        "config_hash": config_hash,
-    }
-    # The sidecar goes last: a kill between the two writes leaves a chunk without one, which is recomputed.
-    atomic_write_bytes(side_path, json.dumps(side).encode())
-
-
-def _chunk_sidecars(out: Path, config_hash: str) -> dict[int, tuple[int, int]]:
-    """{chunk index: (start, count)} of the checksum-valid chunks of this config, whatever their size."""
-    found = {}
-    for side_path in sorted((out / CHUNKS).glob("chunk_*.json")):
-        try:
-            side = json.loads(side_path.read_text())
-            k, start, count = int(side["chunk"]), int(side["start"]), int(side["count"])
-        except (OSError, ValueError, KeyError, TypeError):
-            continue
-        if side.get("config_hash") == config_hash and chunk_is_valid(out, k, start, count, config_hash):
-            found[k] = (start, count)
-    return found
-
-
-def _finished_table(out: Path, config_hash: str):
-    """The merged table of an earlier run of this config (rows 0..m-1), or None.
-
-    Read whatever ``status`` says: a run that extends it and is stopped leaves it in place.
-    """
-    import pyarrow.parquet as pq
-
-    try:
-        meta = read_metadata(out)
-        if meta.get("config_hash") != config_hash or not (out / CANDIDATES).exists():
-            return None
-        table = pq.read_table(out / CANDIDATES)
-    except (ResultsError, OSError, ValueError):
-        return None
-    ids = table.column("candidate").to_numpy() if "candidate" in table.column_names else None
-    if ids is None or not np.array_equal(ids, np.arange(len(ids))):
-        return None
-    return table
-
-
 # ---- metadata ------------------------------------------------------------------------
 def _versions() -> dict[str, str]:
     from importlib import metadata
@@ -193,40 +96,6 @@ def _git_commit() -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return res.stdout.strip() or None if res.returncode == 0 else None
-
-
-def _empty_dir(p: Path) -> bool:
-    return p.name == CHUNKS and p.is_dir() and not any(p.iterdir())
-
-
-def _prepare_folder(out: Path, config: SweepConfig, overwrite: bool) -> None:
-    """Create ``out`` or check that it holds this config's sweep; ``overwrite`` clears it first."""
-    if out.exists() and not out.is_dir():
-        raise ResultsError(f"{out} exists and is not a folder")
-    # Files other commands write beside a sweep's results (codesign optimize) do not make it foreign.
-    # An empty chunks/ folder is another process of the same start, before its metadata.
-    fresh = ("optimize.json", "optimize.csv")
-    if out.exists() and any(p.name not in fresh and not _empty_dir(p) for p in out.iterdir()):
-        try:
-            old = read_metadata(out)
-            same = old.get("config_hash") == config.hash()
-            why = f"it holds results of a different configuration (hash {old.get('config_hash')}, this one {config.hash()}, from {old.get('source')})"
-        except ResultsError as e:
-            same, why = False, f"it is not a results folder of a sweep ({e})"
-        if not same and not overwrite:
-            raise ResultsError(
-                f"refusing to write into {out}: {why}; pass --overwrite (overwrite=True) to replace it, or change run.name"
-            )
-        if overwrite:
-            for name in (CHUNKS, "pareto"):
-                shutil.rmtree(out / name, ignore_errors=True)
-            for name in (CANDIDATES, METADATA):
-                (out / name).unlink(missing_ok=True)
-    (out / CHUNKS).mkdir(parents=True, exist_ok=True)
-
-
-def _write_metadata(out: Path, payload: dict[str, Any]) -> None:
-    atomic_write_bytes(out / METADATA, (json.dumps(payload, indent=2, default=str) + "\n").encode())
 
 
 # ---- evaluation ----------------------------------------------------------------------
@@ -410,18 +279,6 @@ def _table(evaluator: Evaluator, ids: np.ndarray, designs: np.ndarray, metrics: 
     return pa.table(cols)
 
 
-def _merge(out: Path, num_chunks: int, chunk_size: int, n: int) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    tables = [pq.read_table(_chunk_paths(out, k)[0]) for k in range(num_chunks)]
-    table = pa.concat_tables(tables)
-    ids = table.column("candidate").to_numpy()
-    if not np.array_equal(ids, np.arange(n)):
-        raise ResultsError(f"{out}: merged chunks do not hold candidates 0..{n - 1} in order")
-    atomic_write_bytes(out / CANDIDATES, _parquet_bytes(table))
-
-
 def run_sweep(
     config: SweepConfig,
     *,
@@ -436,16 +293,22 @@ def run_sweep(
 ) -> SweepSummary:
     """Evaluate the configured candidates into ``<run.output>/<run.name>/``, resuming finished chunks.
 
+    Finished work is never discarded: every chunk whose checksum holds is kept, whatever
+    chunk size wrote it; rows of a finished ``candidates.parquet`` are copied, not computed;
+    a folder of the same configuration with a smaller ``sampler.n`` (a sampler whose first
+    rows do not depend on n) is extended; a folder whose metadata is damaged is rebuilt
+    around its valid chunks (:func:`~codesign_jax.sweep.store.prepare_folder`).
+
     Args:
         config: the sweep configuration.
         overwrite: start afresh: clear the results folder (even one of a different configuration).
         max_candidates: evaluate only candidates ``0 .. max_candidates - 1``.
-        chunk_size: candidates per chunk (default ``run.chunk_size``).
+        chunk_size: candidates per new chunk (default ``run.chunk_size``).
         devices: devices to shard over (default: ``jax.local_devices()``).
         evaluator: use this evaluator instead of the registered one of ``task.kind``.
         process_index, process_count: this process's share of the chunks
             (default: ``jax.process_index()`` / ``jax.process_count()``).
-        progress: show a progress bar (stderr) with rate and ETA.
+        progress: show stage lines, notes and a progress bar (stderr) with rate and ETA.
 
     Returns:
         A :class:`SweepSummary`; ``merged`` is True once ``candidates.parquet`` is written.
@@ -472,52 +335,62 @@ def run_sweep(
         if progress:
             print(f"sweep {config.run.name}: {msg}", file=sys.stderr, flush=True)
 
+    notes: list[str] = []
+
+    def note(msg: str) -> None:  # kept in the summary, and shown at once
+        notes.append(msg)
+        say(msg)
+
     # One distributed job: the others read the folder only once process 0 has prepared it.
     distributed, prepared = pc > 1 and process_count is None, f"codesign sweep {config.run.name} prepared"
     if distributed:
         from .distributed import barrier
     if distributed and pi != 0:
         barrier(prepared, timeout_s=3600.0)
-    _prepare_folder(out, config, overwrite)
-    notes: list[str] = []
-    # Finished work is kept: rows of an earlier merged table and of checksum-valid chunks.
-    prior = _finished_table(out, chash)
+    folder = prepare_folder(out, config, overwrite)
+    for msg in folder.notes:
+        note(msg)
+    # Finished work is kept: rows of an earlier merged table and every checksum-valid chunk.
+    found: list[str] = []
+    prior = finished_table(out, folder.table_hash, found)
     n_prior = 0 if prior is None else prior.num_rows
-    old_chunks = _chunk_sidecars(out, chash)
-    n_done = max([n_prior, *(a + c for a, c in old_chunks.values())])
+    kept, problems, _ = scan_chunks(out, folder.hashes, config.rows_hash())
+    for msg in found + [f"{p}: computed again" for p in problems]:
+        note(msg)
+    n_done = max([n_prior, *(c.stop for c in kept)])
     if n_done > n:
-        notes.append(
+        note(
             f"{out} already holds candidates 0..{n_done - 1}: kept ({n} asked for; a results folder is only "
             "extended, --overwrite replaces it)"
         )
         n = n_done
-    # Chunks of another chunk size cannot be reused under this one's names: their rows are kept only where
-    # the merged table holds them too; otherwise the run stops before touching anything.
-    foreign = {k: b for k, b in old_chunks.items() if b[0] != k * cs or b[1] > cs}
-    lost = {k: b for k, b in foreign.items() if b[0] + b[1] > n_prior}
-    if lost:
-        sizes = sorted({b[1] for b in lost.values()})
-        raise ResultsError(
-            f"{out} holds {len(lost)} finished chunk(s) of {'/'.join(map(str, sizes))} candidates from an "
-            f"unfinished run, not of --chunk-size {cs}: resume with --chunk-size {max(sizes)} (or leave it out "
-            "if that is run.chunk_size) to keep them, or pass --overwrite to discard them and start afresh"
+    plan = plan_chunks(kept, n, cs, n_prior)
+    stems = {p.stem for p in plan}
+    for p in problems:  # invalid files no chunk of the plan will replace
+        stem = p.split("/", 1)[1].split(":", 1)[0]
+        if stem not in stems:
+            for path in (out / "chunks" / f"{stem}.parquet", out / "chunks" / f"{stem}.json"):
+                path.unlink(missing_ok=True)
+    if kept and any(c.count != cs for c in kept):
+        sizes = sorted({c.count for c in kept})
+        note(
+            f"kept {len(kept)} finished chunk(s) of {'/'.join(map(str, sizes))} candidates; "
+            f"the remaining rows are cut into chunks of {cs}"
         )
-    for k in foreign:  # every row of these is in candidates.parquet
-        for path in _chunk_paths(out, k):
-            path.unlink(missing_ok=True)
-    num_chunks = -(-n // cs)
-    mine = process_chunk_range(num_chunks, pi, pc)
+    mine = [plan[k] for k in process_chunk_range(len(plan), pi, pc)]
     meta_now = read_metadata(out) if prior is not None else {}
     if prior is not None and n_prior == n and (meta_now.get("status"), meta_now.get("n_candidates")) == ("complete", n):
         # Everything asked for is in the merged table already: nothing to compute or rewrite.
-        notes.append(f"{out / CANDIDATES} is complete ({n} candidates): nothing to compute")
+        note(f"{out / CANDIDATES} is complete ({n} candidates): nothing to compute")
         return SweepSummary(
-            out, n, num_chunks, 0, len(mine), True, 0.0, 0.0, time.perf_counter() - t_start, 0.0,
+            out, n, len(plan), 0, len(mine), True, 0.0, 0.0, time.perf_counter() - t_start, 0.0,
             tuple(prior.column_names), tuple(notes),
         )  # fmt: skip
     # The evaluator is built only when there is work: building it may take a minute (posture problems).
     t0 = time.perf_counter()
-    evaluator = evaluator or _evaluator(config)
+    if evaluator is None:
+        say(f"building the {config.task.kind} evaluator")
+        evaluator = _evaluator(config)
     build_s = time.perf_counter() - t0
     if build_s > 0.5:
         say(f"built the {config.task.kind} evaluator in {build_s:.1f} s")
@@ -527,114 +400,52 @@ def run_sweep(
         "name": config.run.name,
         "source": config.source,
         "config_hash": chash,
+        "rows_hash": config.rows_hash(),
         "config": config.to_dict(),
         "design_names": list(evaluator.design_names),
         "metric_names": list(evaluator.metric_names),
         "evaluator": {"kind": config.task.kind, "description": evaluator.description},
         "n_candidates": n,
         "chunk_size": cs,
-        "num_chunks": num_chunks,
+        "num_chunks": len(plan),
     }
     batch_used = None
     if pi == 0 or not (out / METADATA).exists():
-        _write_metadata(out, {**base_meta, "status": "running"})
+        write_metadata(out, {**base_meta, "status": "running"})
     if distributed and pi == 0:
         barrier(prepared, timeout_s=3600.0)
 
-    def bounds(k: int) -> tuple[int, int]:
-        return k * cs, min(cs, n - k * cs)
-
-    todo = [k for k in mine if not chunk_is_valid(out, k, *bounds(k), chash)]
+    valid = lambda p: chunk_is_valid(out, p, folder.hashes, config.rows_hash())  # noqa: E731
+    todo = [p for p in mine if p.source != "kept" and not valid(p)]
     # Chunks that the merged table covers are written from it, not computed again.
-    seeded = [k for k in todo if sum(bounds(k)) <= n_prior]
-    for k in seeded:
-        start, count = bounds(k)
-        _write_chunk(out, k, start, prior.slice(start, count), chash)
-    todo = [k for k in todo if k not in seeded]
+    seeded = [p for p in todo if p.source == "table"]
+    for p in seeded:
+        write_chunk(out, p.start, prior.slice(p.start, p.count), config)
+    todo = [p for p in todo if p.source == "compute"]
     sampler = Sampler(config.design, config.sampler)
     compile_s = evaluate_s = 0.0
     columns: tuple[str, ...] = ()
     if seeded:
         say(f"{len(seeded)} chunk(s) written from the finished {CANDIDATES}, not computed again")
     if todo:
-        t0 = time.perf_counter()
-        say(f"compiling the evaluation of a batch of {min(cs, n)} on {len(devices)} {devices[0].platform} device(s)")
-        runner = _runner(evaluator, min(cs, n), devices)
-        compile_s = time.perf_counter() - t0
-        batch_used = runner.batch
-        say(
-            f"compiled in {compile_s:.1f} s; evaluating {sum(bounds(k)[1] for k in todo)} candidates in {len(todo)} chunk(s)"
+        compile_s, evaluate_s, columns, batch_used = _evaluate(
+            out, config, n, evaluator, devices, sampler, mine, todo, progress, say
         )
-        from tqdm.auto import tqdm
-
-        done = sum(bounds(k)[1] for k in mine) - sum(bounds(k)[1] for k in todo)
-        bar = tqdm(
-            total=sum(bounds(k)[1] for k in mine),
-            initial=done,
-            unit="cand",
-            unit_scale=True,
-            desc=f"sweep {config.run.name}",
-            disable=not progress,
-            smoothing=0.1,
-        )
-        throttle = float(os.environ.get("CODESIGN_SWEEP_THROTTLE_S", "0") or 0)
-        # Warm-up: first calls import scipy.stats and pyarrow.parquet; keep that out of the timing.
-        sampler.designs(np.arange(1))
-        import pyarrow.parquet  # noqa: F401
-
-        t_eval = time.perf_counter()
-        pending = None
-        finished = 0
-
-        def finish(item) -> None:
-            nonlocal columns, finished
-            k, ids, designs, handle = item
-            table = _table(evaluator, ids, designs, runner.fetch(handle))
-            columns = tuple(table.column_names)
-            _write_chunk(out, k, int(ids[0]), table, chash)
-            bar.update(len(ids))
-            finished += 1
-            if finished == 1 and len(todo) > 1 and progress:
-                first = time.perf_counter() - t_eval
-                bar.write(
-                    f"sweep {config.run.name}: first chunk ({len(ids)} candidates) in {first:.1f} s; "
-                    f"estimated total for the {len(todo)} chunks: {format_duration(first * len(todo))}",
-                    file=sys.stderr,
-                )
-            if throttle:
-                time.sleep(throttle)
-
-        try:
-            for k in todo:
-                start, count = bounds(k)
-                ids = np.arange(start, start + count)
-                designs = sampler.designs(ids)
-                # Dispatch chunk k before writing chunk k-1: host work overlaps device work.
-                item = (k, ids, designs, runner.submit(designs))
-                if pending is not None:
-                    finish(pending)
-                pending = item
-            if pending is not None:
-                finish(pending)
-        finally:
-            bar.close()
-        evaluate_s = time.perf_counter() - t_eval
-
     if distributed:  # wait for the others' chunks
         barrier(f"codesign sweep {config.run.name} done")
-    complete = all(chunk_is_valid(out, k, *bounds(k), chash) for k in range(num_chunks))
+    complete = all(valid(p) for p in plan)
     merged = False
     if complete and (pi == 0 or process_count is not None):
-        _merge(out, num_chunks, cs, n)
+        merge_chunks(out, plan, n)
         merged = True
-    computed = sum(bounds(k)[1] for k in todo)
+    computed = sum(p.count for p in todo)
     rate = computed / evaluate_s if evaluate_s > 0 else 0.0
     total_s = time.perf_counter() - t_start
     if merged:
         import pyarrow.parquet as pq
 
         columns = tuple(pq.read_schema(out / CANDIDATES).names)
-        _write_metadata(
+        write_metadata(
             out,
             {
                 **base_meta,
@@ -659,6 +470,73 @@ def run_sweep(
             },
         )
     return SweepSummary(
-        out, n, num_chunks, len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, total_s, rate, columns,
+        out, n, len(plan), len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, total_s, rate, columns,
         tuple(notes),
     )  # fmt: skip
+
+
+def _evaluate(out, config, n, evaluator, devices, sampler, mine: list[Planned], todo: list[Planned], progress, say):
+    """Compile once and compute the ``todo`` chunks, each written as soon as it is fetched.
+
+    Returns (compile s, evaluate s, columns, compiled batch).
+    """
+    t0 = time.perf_counter()
+    # The batch of the chunk size (not of this run's shortest chunk): the program of every run before.
+    batch = min(config.run.chunk_size, n)
+    say(f"compiling the evaluation of a batch of {batch} on {len(devices)} {devices[0].platform} device(s)")
+    runner = _runner(evaluator, batch, devices)
+    compile_s = time.perf_counter() - t0
+    say(f"compiled in {compile_s:.1f} s; evaluating {sum(p.count for p in todo)} candidates in {len(todo)} chunk(s)")
+    from tqdm.auto import tqdm
+
+    total = sum(p.count for p in mine)
+    bar = tqdm(
+        total=total,
+        initial=total - sum(p.count for p in todo),
+        unit="cand",
+        desc=f"sweep {config.run.name}",
+        disable=not progress,
+        smoothing=0.1,
+    )
+    throttle = float(os.environ.get("CODESIGN_SWEEP_THROTTLE_S", "0") or 0)
+    # Warm-up: first calls import scipy.stats and pyarrow.parquet; keep that out of the timing.
+    sampler.designs(np.arange(1))
+    import pyarrow.parquet  # noqa: F401
+
+    t_eval = time.perf_counter()
+    pending = None
+    finished = 0
+    columns: tuple[str, ...] = ()
+
+    def finish(item) -> None:
+        nonlocal columns, finished
+        p, ids, designs, handle = item
+        table = _table(evaluator, ids, designs, runner.fetch(handle))
+        columns = tuple(table.column_names)
+        write_chunk(out, p.start, table, config)
+        bar.update(len(ids))
+        finished += 1
+        if finished == 1 and len(todo) > 1 and progress:
+            first = time.perf_counter() - t_eval
+            bar.write(
+                f"sweep {config.run.name}: first chunk ({len(ids)} candidates) in {first:.1f} s; "
+                f"estimated total for the {len(todo)} chunks: {format_duration(first * len(todo))}",
+                file=sys.stderr,
+            )
+        if throttle:
+            time.sleep(throttle)
+
+    try:
+        for p in todo:
+            ids = np.arange(p.start, p.stop)
+            designs = sampler.designs(ids)
+            # Dispatch chunk k before writing chunk k-1: host work overlaps device work.
+            item = (p, ids, designs, runner.submit(designs))
+            if pending is not None:
+                finish(pending)
+            pending = item
+        if pending is not None:
+            finish(pending)
+    finally:
+        bar.close()
+    return compile_s, time.perf_counter() - t_eval, columns, runner.batch
