@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping
 from typing import Any
@@ -117,6 +118,13 @@ class _Context:
                 "pair": "a [low, high] pair of numbers",
             }.get(kind, f"a {kind}")
             self.fail(path, f"must be {expect}, got {value!r}")
+        # TOML reads nan and inf as floats; no key of a configuration means them.
+        if kind == "float" and not math.isfinite(value):
+            self.fail(path, f"must be a finite number, got {value!r}")
+        if kind in ("floats", "pair"):
+            for i, v in enumerate(value):
+                if not math.isfinite(v):
+                    self.fail(f"{path}[{i}]", f"must be a finite number, got {v!r} (in {value!r})")
         if kind == "float":
             return float(value)
         if kind in ("floats", "pair"):

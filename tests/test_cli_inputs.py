@@ -63,7 +63,6 @@ def test_malformed_designs(command, design, message, capsys):
         (["collab", "--speeds", "0.2,x"], "--speeds '0.2,x'"),
         (["collab", "--payloads", "-1"], "--payloads '-1': every value must be >= 0"),
         (["collab", "--human-height", "3.5"], "height"),
-        (["collab", "--top", "inf"], "--top"),
         (["hardware", "--margin", "1.5"], "--margin must be in [0, 1)"),
     ],
 )

@@ -126,3 +126,60 @@ def test_committed_results_keep_their_config_hash():
     for name in ("screen_small", "quickstart"):
         meta = json.loads((root / "results" / name / "metadata.json").read_text())
         assert load_config(root / "sweeps" / f"{name}.toml").hash() == meta["config_hash"], name
+
+
+QUICK = (SWEEPS / "quickstart.toml").read_text()
+ALL_EIGHT = 'parameters = ["upper_arm", "forearm", "thigh", "shin", "root_link", "torso_1", "torso_2", "chest"]'
+
+
+@pytest.mark.parametrize(
+    "old, new, path",
+    [
+        (ALL_EIGHT, 'parameters = ["upper_arm"]\nfixed = { chest = nan }', "design.fixed.chest"),
+        ("default_bounds = [0.6, 1.8]", "default_bounds = [0.6, inf]", "design.default_bounds[1]"),
+        ("heights = [0.8, 1.0, 1.2]", "heights = [0.8, nan]", "task.heights[1]"),
+        ("heights = [0.8, 1.0, 1.2]", "heights = { start = 0.8, stop = inf, step = 0.1 }", "task.heights.stop"),
+        ("load_masses = [5.0]", "load_masses = [nan]", "task.load_masses[0]"),
+        ("W2 = 1e10", "W2 = nan", "task.weights.W2"),
+        ("tol = 1e-4", "tol = nan", "solver.tol"),
+        ("tol = 1e-4", "tol = -inf", "solver.tol"),
+    ],
+)
+def test_cli_refuses_non_finite_numbers_with_key_and_line(old, new, path, tmp_path, monkeypatch, capsys):
+    """nan and inf (valid TOML floats) are refused before anything is built, naming the key and its line."""
+    from codesign_jax.cli import main
+
+    assert old in QUICK
+    text = QUICK.replace(old, new)
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)
+    line = next(i + 1 for i, row in enumerate(text.splitlines()) if new.split("\n")[-1] in row)
+    monkeypatch.chdir(tmp_path)
+    for command in ("sweep", "optimize"):
+        assert main([command, str(cfg)]) == 2
+        err = capsys.readouterr().err
+        assert f"{path}: must be a finite number" in err and f"(line {line})" in err, err
+    assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["collab", "--human-mass", "nan"],
+        ["collab", "--k-i", "inf"],
+        ["walk", "--step-length", "inf"],
+        ["ergonomics", "--gravity", "nan"],
+        ["ergonomics", "--load-mass", "inf"],
+        ["demo", "--height", "nan"],
+        ["hardware", "--margin", "nan"],
+        ["pareto", "results/screen_small", "--ref", "1,nan"],
+        ["bench", "gpu", "--budget-s", "inf"],
+    ],
+)
+def test_cli_refuses_non_finite_flags(argv, capsys):
+    from codesign_jax.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "expected a finite number" in err and argv[-2] in err

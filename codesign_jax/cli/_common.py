@@ -19,6 +19,19 @@ def positive_int(text: str) -> int:
     return value
 
 
+def finite_float(text: str) -> float:
+    """argparse type: a finite number (nan and inf are refused before any work, like every bad value)."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got '{text}'")
+    return value
+
+
 def add_reference_dir(p: argparse.ArgumentParser, what: str) -> None:
     """The one ``--reference-dir`` flag: its help says what the command uses the files for and the search order."""
     p.add_argument(

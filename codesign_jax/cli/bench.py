@@ -6,6 +6,8 @@ import argparse
 import importlib
 import pkgutil
 
+from ._common import finite_float
+
 
 def _targets() -> list[str]:
     from .. import bench
@@ -36,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_output(p, "bench", "results/bench", "benchmark JSON (with --quick: a folder under the temporary directory)")
     p.add_argument(
         "--budget-s",
-        type=float,
+        type=finite_float,
         default=None,
         help="gpu: total seconds of all parts (default 480; each part's budget scales with it)",
     )

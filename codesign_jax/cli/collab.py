@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_output, add_reference_dir, positive_int
+from ._common import add_output, add_reference_dir, finite_float, positive_int
 
 PAPER = {
     "tracking_mean": 0.0084,
@@ -22,8 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "without the robot for each payload. With --optimize-gains, search the controller gains (genetic search).",
     )
     p.add_argument("--design", default="original", help="'original' or 8 comma-separated length multipliers")
-    p.add_argument("--human-height", type=float, default=1.82, help="m (generated human)")
-    p.add_argument("--human-mass", type=float, default=72.7, help="kg (generated human)")
+    p.add_argument("--human-height", type=finite_float, default=1.82, help="m (generated human)")
+    p.add_argument("--human-mass", type=finite_float, default=72.7, help="kg (generated human)")
     add_reference_dir(p, "human/ for --subject")
     p.add_argument(
         "--subject",
@@ -31,22 +31,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="use reference subject N (1-8) instead of the generated human (default with --reference-dir: 4)",
     )
-    p.add_argument("--low", type=float, default=0.8, help="low end of the collaboration range (load height, m)")
-    p.add_argument("--high", type=float, default=1.2, help="high end of the collaboration range (m)")
-    p.add_argument("--top", type=float, default=1.15, help="load height at the top of the human's motion (m)")
+    p.add_argument("--low", type=finite_float, default=0.8, help="low end of the collaboration range (load height, m)")
+    p.add_argument("--high", type=finite_float, default=1.2, help="high end of the collaboration range (m)")
+    p.add_argument("--top", type=finite_float, default=1.15, help="load height at the top of the human's motion (m)")
     p.add_argument("--speeds", default="0.1,0.2", help="peak hand speeds of the motions (m/s)")
     p.add_argument("--payloads", default="0,1,2", help="payloads added to the box (kg)")
-    p.add_argument("--box-mass", type=float, default=5.0, help="empty box mass (kg)")
-    p.add_argument("--cycles", type=float, default=1.0, help="up/down cycles per motion")
-    p.add_argument("--threshold", type=float, default=30.0, help="L5-S1 high-stress threshold (N m)")
-    p.add_argument("--k-psi", type=float, default=10.0, help="hand-height following gain (1/s)")
+    p.add_argument("--box-mass", type=finite_float, default=5.0, help="empty box mass (kg)")
+    p.add_argument("--cycles", type=finite_float, default=1.0, help="up/down cycles per motion")
+    p.add_argument("--threshold", type=finite_float, default=30.0, help="L5-S1 high-stress threshold (N m)")
+    p.add_argument("--k-psi", type=finite_float, default=10.0, help="hand-height following gain (1/s)")
     p.add_argument(
-        "--kp-scale", type=float, default=1.0, help="scale of the robot's joint stiffness gains (1 = the defaults)"
+        "--kp-scale",
+        type=finite_float,
+        default=1.0,
+        help="scale of the robot's joint stiffness gains (1 = the defaults)",
     )
     p.add_argument(
-        "--kd-scale", type=float, default=1.0, help="scale of the robot's joint damping gains (1 = the defaults)"
+        "--kd-scale", type=finite_float, default=1.0, help="scale of the robot's joint damping gains (1 = the defaults)"
     )
-    p.add_argument("--k-i", type=float, default=0.5, help="integral gain relative to the stiffness (1/s)")
+    p.add_argument("--k-i", type=finite_float, default=0.5, help="integral gain relative to the stiffness (1/s)")
     p.add_argument("--plan-robot-only", action="store_true", help="plan the range ends without the human's cost")
     p.add_argument("--optimize-gains", action="store_true", help="genetic search of the gains")
     p.add_argument(

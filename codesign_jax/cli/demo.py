@@ -6,6 +6,8 @@ import argparse
 
 import numpy as np
 
+from ._common import finite_float
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -15,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "height and mass) holding the 5 kg box at --height, then print both agents' static joint torques (N m) "
         "from the coupled statics. About two minutes on a 2-core CPU, most of it compilation; writes no files.",
     )
-    p.add_argument("--height", type=float, default=1.0, help="box height in m (default 1.0)")
+    p.add_argument("--height", type=finite_float, default=1.0, help="box height in m (default 1.0)")
     p.set_defaults(func=run)
 
 

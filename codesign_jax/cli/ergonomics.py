@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
+from ._common import finite_float
+
 EPILOG = """\
 examples:
   codesign ergonomics                                          # sweeps/ergonomics_profile.toml
@@ -83,7 +85,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--load-mass",
-        type=float,
+        type=finite_float,
         default=None,
         metavar="KG",
         help="mass held in the hands (default: task.load_masses[0])",
@@ -133,7 +135,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     for key, choices in ERGONOMICS_CHOICES.items():
         p.add_argument(f"--{key.replace('_', '-')}", choices=choices, default=None, help=helps[key])
     p.add_argument(
-        "--gravity", type=float, default=None, metavar="M/S2", help="gravity (default 9.81; 9.80665 standard)"
+        "--gravity", type=finite_float, default=None, metavar="M/S2", help="gravity (default 9.81; 9.80665 standard)"
     )
     p.add_argument(
         "--render-table",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_output, add_reference_dir, positive_int
+from ._common import add_output, add_reference_dir, finite_float, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,7 +20,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_reference_dir(p, "robot/model_C.urdf and human/, required")
     p.add_argument(
-        "--margin", type=float, default=0.1, help="the requirement's bound is (1 - margin) x the original's |L5-S1|"
+        "--margin",
+        type=finite_float,
+        default=0.1,
+        help="the requirement's bound is (1 - margin) x the original's |L5-S1|",
     )
     p.add_argument("--restarts", type=positive_int, default=4, help="posture restarts per height when scoring a design")
     p.add_argument("--seed", type=int, default=0, help="seed of the posture restarts (default 0)")

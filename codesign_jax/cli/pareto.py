@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ._common import finite_float
+
 EPILOG = """\
 examples:
   codesign pareto results/screen_small                       # objectives from the config's [task]
@@ -46,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--ref",
-        type=lambda s: [float(v) for v in _names(s)],
+        type=lambda s: [finite_float(v) for v in _names(s)],
         default=None,
         metavar="X,Y[,Z]",
         help="hypervolume reference point (default: 10%% beyond the worst value of each objective)",

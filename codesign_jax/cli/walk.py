@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_reference_dir, positive_int
+from ._common import add_reference_dir, finite_float, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,16 +21,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="'original', 'C' (needs --reference-dir) or comma-separated multipliers; repeatable",
     )
     add_reference_dir(p, "robot/model_C.urdf for --design C")
-    p.add_argument("--step-length", type=float, default=0.15, help="m, distance between consecutive footholds")
-    p.add_argument("--step-duration", type=float, default=1.0, help="s per step")
+    p.add_argument("--step-length", type=finite_float, default=0.15, help="m, distance between consecutive footholds")
+    p.add_argument("--step-duration", type=finite_float, default=1.0, help="s per step")
     p.add_argument("--steps", type=positive_int, default=6, help="number of steps (the last closes the feet)")
     p.add_argument("--search", action="store_true", help="search the gait limits over --lengths x --durations")
     p.add_argument("--lengths", default="0.1,0.15,0.2,0.25,0.3,0.35,0.4", help="step lengths of the search (m)")
     p.add_argument("--durations", default="1.0,0.9,0.8,0.7,0.6,0.5", help="step durations of the search (s)")
     p.add_argument(
-        "--lower", type=float, default=0.6, help="lower bound of the multipliers (design C's root_link is 0.58)"
+        "--lower", type=finite_float, default=0.6, help="lower bound of the multipliers (design C's root_link is 0.58)"
     )
-    p.add_argument("--upper", type=float, default=1.8, help="upper bound of the multipliers")
+    p.add_argument("--upper", type=finite_float, default=1.8, help="upper bound of the multipliers")
     p.add_argument(
         "--chunk",
         type=positive_int,
