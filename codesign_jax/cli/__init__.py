@@ -77,6 +77,11 @@ def main(argv: list[str] | None = None) -> int:
     except CodesignError as e:
         print(f"codesign {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a read-only folder, a full disk: one line, not a traceback
+        from ._common import os_error_message
+
+        print(f"codesign {args.command}: error: {os_error_message(e, args)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"codesign {args.command}: interrupted; finished work is kept", file=sys.stderr)
         return 130

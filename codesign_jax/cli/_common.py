@@ -170,6 +170,30 @@ def check_bounds(lower: float, upper: float) -> None:
         raise ConfigError(f"--lower {lower:g} must be below --upper {upper:g}")
 
 
+def os_error_message(e: OSError, args: argparse.Namespace) -> str:
+    """One line for a file-system error of a command: which file, what went wrong, what to do."""
+    import errno
+
+    where = e.filename or "a file"
+    if getattr(e, "filename2", None):
+        where = f"{where} -> {e.filename2}"
+    elsewhere = (
+        "write elsewhere with --out DIR"
+        if hasattr(args, "out")
+        else "set run.output in the configuration to a writable folder"
+        if args.command in ("sweep", "optimize")
+        else "run it from a writable folder"
+    )
+    resume = " (finished chunks are kept: the same command resumes)" if args.command == "sweep" else ""
+    if e.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return f"{where}: {e.strerror} (read-only or not yours); make it writable or {elsewhere}{resume}"
+    if e.errno in (errno.ENOSPC, getattr(errno, "EDQUOT", -1)):
+        return f"{where}: {e.strerror}; free some space and run the same command again, or {elsewhere}{resume}"
+    if e.errno == errno.ENOENT:
+        return f"{where}: no such file or folder"
+    return f"{where}: {e.strerror or e}{resume}"
+
+
 def console():
     """A rich console for result tables: as wide as the terminal, or, when piped, wide enough for any table.
 

@@ -62,19 +62,42 @@ def validate_results(path: str | Path) -> dict[str, Any]:
     return meta
 
 
+def read_candidates(path: str | Path, **kwargs):
+    """``pyarrow.parquet.read_table`` of a folder's candidates table; a damaged file is a ResultsError saying
+    what to do (``kwargs``: columns, filters)."""
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    try:
+        return pq.read_table(path / CANDIDATES, **kwargs)
+    except OSError as e:
+        if e.errno is not None:  # the file system's error (permissions, a missing file): the CLI says it in one line
+            raise
+        why = e
+    except Exception as e:  # pyarrow raises its own error types (ArrowInvalid, ...) for a damaged file
+        why = e
+    try:
+        src = read_metadata(path).get("source") or "CONFIG.toml"
+    except ResultsError:
+        src = "CONFIG.toml"
+    raise ResultsError(
+        f"{path / CANDIDATES}: unreadable Parquet file ({type(why).__name__}: {why}); run 'codesign sweep {src}' "
+        "again to rebuild it (from its chunks where they are kept, else computed again)"
+    ) from None
+
+
 def load_results(path: str | Path, backend: str = "pandas"):
     """The candidates table of a finished sweep as a pandas (default) or polars DataFrame."""
     path = Path(path)
     validate_results(path)
+    if backend not in ("pandas", "polars"):
+        raise ResultsError(f"backend must be 'pandas' or 'polars', got {backend!r}")
+    table = read_candidates(path)
     if backend == "pandas":
-        import pandas as pd
+        return table.to_pandas()
+    import polars as pl
 
-        return pd.read_parquet(path / CANDIDATES)
-    if backend == "polars":
-        import polars as pl
-
-        return pl.read_parquet(path / CANDIDATES)
-    raise ResultsError(f"backend must be 'pandas' or 'polars', got {backend!r}")
+    return pl.from_arrow(table)
 
 
 def results_config(path: str | Path):
@@ -89,11 +112,7 @@ def candidate_design(path: str | Path, candidate: int) -> tuple[tuple[str, ...],
     """Design-parameter names and the design vector of candidate ``candidate`` of a finished sweep."""
     meta = validate_results(path)
     names = tuple(meta["design_names"])
-    import pyarrow.parquet as pq
-
-    table = pq.read_table(
-        Path(path) / CANDIDATES, columns=["candidate", *names], filters=[("candidate", "=", int(candidate))]
-    )
+    table = read_candidates(path, columns=["candidate", *names], filters=[("candidate", "=", int(candidate))])
     if table.num_rows != 1:
         raise ResultsError(f"{path}: no candidate {candidate} (ids are 0..{meta['n_candidates'] - 1})")
     return names, np.array([table.column(n)[0].as_py() for n in names], dtype=float)
