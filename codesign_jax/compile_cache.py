@@ -52,4 +52,6 @@ def cache_entries() -> int | None:
     folder = jax.config.jax_compilation_cache_dir
     if not folder:
         return None
-    return sum(1 for _ in Path(folder).iterdir()) if Path(folder).is_dir() else 0
+    from .progress import TIMES_FILE
+
+    return sum(1 for p in Path(folder).iterdir() if p.name != TIMES_FILE) if Path(folder).is_dir() else 0

@@ -26,6 +26,8 @@ import numpy as np
 from .errors import ConfigError
 from .optim.least_squares import SolverSettings
 from .problem import Problem, Scores, aggregate, score_designs, warm_starts
+from .problem.core import WARM_RESTARTS
+from .progress import long_step
 
 METHODS = ("gradient", "genetic", "hybrid")
 
@@ -104,11 +106,14 @@ def optimize_design(
     fit = lambda s: float(aggregate(s, problem.aggregation)["fitness"][0])  # noqa: E731
 
     t = time.perf_counter()
-    log(
-        f"solving the original design's postures ({max(4, problem.restarts)} starts per problem; compiles the posture problem)"
+    warm = max(WARM_RESTARTS, problem.restarts)
+    label = (
+        f"solving the original design's postures: {warm} starts per problem, the warm starts of every later solve "
+        f"(solver.restarts = {problem.restarts} is the search's); compiles the posture problem"
     )
-    starts0 = warm_starts(problem)  # (H, N, L, nz): warm starts of every later solve
-    scores: dict[str, Scores] = score_designs(problem, {"original": (orig, [starts0])}, batch)
+    with long_step(label, log, key=f"optimize-original:{problem.config.hash()}:{batch}"):
+        starts0 = warm_starts(problem)  # (H, N, L, nz): warm starts of every later solve
+        scores: dict[str, Scores] = score_designs(problem, {"original": (orig, [starts0])}, batch)
     seconds["original"] = time.perf_counter() - t
     candidates = {}
 
@@ -149,13 +154,14 @@ def optimize_design(
                 f"gradient refinement: the joint problem uses human {problem.human_labels[0]} and load mass "
                 f"{problem.load_masses[0]:g} kg; the result is scored for all {N} humans x {L} masses"
             )
-        log("gradient refinement: joint design + postures problem (compiles the joint problem)")
-        hw = optimize_hardware(
-            problem,
-            init,
-            starts=starts0,
-            joint_settings=SolverSettings(*joint_iterations, tol=problem.settings.tol),
-        )
+        label = "gradient refinement: joint design + postures problem (compiles the joint problem)"
+        with long_step(label, log, key=f"optimize-gradient:{problem.config.hash()}:{joint_iterations}"):
+            hw = optimize_hardware(
+                problem,
+                init,
+                starts=starts0,
+                joint_settings=SolverSettings(*joint_iterations, tol=problem.settings.tol),
+            )
         seconds["gradient"] = time.perf_counter() - t
         out["gradient"] = {
             "joint_converged": hw.joint_converged,
@@ -168,8 +174,8 @@ def optimize_design(
     if reference_dir is not None:
         candidates["design_C"] = (design_c(problem, reference_dir), [starts0])
     t = time.perf_counter()
-    log(f"scoring {', '.join(candidates)} under the same formulation")
-    scores.update(score_designs(problem, candidates, batch))
+    with long_step(f"scoring {', '.join(candidates)} under the same formulation", log):
+        scores.update(score_designs(problem, candidates, batch))
     seconds["scoring"] = time.perf_counter() - t
     # The better of the searches' results (by fitness) is the optimized design.
     pool = [k for k in ("genetic_best", "gradient") if k in scores]

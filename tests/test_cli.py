@@ -207,6 +207,10 @@ def test_ergonomics_one_human_two_heights(tmp_path, capsys):
     out = tmp_path / "ergo"
     args = ["ergonomics", str(path), "--heights", "0.8:1.2:0.4", "--load-mass", "2", "--out", str(out)]
     assert cli.main([*args, "--continuation", "1", "--continuation-offsets", "1,-1"]) == 0
+    printed = capsys.readouterr().out
+    # 1 restart + 2 continuation solves + up to 3 polish passes, each reported with an estimate after the first
+    assert "solve 1 of at most 6 (restarts) done after" in printed and "the first includes the compile" in printed
+    assert "solve 3 of at most 6 (continuation)" in printed and "left" in printed.split("solve 2 of")[1]
     table = pd.read_csv(out / "profile.csv")
     rep = json.loads((out / "profile.json").read_text())
     assert rep["continuation_passes"] == 1 and rep["polish_passes"] >= 1
@@ -315,3 +319,15 @@ def test_demo_prints_robot_and_human_torques_at_a_solved_lift(monkeypatch, capsy
         for name, value in out[agent].items():
             assert f"  {name:24s} {value:9.3f} N m" in text
     assert cli.main(["demo", "--height", "-1"]) == 2
+
+
+def test_ergonomics_names_the_heights_that_did_not_converge():
+    from codesign_jax.cli.ergonomics import convergence_lines
+
+    conv = np.array([[True, True, False], [True, False, False]])
+    lines = convergence_lines(conv, np.array([0.8, 1.0, 2.6]), ("s01", "s02"))
+    assert lines == [
+        "  1 m: not converged for s02 (1 of 2)",
+        "  2.6 m: no posture converged for any of the 2 human(s): probably out of reach",
+    ]
+    assert convergence_lines(conv[:, :1], np.array([0.8]), ("s01", "s02")) == []

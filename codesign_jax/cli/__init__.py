@@ -12,7 +12,7 @@ import importlib
 import pkgutil
 import sys
 
-from ..compile_cache import enable_compile_cache, resolve_cache_dir
+from ..compile_cache import cache_entries, enable_compile_cache, resolve_cache_dir
 from ..errors import CodesignError
 
 DESCRIPTION = """\
@@ -26,6 +26,10 @@ Typical session:
 
 Run 'codesign <command> --help' for the options of each command.
 """
+
+
+#: Commands that compile posture problems or rollouts for a minute or more on a CPU (the cold-cache note).
+COMPILING = ("collab", "demo", "ergonomics", "hardware", "optimize", "sweep", "walk")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,6 +76,13 @@ def main(argv: list[str] | None = None) -> int:
             enable_compile_cache(cache)
         except OSError as e:  # a read-only home must not stop the run
             print(f"codesign: compile cache disabled ({cache}: {e})", file=sys.stderr)
+        else:
+            if args.command in COMPILING and not cache_entries():
+                print(
+                    f"codesign: the compile cache {cache} is empty (cold): this run compiles every program, "
+                    "later runs of the same shapes load them from it (--compile-cache, docs/cli.md)",
+                    file=sys.stderr,
+                )
     try:
         return int(args.func(args) or 0)
     except CodesignError as e:

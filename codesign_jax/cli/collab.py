@@ -103,9 +103,14 @@ def run(args: argparse.Namespace) -> int:
         hlabel = f"{args.human_height} m, {args.human_mass} kg"
         log(f"human: generated, {hlabel} (--subject N uses a reference subject instead)")
     box = box_load(mass=args.box_mass)
+    from ..progress import long_step
+
     t0 = time.perf_counter()
-    log(f"planning the range ends {args.low}-{args.high} m and the human's postures (compile included)")
-    prep = prepare(robot, box, [human], height_range, plan_with_human=not args.plan_robot_only)
+    key = f"collab-plan:{np.round(design, 6).tolist()}:{hlabel}:{args.low}:{args.high}:{args.plan_robot_only}"
+    with long_step(
+        f"planning the range ends {args.low}-{args.high} m and the human's postures (compile included)", log, key=key
+    ):
+        prep = prepare(robot, box, [human], height_range, plan_with_human=not args.plan_robot_only)
     plan_s = time.perf_counter() - t0
     log(f"planned in {plan_s:.1f} s")
     start = float(prep.plans[0].heights[0])
@@ -124,7 +129,10 @@ def run(args: argparse.Namespace) -> int:
         search = {"best": res.best.tolist(), "fitness": res.best_fitness, "history": res.history.tolist(),
                   "evaluations": res.evaluations, "seconds": res.seconds}  # fmt: skip
     t0 = time.perf_counter()
-    out = simulate(prep, gains, mo, duration=duration, log=log)
+    with long_step(
+        f"{len(sp.ravel())} rollout(s) of {duration:.1f} s", log, key=f"collab-sim:{len(sp.ravel())}:{duration:.3f}"
+    ):
+        out = simulate(prep, gains, mo, duration=duration, log=log)
     sim_s = time.perf_counter() - t0
     m = {k: np.asarray(v) for k, v in rollout_metrics(out, args.threshold).items()}
     table = Table(title=f"collaborative lifting: design {args.design}, human {hlabel}, range {args.low}-{args.high} m")

@@ -149,6 +149,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def convergence_lines(converged, heights, names) -> list[str]:
+    """Which heights have postures that did not converge, and for whom ([] when every posture converged).
+
+    A height where no human converged is most likely out of reach (hands above the raised arms,
+    or below what the joint limits allow); the line says so.
+    """
+    import numpy as np
+
+    conv = np.asarray(converged, bool)  # (humans, heights)
+    lines = []
+    for k in np.flatnonzero(~conv.all(axis=0)):
+        who = [names[i] for i in np.flatnonzero(~conv[:, k])]
+        if len(who) == conv.shape[0]:
+            lines.append(
+                f"  {heights[k]:g} m: no posture converged for any of the {len(who)} human(s): probably out of reach"
+            )
+        else:
+            lines.append(f"  {heights[k]:g} m: not converged for {', '.join(who)} ({len(who)} of {conv.shape[0]})")
+    return lines
+
+
 def parse_offsets(text: str) -> tuple[int, ...]:
     """``--continuation-offsets``: comma-separated non-zero integers."""
     try:
@@ -261,28 +282,48 @@ def run(args: argparse.Namespace) -> int:
     log(
         f"solving {len(names)} humans x {len(heights)} heights ({search}) in batched calls; preset {preset}, "
         f"effort {setup.effort}, load {setup.load} {load_mass:g} kg, hands {setup.hands}, grasp {setup.grasp}, "
-        f"heights from the {setup.height_reference}, {setup.joint_limits} joint limits, g = {setup.gravity:g} m/s^2 "
-        "(compile + solve, no intermediate progress)"
+        f"heights from the {setup.height_reference}, {setup.joint_limits} joint limits, g = {setup.gravity:g} m/s^2"
     )
-    prof = ergonomics_profile(
-        stack_models([m for _, m in built]),
-        heights,
-        names=names,
-        load_mass=load_mass,
-        restarts=s.restarts,
-        settings=settings,
-        seed=config.run.seed,
-        # continuation and polish from kept postures, with the same settings: one compiled solve serves all
-        continuation_passes=passes,
-        continuation_settings=settings,
-        continuation_offsets=offsets,
-        polish_settings=settings,
-        setup=setup,
-        hand_separation=setup.hand_separation,
-        reference_dir=args.reference_dir,
-    )
+    from ..progress import format_duration, long_step
+
+    t_solve = time.perf_counter()
+    first = [None]
+
+    def on_solve(stage: str, done: int, most: int) -> None:
+        # The first solve includes the compile: the rate of the later ones gives the estimate.
+        elapsed = time.perf_counter() - t_solve
+        if first[0] is None:
+            first[0] = elapsed
+            left = "the first includes the compile; the next gives the estimate"
+        else:
+            per = (elapsed - first[0]) / (done - 1)
+            left = f"at most about {format_duration(per * (most - done))} left"
+        log(f"solve {done} of at most {most} ({stage}) done after {format_duration(elapsed)}; {left}")
+
+    key = f"ergonomics:{config.hash()}:{len(names)}x{len(heights)}:{setup.as_dict()}:{passes}:{offsets}"
+    with long_step("compiling and solving", log, key=key):
+        prof = ergonomics_profile(
+            stack_models([m for _, m in built]),
+            heights,
+            names=names,
+            load_mass=load_mass,
+            restarts=s.restarts,
+            settings=settings,
+            seed=config.run.seed,
+            # continuation and polish from kept postures, with the same settings: one compiled solve serves all
+            continuation_passes=passes,
+            continuation_settings=settings,
+            continuation_offsets=offsets,
+            polish_settings=settings,
+            setup=setup,
+            hand_separation=setup.hand_separation,
+            reference_dir=args.reference_dir,
+            on_solve=on_solve,
+        )
     n_ok = int(prof.converged.sum())
     log(f"solved in {prof.seconds:.1f} s: {n_ok} of {prof.converged.size} postures converged")
+    for line in convergence_lines(prof.converged, prof.heights, names):
+        log(line)
     dest = output_dir(args)
     table = prof.table()
     summ = prof.summary()

@@ -12,6 +12,7 @@ the chunks are merged into ``candidates.parquet``.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import subprocess
@@ -26,6 +27,7 @@ import numpy as np
 
 from ..batching import fixed_batches
 from ..config import SweepConfig
+from ..progress import Heartbeat, format_duration, last_time, long_step, record_time
 from .evaluators import Evaluator, make_evaluator
 from .results import CANDIDATES, FORMAT, METADATA, ResultsError, read_metadata
 from .samplers import Sampler
@@ -58,15 +60,6 @@ class SweepSummary:
     candidates_per_s: float  # computed candidates per second of evaluation (compile excluded)
     columns: tuple[str, ...]
     notes: tuple[str, ...] = ()  # what the call kept or did not do, for the user (e.g. rows kept)
-
-
-def format_duration(seconds: float) -> str:
-    """A rough human duration: '40 s', '12 min', '3.5 h'."""
-    if seconds < 90:
-        return f"{seconds:.0f} s"
-    if seconds < 90 * 60:
-        return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"
 
 
 def process_chunk_range(num_chunks: int, process_index: int, process_count: int) -> range:
@@ -174,10 +167,15 @@ class _Runner:
         ]
 
     @staticmethod
-    def fetch(handles: list) -> dict[str, np.ndarray]:
+    def fetch(handles: list, on_part=None) -> dict[str, np.ndarray]:
+        """The rows of :meth:`submit`'s handles, waiting for each call in turn; ``on_part(m)`` after each."""
         import jax
 
-        parts = [{k: np.asarray(v)[:m] for k, v in jax.device_get(dict(out)).items()} for m, out in handles]
+        parts = []
+        for m, out in handles:
+            parts.append({k: np.asarray(v)[:m] for k, v in jax.device_get(dict(out)).items()})
+            if on_part is not None:
+                on_part(m)
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
@@ -389,8 +387,11 @@ def run_sweep(
     # The evaluator is built only when there is work: building it may take a minute (posture problems).
     t0 = time.perf_counter()
     if evaluator is None:
-        say(f"building the {config.task.kind} evaluator")
-        evaluator = _evaluator(config)
+        with long_step(
+            f"building the {config.task.kind} evaluator", say, key=f"sweep-build:{config.rows_hash()}",
+            enabled=progress, quiet_under=2.0,
+        ):  # fmt: skip
+            evaluator = _evaluator(config)
     build_s = time.perf_counter() - t0
     if build_s > 0.5:
         say(f"built the {config.task.kind} evaluator in {build_s:.1f} s")
@@ -483,16 +484,28 @@ def _evaluate(out, config, n, evaluator, devices, sampler, mine: list[Planned], 
     t0 = time.perf_counter()
     # The batch of the chunk size (not of this run's shortest chunk): the program of every run before.
     batch = min(config.run.chunk_size, n)
-    say(f"compiling the evaluation of a batch of {batch} on {len(devices)} {devices[0].platform} device(s)")
-    runner = _runner(evaluator, batch, devices)
+    where = f"{len(devices)} {devices[0].platform} device(s)"
+    shapes = f"{config.rows_hash()}:{batch}:{len(devices)}{devices[0].platform}"
+    with long_step(
+        f"compiling the evaluation of a batch of {batch} on {where}", say, key=f"sweep-compile:{shapes}",
+        enabled=progress,
+    ):  # fmt: skip
+        runner = _runner(evaluator, batch, devices)
     compile_s = time.perf_counter() - t0
-    say(f"compiled in {compile_s:.1f} s; evaluating {sum(p.count for p in todo)} candidates in {len(todo)} chunk(s)")
+    n_todo = sum(p.count for p in todo)
+    say(f"compiled in {compile_s:.1f} s; evaluating {n_todo} candidates in {len(todo)} chunk(s)")
+    # The time per candidate of the last run of these shapes gives an estimate before the first chunk ends.
+    per_candidate = last_time(f"sweep-candidate:{shapes}")
+    if per_candidate and progress:
+        say(f"estimated total: {format_duration(per_candidate * n_todo)} (at the last run's rate)")
+    elif progress and len(todo) > 1:
+        say("no earlier run of these shapes: the first chunk gives the estimate of the total")
     from tqdm.auto import tqdm
 
     total = sum(p.count for p in mine)
     bar = tqdm(
         total=total,
-        initial=total - sum(p.count for p in todo),
+        initial=total - n_todo,
         unit="cand",
         desc=f"sweep {config.run.name}",
         disable=not progress,
@@ -511,13 +524,14 @@ def _evaluate(out, config, n, evaluator, devices, sampler, mine: list[Planned], 
     def finish(item) -> None:
         nonlocal columns, finished
         p, ids, designs, handle = item
-        table = _table(evaluator, ids, designs, runner.fetch(handle))
+        table = _table(evaluator, ids, designs, runner.fetch(handle, bar.update))
         columns = tuple(table.column_names)
         write_chunk(out, p.start, table, config)
-        bar.update(len(ids))
         finished += 1
-        if finished == 1 and len(todo) > 1 and progress:
+        if finished == 1:
             first = time.perf_counter() - t_eval
+            record_time(f"sweep-candidate:{shapes}", first / len(ids))
+        if finished == 1 and len(todo) > 1 and progress:
             bar.write(
                 f"sweep {config.run.name}: first chunk ({len(ids)} candidates) in {first:.1f} s; "
                 f"estimated total for the {len(todo)} chunks: {format_duration(first * len(todo))}",
@@ -526,17 +540,20 @@ def _evaluate(out, config, n, evaluator, devices, sampler, mine: list[Planned], 
         if throttle:
             time.sleep(throttle)
 
+    # The bar's clock moves while a chunk runs (its counter moves once per compiled batch).
+    beat = Heartbeat(bar.refresh) if progress else contextlib.nullcontext()
     try:
-        for p in todo:
-            ids = np.arange(p.start, p.stop)
-            designs = sampler.designs(ids)
-            # Dispatch chunk k before writing chunk k-1: host work overlaps device work.
-            item = (p, ids, designs, runner.submit(designs))
+        with beat:
+            for p in todo:
+                ids = np.arange(p.start, p.stop)
+                designs = sampler.designs(ids)
+                # Dispatch chunk k before writing chunk k-1: host work overlaps device work.
+                item = (p, ids, designs, runner.submit(designs))
+                if pending is not None:
+                    finish(pending)
+                pending = item
             if pending is not None:
                 finish(pending)
-            pending = item
-        if pending is not None:
-            finish(pending)
     finally:
         bar.close()
     return compile_s, time.perf_counter() - t_eval, columns, runner.batch

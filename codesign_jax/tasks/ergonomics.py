@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
@@ -238,6 +239,7 @@ def ergonomics_profile(
     setup: ErgonomicsSetup = ErgonomicsSetup(),
     reference_dir=None,
     local_settings: SolverSettings = LOCAL_SETTINGS,
+    on_solve: Callable[[str, int, int], None] | None = None,
 ) -> ErgonomicsProfile:
     """Solve the human-only posture problem for every human x height in one batched call.
 
@@ -267,6 +269,8 @@ def ergonomics_profile(
             from the setup's start with ``local_settings`` (restarts, continuation and polish
             arguments are then not used).
         reference_dir: where ``paper_setup.json`` is read from when the setup needs it.
+        on_solve: called after each batched solve with (stage, solves done, most solves): stage is
+            'restarts', 'continuation' or 'polish'; polish may stop before the most (progress, ETA).
     """
     if not humans.batch_shape:
         humans = jax.tree_util.tree_map(lambda x: x[None], humans)
@@ -294,28 +298,39 @@ def ergonomics_profile(
     solver = _ProfileSolver(task, bar, jnp.asarray(heights, dtype), n, start)
 
     t0 = time.perf_counter()
+    offsets = [int(o) for o in offsets if abs(o) < n_h]
+    most = restarts + continuation_passes * len(offsets) + (polish_passes if polish_settings is not None else 0)
+    done = [0]
+
+    def solved(stage: str) -> None:
+        done[0] += 1
+        if on_solve is not None:
+            on_solve(stage, done[0], most)
+
     # First pass: every restart of every problem, the best converged kept (the least
     # violation where none converged).
     starts = solver.starts(humans, keys, restarts)  # (restarts, P, n)
     best = None
     for k in range(restarts):
         best = _keep_better(best, solver.solve(humans, starts[k], settings))
+        solved("restarts")
     # Continuation: every height re-solved from the kept postures of the heights
     # ``continuation_offsets`` grid steps away (clipped at the grid's ends), kept when better.
     # The sources are read after every offset's solve, not once per pass: a basin carried
     # one step is carried on by the next offset, so offsets 1, 2, 4, 8 move a good posture
     # up to 15 grid steps in one pass (pass-start sources move it at most 8).
-    offsets = [int(o) for o in offsets if abs(o) < n_h]
     for _ in range(continuation_passes if offsets else 0):
         for o in offsets:
             z = best.z.reshape(n, n_h, -1)
             src = np.clip(np.arange(n_h) - o, 0, n_h - 1)
             best = _keep_better(best, solver.solve(humans, z[:, src].reshape(n * n_h, -1), continuation_settings))
+            solved("continuation")
     # Polish passes until none lowers any cost by more than POLISH_RTOL.
     passes = 0
     while polish_settings is not None and passes < polish_passes:
         polished = _keep_better(best, solver.solve(humans, best.z, polish_settings))
         passes += 1
+        solved("polish")
         improved = np.any(polished.cost < best.cost * (1 - POLISH_RTOL))  # inf = not (yet) converged
         best = polished
         if not improved:
