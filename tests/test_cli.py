@@ -163,6 +163,11 @@ def test_optimize_tiny_genetic_writes_its_report(tmp_path):
     rep = json.loads((out / "optimize.json").read_text())
     table = pd.read_csv(out / "optimize.csv")
     assert rep["method"] == "genetic" and rep["kept"] == "genetic_best" and rep["humans"] == ["gs04"]
+    # Design C is scored wherever the reference folder is found, the default places included.
+    from codesign_jax import reference
+
+    with_c = reference.find_reference_dir(None, "robot") is not None
+    assert ("design_C" in rep["designs"]) == with_c
     orig, opt = rep["designs"]["original"], rep["designs"]["optimized"]
     assert orig["multipliers"] == {n: 1.0 for n in orig["multipliers"]}
     # only the varying parameters moved, within their bounds
@@ -189,7 +194,7 @@ def test_optimize_tiny_genetic_writes_its_report(tmp_path):
     kin = forward_kinematics(model, model.neutral())
     z = float(center_of_mass(model, kin)[2] - kin.p[model.topology.link_index("l_sole"), 2])
     assert opt["z_com0_m"] == pytest.approx(z, rel=1e-9)
-    assert list(table.columns) == ["quantity", "original", "optimized"]
+    assert list(table.columns) == ["quantity", "original", "optimized"] + (["design_C"] if with_c else [])
     assert "|L5-S1| at 1 m (N m)" in set(table["quantity"])
 
 

@@ -127,3 +127,60 @@ def test_walk_finds_design_c_in_the_default_location(monkeypatch):
         pytest.skip("no reference folder in the default locations")
     _, rows = designs_from_args(stickbot_design_space(lower=0.5), ["C"], None)
     assert rows.shape == (1, 8) and np.all(rows > 0.5) and not np.allclose(rows, 1.0)
+
+
+def _collab_args(*argv):
+    from codesign_jax.cli import build_parser
+
+    return build_parser().parse_args(["collab", *argv])
+
+
+def test_collab_finds_the_papers_human_like_every_command_and_compares_only_with_it(monkeypatch, tmp_path):
+    """Without flags: reference subject 04 where the folder is found (the paper's figures shown), else a
+    generated human of its size (no paper figures); --human-height/--human-mass: generated."""
+    from codesign_jax import reference
+    from codesign_jax.cli.collab import resolve_human
+
+    monkeypatch.delenv(reference.ENV_VAR, raising=False)
+    if reference.find_reference_dir(None, "human") is not None:
+        found = resolve_human(_collab_args())
+        assert found.subject == 4 and found.label == "subject 04" and "the paper's" in found.note
+    monkeypatch.setattr(reference, "default_dirs", lambda: [tmp_path / "none"])
+    missing = resolve_human(_collab_args())
+    assert missing.subject is None and missing.generated == (1.82, 72.7)
+    assert "no reference folder found" in missing.note and "not shown" in missing.note
+    tall = resolve_human(_collab_args("--human-height", "1.9"))
+    assert tall.subject is None and tall.generated == (1.9, 72.7) and tall.label == "1.9 m, 72.7 kg"
+
+
+def test_collab_refuses_subject_with_a_generated_size(capsys):
+    assert "not both" in _err(capsys, ["collab", "--subject", "4", "--human-mass", "80"])
+    assert "reference subject 1..8" in _err(capsys, ["collab", "--subject", "9"])
+
+
+def test_collab_report_of_another_human_shows_no_paper_figures():
+    import json
+
+    from codesign_jax.collab.report import render
+
+    run = json.loads((Path(__file__).resolve().parents[1] / "results" / "collab" / "collab.json").read_text())
+    assert "paper peak" in render(run) and "(paper 0.0084)" in render(run)
+    other = {**run, "human": "1.82 m, 72.7 kg", "paper": None}
+    text = render(other)
+    assert "(paper" not in text and "Not compared with the paper" in text
+    assert "43.95" not in text  # the paper's subject-04 peak
+
+
+def test_viewer_humans_are_the_sweeps_found_like_every_command(monkeypatch, tmp_path):
+    from codesign_jax import reference
+    from codesign_jax.viewer.postures import humans_from_config
+
+    monkeypatch.delenv(reference.ENV_VAR, raising=False)
+    assert [h.label for h in humans_from_config({"humans": {"generated": [4]}})] == [
+        "gs04 (generated, 1.82 m, 72.7 kg)"
+    ]
+    if reference.find_reference_dir(None, "human") is not None:
+        assert [h.label for h in humans_from_config({"humans": {"subjects": [4]}})] == ["subject 04 (reference)"]
+    monkeypatch.setattr(reference, "default_dirs", lambda: [tmp_path / "none"])
+    (label,) = [h.label for h in humans_from_config({})]
+    assert "generated" in label and "no reference folder" in label and "the sweep has no humans" in label

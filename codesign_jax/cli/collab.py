@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 from ._common import add_output, add_reference_dir, finite_float, positive_int
 
@@ -22,14 +23,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         "without the robot for each payload. With --optimize-gains, search the controller gains (genetic search).",
     )
     p.add_argument("--design", default="original", help="'original' or 8 comma-separated length multipliers")
-    p.add_argument("--human-height", type=finite_float, default=1.82, help="m (generated human)")
-    p.add_argument("--human-mass", type=finite_float, default=72.7, help="kg (generated human)")
-    add_reference_dir(p, "human/ for --subject")
+    p.add_argument(
+        "--human-height",
+        type=finite_float,
+        default=None,
+        help="m: a generated human of this height (default 1.82, subject 04's, where no reference subject is used)",
+    )
+    p.add_argument(
+        "--human-mass",
+        type=finite_float,
+        default=None,
+        help="kg: a generated human of this mass (default 72.7, subject 04's, where no reference subject is used)",
+    )
+    add_reference_dir(p, "human/ for the reference subjects")
     p.add_argument(
         "--subject",
         type=int,
         default=None,
-        help="use reference subject N (1-8) instead of the generated human (default with --reference-dir: 4)",
+        help="reference subject N (1-8); default: subject 04 (the paper's) where the reference folder is found, "
+        "else a generated human of its height and mass. The paper's figures are shown only for subject 04",
     )
     p.add_argument("--low", type=finite_float, default=0.8, help="low end of the collaboration range (load height, m)")
     p.add_argument("--high", type=finite_float, default=1.2, help="high end of the collaboration range (m)")
@@ -83,7 +95,9 @@ def run(args: argparse.Namespace) -> int:
     ds = stickbot_design_space()
     design = parse_design(args.design, ds, check_bounds=False)
     for flag in ("human_height", "human_mass", "box_mass", "cycles", "threshold", "top", "k_psi"):
-        check_number(getattr(args, flag), "--" + flag.replace("_", "-"))
+        if getattr(args, flag) is not None:
+            check_number(getattr(args, flag), "--" + flag.replace("_", "-"))
+    choice = resolve_human(args)
     for flag in ("kp_scale", "kd_scale", "k_i"):
         check_number(getattr(args, flag), "--" + flag.replace("_", "-"), strict=False)
     speeds = parse_numbers(args.speeds, "--speeds")
@@ -95,13 +109,12 @@ def run(args: argparse.Namespace) -> int:
     sp, pl = np.meshgrid(speeds, payloads, indexing="ij")
     mo = motions(args.top, sp.ravel(), pl.ravel(), args.cycles)
     robot = stickbot() if args.design == "original" else ds.apply_model(design)
-    if args.reference_dir is not None or args.subject is not None:
-        subject = 4 if args.subject is None else args.subject
-        human, hlabel = reference_human(subject, reference_dir=args.reference_dir), f"subject {subject:02d}"
+    if choice.subject is not None:
+        human, hlabel = reference_human(choice.subject, reference_dir=args.reference_dir), choice.label
     else:
-        human = generate_human(args.human_height, args.human_mass)
-        hlabel = f"{args.human_height} m, {args.human_mass} kg"
-        log(f"human: generated, {hlabel} (--subject N uses a reference subject instead)")
+        human, hlabel = generate_human(*choice.generated), choice.label
+    log(f"human: {choice.note}")
+    paper = PAPER if choice.subject == PAPER_SUBJECT else None  # the paper's figures are subject 04's
     box = box_load(mass=args.box_mass)
     from ..progress import long_step
 
@@ -137,23 +150,30 @@ def run(args: argparse.Namespace) -> int:
     m = {k: np.asarray(v) for k, v in rollout_metrics(out, args.threshold).items()}
     table = Table(title=f"collaborative lifting: design {args.design}, human {hlabel}, range {args.low}-{args.high} m")
     for c in ("speed m/s", "payload kg", "track mean m", "track max m", "L5-S1 peak alone", "L5-S1 peak with robot",
-              "L5-S1 mean alone", "L5-S1 mean with", "robot |tau| mean", "high stress with", "paper peak alone→with"):  # fmt: skip
+              "L5-S1 mean alone", "L5-S1 mean with", "robot |tau| mean", "high stress with",
+              *(("paper peak alone→with",) if paper else ())):  # fmt: skip
         table.add_column(c)
     rows = []
     for i, (s, p) in enumerate(zip(sp.ravel(), pl.ravel())):
-        ref = PAPER["l5s1_peak"].get(f"{p:g}")
+        ref = paper["l5s1_peak"].get(f"{p:g}") if paper else None
         table.add_row(
             f"{s:g}", f"{p:g}", f"{m['tracking_mean'][i]:.4f}", f"{m['tracking_max'][i]:.4f}",
             f"{m['l5s1_peak_without'][i]:.1f}", f"{m['l5s1_peak_with'][i]:.1f}", f"{m['l5s1_mean_without'][i]:.1f}",
             f"{m['l5s1_mean_with'][i]:.1f}", f"{m['robot_torque_mean'][i]:.1f}",
-            f"{100 * m['high_stress_fraction_with'][i]:.0f} %", f"{ref[0]}→{ref[1]}" if ref else "",
+            f"{100 * m['high_stress_fraction_with'][i]:.0f} %", *((f"{ref[0]}→{ref[1]}" if ref else "",) if paper else ()),
         )  # fmt: skip
         rows.append({"speed": float(s), "payload": float(p), **{k: v[i].tolist() for k, v in m.items() if v.ndim == 1}})
     out_console.print(table)
+    versus = (lambda v: f" (paper {v})") if paper else (lambda v: "")  # noqa: E731
     out_console.print(
-        f"mean tracking error {np.mean(m['tracking_mean']):.4f} m (paper 0.0084), mean max "
-        f"{np.mean(m['tracking_max']):.4f} m (paper 0.0339); plan {plan_s:.1f} s, simulation {sim_s:.1f} s"
+        f"mean tracking error {np.mean(m['tracking_mean']):.4f} m{versus(PAPER['tracking_mean'])}, mean max "
+        f"{np.mean(m['tracking_max']):.4f} m{versus(PAPER['tracking_max_mean'])}; plan {plan_s:.1f} s, "
+        f"simulation {sim_s:.1f} s"
     )
+    if not paper:
+        out_console.print(
+            f"not compared with the paper: its figures are of subject {PAPER_SUBJECT:02d}, this human is {hlabel}"
+        )
     dest.mkdir(parents=True, exist_ok=True)
     plan = prep.plans[0]
     payload = {
@@ -164,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
                           (float(np.asarray(g)) for g in gains))),
         "sim": {k: getattr(prep.cfg, k) for k in prep.cfg.__dataclass_fields__},
         "threshold": args.threshold, "rollouts": rows, "summary": summary({k: v for k, v in m.items()}),
-        "search": search, "paper": PAPER, "plan_s": plan_s, "simulate_s": sim_s, "device": device_name(),
+        "search": search, "paper": paper, "plan_s": plan_s, "simulate_s": sim_s, "device": device_name(),
         "command": " ".join(["codesign collab", *_argv()]),
     }  # fmt: skip
     name = "collab_gain_search" if args.optimize_gains else "collab"
@@ -172,6 +192,56 @@ def run(args: argparse.Namespace) -> int:
     (dest / f"{name}.md").write_text(render_report(payload))
     out_console.print(f"wrote {dest / name}.json and .md")
     return 0
+
+
+#: The paper's human (its collaboration figures are this subject's).
+PAPER_SUBJECT = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class HumanChoice:
+    """The human of a collab run: a reference subject, or a generated (height m, mass kg)."""
+
+    subject: int | None
+    generated: tuple[float, float] | None
+    label: str
+    note: str
+
+
+def resolve_human(args: argparse.Namespace) -> HumanChoice:
+    """The human of ``args``, found the way every command finds reference models (docs/cli.md).
+
+    --human-height/--human-mass: a generated human; --subject N: reference subject N (its file
+    required); neither: subject 04 where the reference folder is found, else a generated human of
+    subject 04's height and mass (said so).
+    """
+    from ..errors import ConfigError
+    from ..reference import find_reference_dir, part_dir
+    from ..robots.human import REFERENCE_SUBJECTS
+
+    generated = args.human_height is not None or args.human_mass is not None
+    if generated and args.subject is not None:
+        raise ConfigError("give --subject N or --human-height/--human-mass, not both")
+    s04 = REFERENCE_SUBJECTS[PAPER_SUBJECT]
+    if generated:
+        h = s04.height_m if args.human_height is None else args.human_height
+        kg = s04.mass_kg if args.human_mass is None else args.human_mass
+        label = f"{h:g} m, {kg:g} kg"
+        return HumanChoice(None, (h, kg), label, f"generated, {label}")
+    if args.subject is not None:
+        if args.subject not in REFERENCE_SUBJECTS:
+            raise ConfigError(f"--subject must be a reference subject 1..8, got {args.subject}")
+        return HumanChoice(args.subject, None, f"subject {args.subject:02d}", f"reference subject {args.subject:02d}")
+    root = find_reference_dir(args.reference_dir, need="human")
+    if root is not None and (part_dir(root, "human") / f"humanSubject{PAPER_SUBJECT:02d}_48dof.urdf").is_file():
+        label = f"subject {PAPER_SUBJECT:02d}"
+        return HumanChoice(PAPER_SUBJECT, None, label, f"reference {label} (the paper's), from {root}")
+    label = f"{s04.height_m:g} m, {s04.mass_kg:g} kg"
+    note = (
+        f"generated, {label} (subject {PAPER_SUBJECT:02d}'s height and mass): no reference folder found "
+        "(--reference-dir DIR); the paper's figures are not shown, they are of the reference subject"
+    )
+    return HumanChoice(None, (s04.height_m, s04.mass_kg), label, note)
 
 
 def _argv() -> list[str]:

@@ -45,6 +45,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _count(k: int, one: str, many: str | None = None) -> str:
+    """'1 human', '3 humans'."""
+    return f"{k} {one if k == 1 else many or one + 's'}"
+
+
 def _num(v, fmt: str = ".4g", infeasible: str = "infeasible") -> str:
     import math
 
@@ -170,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
     import os
 
     from ..problem import build_problem
-    from ..reference import ENV_VAR, activate, find_reference_dir, require_reference_dir
+    from ..reference import HOW_TO, activate, candidates, find_reference_dir, require_reference_dir
     from ..search import optimize_design
 
     console = Console()
@@ -179,21 +184,24 @@ def run(args: argparse.Namespace) -> int:
     def log(msg: str) -> None:
         console.print(f"[dim]{time.perf_counter() - t0:7.1f} s[/dim]  {msg}")
 
-    # The reference folder, found once before any compilation. Design C is extra work, scored only when
-    # the folder is named (flag or environment); reference subjects are found in the default places too.
-    explicit = args.reference_dir is not None or bool(os.environ.get(ENV_VAR))
+    # The reference folder, found once before any compilation and the same way for every use: the
+    # reference subjects and design C (--reference-dir, $CODESIGN_REFERENCE_DIR, the default places).
     activate(args.reference_dir)
     if config.humans.subjects:
         require_reference_dir(args.reference_dir, need="human", why=f"humans.subjects = {list(config.humans.subjects)}")
-    args.reference_dir = find_reference_dir(args.reference_dir, need="robot") if explicit else None
-    if args.reference_dir is None:
-        log(f"design C is not scored (give --reference-dir or set ${ENV_VAR} to compare with it)")
+    found = find_reference_dir(args.reference_dir, need="robot")
+    if found is None:
+        tried = ", ".join(str(p) for _, p in candidates(args.reference_dir) if p is not None)
+        log(f"design C is not scored: no reference folder with robot/model_C.urdf (tried {tried}; {HOW_TO})")
+    else:
+        log(f"design C: scored beside the optimized design (robot/model_C.urdf in {os.path.relpath(found)})")
+    args.reference_dir = found
 
     problem = build_problem(config, reference_dir=args.reference_dir)
     H, N, L = problem.shape
     log(
-        f"{config.run.name}: {len(problem.vary)} design parameters, {H} heights x {N} humans "
-        f"({', '.join(problem.human_labels)}) x {L} load masses, method {args.method}"
+        f"{config.run.name}: {len(problem.vary)} design parameters, {_count(H, 'height')} x {_count(N, 'human')} "
+        f"({', '.join(problem.human_labels)}) x {_count(L, 'load mass', 'load masses')}, method {args.method}"
     )
     out = optimize_design(
         problem,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import positive_int
+from ._common import add_reference_dir, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,6 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--top", type=positive_int, default=50, help="candidates listed in the picker after filtering (default 50)"
     )
+    add_reference_dir(p, "the reference subjects of the sweep's humans.subjects, as the sweep read them")
     p.set_defaults(func=run)
 
 
@@ -31,8 +32,10 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     from ..errors import ConfigError, DesignError
+    from ..reference import activate
     from ..robots import stickbot_design_space
     from ..viewer import ViewerApp
+    from ..viewer.postures import humans_from_config
     from ..viewer.results import Results
 
     # The designs of the folder are checked like a --design value, before the viewer builds anything.
@@ -42,7 +45,12 @@ def run(args: argparse.Namespace) -> int:
         space.validate(results.designs, check_bounds=False)
     except DesignError as e:
         raise ConfigError(f"{args.results}: {e}") from None
-    app = ViewerApp(args.results, host=args.host, port=args.port, top_n=args.top)
+    activate(args.reference_dir)
+    humans = humans_from_config(results.config, args.reference_dir)
+    print("humans: " + "; ".join(h.label for h in humans), flush=True)
+    if not results.has_heights:
+        print(f"load heights: the paper's {list(results.heights)} m (the sweep has none)", flush=True)
+    app = ViewerApp(args.results, host=args.host, port=args.port, top_n=args.top, humans=humans)
     app.start()
     print("press Ctrl+C to stop", flush=True)
     try:

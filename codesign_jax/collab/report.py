@@ -28,8 +28,9 @@ def render(p: dict) -> str:
         "| L5-S1 mean alone | L5-S1 mean with | robot mean torque norm N m | paper peak alone -> with |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
+    paper = p.get("paper")  # None: the human is not the paper's, nothing to compare with
     for r in p["rollouts"]:
-        ref = p["paper"]["l5s1_peak"].get(f"{r['payload']:g}")
+        ref = paper["l5s1_peak"].get(f"{r['payload']:g}") if paper else None
         lines.append(
             f"| {r['speed']:g} | {r['payload']:g} | {r['tracking_mean']:.4f} | {r['tracking_max']:.4f} "
             f"| {r['l5s1_peak_without']:.1f} | {r['l5s1_peak_with']:.1f} | {r['l5s1_mean_without']:.1f} "
@@ -38,10 +39,16 @@ def render(p: dict) -> str:
     s = p["summary"]
     lines += [
         "",
-        f"Mean tracking error {s['tracking_mean']:.4f} m (paper {p['paper']['tracking_mean']}), mean of the maxima "
-        f"{s['tracking_max']:.4f} m (paper {p['paper']['tracking_max_mean']}). Human peak L5-S1 with / without the "
-        f"robot: {s['l5s1_peak_with']:.1f} / {s['l5s1_peak_without']:.1f} N m (mean over rollouts).",
+        f"Mean tracking error {s['tracking_mean']:.4f} m"
+        + (f" (paper {paper['tracking_mean']})" if paper else "")
+        + f", mean of the maxima {s['tracking_max']:.4f} m"
+        + (f" (paper {paper['tracking_max_mean']})" if paper else "")
+        + f". Human peak L5-S1 with / without the robot: {s['l5s1_peak_with']:.1f} / {s['l5s1_peak_without']:.1f} N m "
+        "(mean over rollouts).",
     ]
+    if not paper:
+        lines.append("")
+        lines.append("Not compared with the paper: its figures are of its human (reference subject 04), not this one.")
     if p.get("search"):
         lines += [
             "",

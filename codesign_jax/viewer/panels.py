@@ -66,7 +66,11 @@ class Panels:
             )
             self.picker.on_update(lambda _: self._pick())
         with gui.add_folder("Scene"):
-            self.height = gui.add_dropdown("Load height", [f"{h:.2f} m" for h in app.heights])
+            self.height = gui.add_dropdown(
+                "Load height" if app.results.has_heights else "Load height (paper's)",
+                [f"{h:.2f} m" for h in app.heights],
+                hint=None if app.results.has_heights else "the sweep has no load heights: the paper's are shown",
+            )
             self.height.on_update(
                 lambda _: app.set_height(app.heights[[f"{h:.2f} m" for h in app.heights].index(self.height.value)])
             )

@@ -67,24 +67,50 @@ class HumanChoice:
     build: Callable[[], Model]
 
 
-def humans_from_config(config: dict[str, Any]) -> list[HumanChoice]:
-    """The humans a sweep configuration names (``humans.subjects``), as generated anthropometric models.
+def humans_from_config(config: dict[str, Any], reference_dir=None) -> list[HumanChoice]:
+    """The humans of a sweep configuration, built the way the sweep built them.
 
-    Reference subjects are built from their height and mass with
-    :func:`~codesign_jax.robots.human.generate_human` (the reference URDFs are
-    not part of the package); generated populations, whose members depend on the
-    sweep's sampler, are left out. Default: the paper's subject 04.
+    Reference subjects (``humans.subjects``) are read from the reference folder, found the way
+    every command finds it (``reference_dir``, ``$CODESIGN_REFERENCE_DIR``, the default places);
+    where it is not found, they are generated from their height and mass and the label says so.
+    ``humans.generated`` are generated; generated populations, whose members depend on the
+    sweep's sampler, are left out. A sweep without humans (a robot-only screen) gets the paper's
+    subject 04, labelled as not the sweep's.
     """
-    from ..robots.human import REFERENCE_SUBJECTS, generate_human
+    from ..reference import find_reference_dir, part_dir
+    from ..robots.human import REFERENCE_SUBJECTS, generate_human, reference_human
 
     humans = config.get("humans", {}) if isinstance(config, dict) else {}
-    subjects = humans.get("subjects", []) if isinstance(humans, dict) else []
-    valid = [int(s) for s in subjects if isinstance(s, (int, np.integer)) and int(s) in REFERENCE_SUBJECTS]
+    humans = humans if isinstance(humans, dict) else {}
+
+    def valid(key: str) -> list[int]:
+        return [
+            int(s)
+            for s in humans.get(key, []) or []
+            if isinstance(s, (int, np.integer)) and int(s) in REFERENCE_SUBJECTS
+        ]
+
+    subjects, generated = valid("subjects"), valid("generated")
+    none_given = not subjects and not generated
+    if none_given:
+        subjects = [4]
+    root = find_reference_dir(reference_dir, need="human")
+    folder = part_dir(root, "human") if root is not None else None
+    suffix = ", the paper's: the sweep has no humans" if none_given else ""
     out = []
-    for s in valid or [4]:
+    for s in subjects:
+        sub = REFERENCE_SUBJECTS[s]
+        if folder is not None and (folder / f"humanSubject{s:02d}_48dof.urdf").is_file():
+            build = functools.partial(reference_human, s, reference_dir=root)
+            out.append(HumanChoice(f"subject {s:02d} (reference{suffix})", build))
+        else:
+            build = functools.partial(generate_human, sub.height_m, sub.mass_kg)
+            label = f"subject {s:02d}'s size, generated ({sub.height_m:.2f} m, {sub.mass_kg:.1f} kg; no reference folder{suffix})"
+            out.append(HumanChoice(label, build))
+    for s in generated:
         sub = REFERENCE_SUBJECTS[s]
         build = functools.partial(generate_human, sub.height_m, sub.mass_kg)
-        out.append(HumanChoice(f"subject {s:02d} ({sub.height_m:.2f} m, {sub.mass_kg:.1f} kg)", build))
+        out.append(HumanChoice(f"gs{s:02d} (generated, {sub.height_m:.2f} m, {sub.mass_kg:.1f} kg)", build))
     return out
 
 

@@ -136,15 +136,23 @@ class Results:
         return str(_nested(self.config, "task", "effort", default="torque") or "torque")
 
     @property
-    def heights(self) -> tuple[float, ...]:
-        """Load heights of the sweep (m); the paper's when the metadata names none."""
+    def _sweep_heights(self) -> tuple[float, ...]:
         h = _nested(self.config, "task", "heights")
         try:
             values = tuple(float(x) for x in h) if h else ()
         except (TypeError, ValueError):
             values = ()
-        values = tuple(v for v in values if math.isfinite(v) and v > 0)
-        return values or DEFAULT_HEIGHTS
+        return tuple(v for v in values if math.isfinite(v) and v > 0)
+
+    @property
+    def has_heights(self) -> bool:
+        """Whether the sweep names load heights (a robot-only screen does not)."""
+        return bool(self._sweep_heights)
+
+    @property
+    def heights(self) -> tuple[float, ...]:
+        """Load heights of the sweep (m); the paper's when the metadata names none (see :attr:`has_heights`)."""
+        return self._sweep_heights or DEFAULT_HEIGHTS
 
     @property
     def metric_columns(self) -> tuple[str, ...]:
