@@ -488,12 +488,36 @@ def markdown_file(path) -> str:
 
 
 def screen_lines(result: dict[str, Any]) -> list[str]:
-    """One line per formulation for the terminal: its verdict, and why where a check failed."""
+    """For the terminal, per formulation: its verdict, then each check with what it compares and, where it
+    failed, why (the figures in N m)."""
+    paper = result.get("paper_design", "C")
+
+    def verdict(ok) -> str:
+        return "pass" if ok else "FAIL"
+
     out = []
     for name, f in result["formulations"].items():
         a = f["acceptance"]
-        out.append(f"{name}: checks {'pass' if a['pass'] else 'fail'}")
-        out += [f"  {r}" for r in a["reasons"]]
+        out.append(f"{name}: checks {verdict(a['pass'])}")
+        cost_why = [r for r in a["reasons"] if r.startswith("paper cost")]
+        height_why = [r for r in a["reasons"] if not r.startswith("paper cost")]
+        out.append(
+            f"  the optimized design's paper cost not above design {paper}'s: {verdict(a['cost_not_above_paper'])}"
+        )
+        out += [f"    {r}" for r in cost_why]
+        if "l5s1_lower_than_original" in a:
+            where = ", ".join(a["l5s1_lower_than_original"]) or "none"
+            ok = all(a["l5s1_lower_than_original"].values())
+            out.append(
+                f"  the optimized |L5-S1| below the original's at every height the original reaches ({where} m): {verdict(ok)}"
+            )
+        else:
+            ok = all(a["constraints"]["optimized"].values())
+            out.append(f"  the optimized postures within the |L5-S1| bound at every height: {verdict(ok)}")
+        out += [f"    {r}" for r in height_why]
+        if a.get("original_unreachable_heights"):
+            gone = ", ".join(f"{h:g}" for h in a["original_unreachable_heights"])
+            out.append(f"  (the original design cannot reach {gone} m: not compared there)")
     return out
 
 

@@ -137,3 +137,60 @@ def test_docs_name_only_files_that_exist():
             assert (ROOT / path).exists(), f"docs/{doc} names {path}, which does not exist"
         for folder in re.findall(r"codesign view (results/[A-Za-z0-9_.-]+)", text):
             assert (ROOT / folder / "candidates.parquet").exists(), f"docs/{doc}: {folder} is not committed"
+
+
+def test_optimize_verdicts_say_what_they_compare_and_why_they_failed():
+    from codesign_jax.cli.optimize import verdict_lines
+
+    rep = {
+        "checks": {"cost_not_above_original": True, "l5s1_below_original_where_reachable": False},
+        "compared": {
+            "cost_not_above_original": "the optimized design's fitness 2.6e+12 <= the original's 2.63e+12",
+            "l5s1_below_original_where_reachable": "the optimized |L5-S1| below the original's at (0.8, 1 m)",
+        },
+        "reasons": ["1 m: optimized |L5-S1| 0.0507 N m, not below the original's 0.00471 N m"],
+    }
+    assert verdict_lines(rep) == [
+        "cost not above original: pass: the optimized design's fitness 2.6e+12 <= the original's 2.63e+12",
+        "l5s1 below original where reachable: FAIL: the optimized |L5-S1| below the original's at (0.8, 1 m)",
+        "  1 m: optimized |L5-S1| 0.0507 N m, not below the original's 0.00471 N m",
+    ]
+
+
+def test_optimize_table_shows_the_digits_its_verdict_compares():
+    from codesign_jax.cli.optimize import summary_rows
+
+    design = {
+        "multipliers": {"chest": 1.0},
+        "robot_height_m": 1.2,
+        "robot_mass_kg": 58.0,
+        "z_com0_m": 0.57,
+        "cost": 1.0,
+    }
+    rep = {
+        "heights_m": [1.0],
+        "designs": {
+            "original": {**design, "l5s1_per_height": [0.00471]},
+            "optimized": {**design, "l5s1_per_height": [0.0507]},
+        },
+    }
+    _, rows = summary_rows(rep)
+    assert ["|L5-S1| at 1 m (N m)", "0.00471", "0.0507"] in rows
+
+
+def test_hardware_screen_lines_name_each_check():
+    import json
+
+    from codesign_jax.paper import screen_lines
+
+    lines = screen_lines(json.loads((ROOT / "results" / "hardware" / "paper_problem.json").read_text()))
+    assert lines[0] == "paper: checks FAIL"
+    assert "  the optimized design's paper cost not above design C's: pass" in lines
+    assert any(
+        line.startswith(
+            "  the optimized |L5-S1| below the original's at every height the original reaches (0.8, 1, 1.2 m): FAIL"
+        )
+        for line in lines
+    )
+    assert "    1 m: |L5-S1| 0.103 N m vs original 0.0598 N m" in lines
+    assert "  (the original design cannot reach 1.5 m: not compared there)" in lines

@@ -99,25 +99,45 @@ def report(problem, out: dict) -> dict:
     opt, orig = aggs["optimized"], aggs["original"]
     lo, lopt = orig["l5s1_h"], opt["l5s1_h"]
     reach = np.isfinite(lo)
-    reasons = []
-    cost_ok = bool(float(opt["fitness"]) <= float(orig["fitness"]))
+    reasons, compared = [], {}
+
+    def n_m(v) -> str:
+        return "infeasible" if not np.isfinite(v) else f"{v:.3g} N m"
+
+    f_opt, f_orig = float(opt["fitness"]), float(orig["fitness"])
+    cost_ok = bool(f_opt <= f_orig)
+    compared["cost_not_above_original"] = (
+        f"the optimized design's fitness (the search's objective) {f_opt:.6g} {'<=' if cost_ok else '>'} "
+        f"the original's {f_orig:.6g}"
+    )
     if not cost_ok:
-        reasons.append(f"fitness: optimized {float(opt['fitness']):.6g} vs original {float(orig['fitness']):.6g}")
+        reasons.append(f"fitness: optimized {f_opt:.6g} vs original {f_orig:.6g}")
+    below = {}
     for k in np.flatnonzero(reach):
-        if not lopt[k] < lo[k]:
-            got = "infeasible" if not np.isfinite(lopt[k]) else f"{lopt[k]:.3g} N m"
-            reasons.append(f"{problem.heights[k]:g} m: |L5-S1| {got} vs original {lo[k]:.3g} N m")
+        below[k] = bool(lopt[k] < lo[k])
+        if not below[k]:
+            reasons.append(
+                f"{problem.heights[k]:g} m: optimized |L5-S1| {n_m(lopt[k])}, not below the original's {n_m(lo[k])}"
+            )
+    unreached = [f"{problem.heights[k]:g}" for k in np.flatnonzero(~reach)]
+    compared["l5s1_below_original_where_reachable"] = (
+        "the optimized |L5-S1| (not part of the search's objective) below the original's at each height the original "
+        f"reaches ({', '.join(f'{problem.heights[k]:g}' for k in np.flatnonzero(reach)) or 'none'} m)"
+        + (f"; the original does not reach {', '.join(unreached)} m" if unreached else "")
+    )
     checks = {
         "cost_not_above_original": cost_ok,
-        "l5s1_below_original_where_reachable": bool(np.all(lopt[reach] < lo[reach])) if reach.any() else None,
+        "l5s1_below_original_where_reachable": all(below.values()) if reach.any() else None,
     }
     if "design_C" in aggs:
-        c_ok = bool(float(opt["fitness"]) <= float(aggs["design_C"]["fitness"]))
+        f_c = float(aggs["design_C"]["fitness"])
+        c_ok = bool(f_opt <= f_c)
         checks["cost_not_above_design_C"] = c_ok
+        compared["cost_not_above_design_C"] = (
+            f"the optimized design's fitness {f_opt:.6g} {'<=' if c_ok else '>'} design C's {f_c:.6g}"
+        )
         if not c_ok:
-            reasons.append(
-                f"fitness: optimized {float(opt['fitness']):.6g} vs design C {float(aggs['design_C']['fitness']):.6g}"
-            )
+            reasons.append(f"fitness: optimized {f_opt:.6g} vs design C {f_c:.6g}")
     return {
         "config": cfg.source,
         "name": cfg.run.name,
@@ -131,6 +151,7 @@ def report(problem, out: dict) -> dict:
         "axes": ["heights", "humans", "load_masses"],
         "designs": designs,
         "checks": checks,
+        "compared": compared,
         "reasons": reasons,
         "genetic": out.get("genetic"),
         "gradient": out.get("gradient"),
@@ -148,9 +169,23 @@ def summary_rows(rep: dict) -> tuple[list[str], list[list[str]]]:
     rows.append(["robot mass (kg)"] + [f"{d[c]['robot_mass_kg']:.2f}" for c in cols])
     rows.append(["z_com0 (m)"] + [f"{d[c]['z_com0_m']:.3f}" for c in cols])
     for k, h in enumerate(rep["heights_m"]):
-        rows.append([f"|L5-S1| at {h:g} m (N m)"] + [_num(d[c]["l5s1_per_height"][k], ".2f") for c in cols])
+        rows.append([f"|L5-S1| at {h:g} m (N m)"] + [_num(d[c]["l5s1_per_height"][k], ".3g") for c in cols])
     rows.append(["cost"] + [_num(d[c]["cost"], ".6g") for c in cols])
     return cols, rows
+
+
+def verdict_lines(rep: dict) -> list[str]:
+    """Each check of a report: what it compares, pass / FAIL (not judged where nothing was comparable), and the
+    failed comparisons under it."""
+    lines = []
+    for k, v in rep["checks"].items():
+        state = "not judged" if v is None else "pass" if v else "FAIL"
+        lines.append(f"{k.replace('_', ' ')}: {state}: {rep['compared'][k]}")
+        if v is False:
+            key = "fitness" if k.startswith("cost") else " m: "
+            target = "design C" if k.endswith("design_C") else "original"
+            lines += [f"  {r}" for r in rep["reasons"] if key in r and (key != "fitness" or target in r)]
+    return lines
 
 
 def run(args: argparse.Namespace) -> int:
@@ -229,9 +264,7 @@ def run(args: argparse.Namespace) -> int:
     for r in rows:
         t.add_row(*r)
     console.print(t)
-    for k, v in rep["checks"].items():
-        console.print(f"{k.replace('_', ' ')}: {v}", markup=False)
-    for r in rep["reasons"]:
-        console.print(f"  {r}", markup=False)
+    for line in verdict_lines(rep):
+        console.print(line, markup=False)
     console.print(f"total {rep['seconds']['total']:.1f} s; wrote {dest / 'optimize.json'} and {dest / 'optimize.csv'}")
     return 0
