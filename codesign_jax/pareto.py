@@ -210,18 +210,20 @@ def plot_front(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .columns import column_label
+
     pairs = list(itertools.combinations(objectives, 2))[:6]
     fig, axes = plt.subplots(1, len(pairs), figsize=(4.6 * len(pairs), 4.2), squeeze=False)
     for ax, (a, b) in zip(axes[0], pairs):
         ax.scatter(df[a], df[b], s=6, c="0.7", label=f"candidates ({len(df)})", rasterized=True)
         fr = front.sort_values(a)
         ax.plot(fr[a], fr[b], "o", ms=4, c="tab:red", label=f"front ({len(front)})")
-        ax.set_xlabel(a + (" (max)" if a in maximize else ""))
-        ax.set_ylabel(b + (" (max)" if b in maximize else ""))
+        ax.set_xlabel(column_label(a, a in maximize))
+        ax.set_ylabel(column_label(b, b in maximize))
         ax.grid(alpha=0.3)
     axes[0][0].legend(loc="best", fontsize=8)
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -243,6 +245,7 @@ def analyze(
     Writes ``<out>/front.parquet``, ``front.csv`` and ``front.png`` (``out`` defaults
     to ``<results>/pareto``); returns a summary dict with the front as a DataFrame.
     """
+    from .columns import hypervolume_unit
     from .sweep.results import load_results
 
     df = load_results(results)
@@ -259,7 +262,13 @@ def analyze(
     front.to_csv(out_dir / "front.csv", index=False)
     png = (
         plot_front(
-            df, front, objectives, out_dir / "front.png", maximize, title=f"{Path(results).name}: hypervolume {hv:.4g}"
+            df,
+            front,
+            objectives,
+            out_dir / "front.png",
+            maximize,
+            title=f"{Path(results).name}: hypervolume {hv:.4g} {hypervolume_unit(objectives)}\n"
+            "(dominated up to the reference point; larger is better)",
         )
         if plot
         else None

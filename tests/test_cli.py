@@ -169,6 +169,7 @@ def test_optimize_tiny_genetic_writes_its_report(tmp_path):
     with_c = reference.find_reference_dir(None, "robot") is not None
     assert ("design_C" in rep["designs"]) == with_c
     assert set(rep["compared"]) == set(rep["checks"])  # every verdict says what it compares
+    assert (out / "optimize.png").stat().st_size > 1000  # the quick start's figure
     orig, opt = rep["designs"]["original"], rep["designs"]["optimized"]
     assert orig["multipliers"] == {n: 1.0 for n in orig["multipliers"]}
     # only the varying parameters moved, within their bounds

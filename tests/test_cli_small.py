@@ -194,3 +194,44 @@ def test_hardware_screen_lines_name_each_check():
     )
     assert "    1 m: |L5-S1| 0.103 N m vs original 0.0598 N m" in lines
     assert "  (the original design cannot reach 1.5 m: not compared there)" in lines
+
+
+@pytest.mark.parametrize(
+    "column, label",
+    [
+        ("human_l5s1_torque", "human |L5-S1| torque, aggregated (N m)"),
+        ("z_com0", "CoM height at zero joints (m)"),
+        ("gravity_torque_norm", "standing gravity torque, 2-norm (N m)"),
+        ("l5s1_torque__h0.8__gs04", "L5-S1 torque at 0.8 m, gs04 (N m)"),
+        ("thigh", "thigh length multiplier (-)"),
+        ("chest_density", "chest density multiplier (-)"),
+        ("my_metric", "my metric"),
+    ],
+)
+def test_columns_read_with_their_units(column, label):
+    from codesign_jax.columns import column_label
+
+    assert column_label(column) == label
+
+
+def test_pareto_prints_units_and_explains_the_hypervolume(tmp_path, capsys):
+    from codesign_jax.columns import hypervolume_unit
+
+    assert hypervolume_unit(["gravity_torque_norm", "z_com0"]) == "N m x m"
+    assert main(["pareto", str(ROOT / "results" / "screen_small"), "--out", str(tmp_path), "--show", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "standing gravity torque, 2-norm (N m)" in out and "CoM height at zero joints (m), maximized" in out
+    assert "the volume of objective space the front dominates" in out and "larger is better" in out
+    assert (tmp_path / "front.png").stat().st_size > 1000
+
+
+def test_optimize_report_figure(tmp_path):
+    from codesign_jax.search_report import plot_report
+
+    d = {"l5s1_per_height": [0.05, None], "cost": 2.6e12}
+    rep = {
+        "name": "q", "method": "genetic", "kept": "genetic_best", "heights_m": [0.8, 1.5],
+        "weights": {"W1": 1e5, "W2": 1e10, "W3": 1.0},
+        "designs": {"original": {**d, "cost": None}, "optimized": d},
+    }  # fmt: skip
+    assert plot_report(rep, tmp_path / "o.png").stat().st_size > 1000

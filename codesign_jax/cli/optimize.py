@@ -18,8 +18,9 @@ Methods: 'gradient' solves design + postures jointly from the original design;
 'genetic' searches the design bounds (fitness: the postures' cost, warm-started,
 aggregated over humans as task.aggregation.humans says and worst over load
 masses); 'hybrid' runs the genetic search, refines its best candidate by the
-gradient method and keeps the better. Writes <run.output>/<run.name>/optimize.json
-and optimize.csv (or into --out). The configuration keys are in docs/sweeps.md.
+gradient method and keeps the better. Writes <run.output>/<run.name>/optimize.json,
+optimize.csv and optimize.png (|L5-S1| per load height and the cost of each design;
+or into --out). The configuration keys are in docs/sweeps.md.
 """
 
 
@@ -266,5 +267,10 @@ def run(args: argparse.Namespace) -> int:
     console.print(t)
     for line in verdict_lines(rep):
         console.print(line, markup=False)
-    console.print(f"total {rep['seconds']['total']:.1f} s; wrote {dest / 'optimize.json'} and {dest / 'optimize.csv'}")
+    from ..search_report import plot_report
+
+    png = plot_report(rep, dest / "optimize.png")
+    console.print(
+        f"total {rep['seconds']['total']:.1f} s; wrote {dest / 'optimize.json'}, {dest / 'optimize.csv'} and {png}"
+    )
     return 0

@@ -60,11 +60,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rich.console import Console
     from rich.table import Table
 
+    from ..columns import column_label
     from ..pareto import analyze
     from ..sweep.results import results_config
+    from ._common import console as wide_console
 
     objectives, maximize = args.objectives, args.maximize
     if objectives is None:
@@ -73,15 +74,22 @@ def run(args: argparse.Namespace) -> int:
         maximize = list(task.maximize) if maximize is None else maximize
     res = analyze(args.results, objectives, maximize or [], out=args.out, ref=args.ref, plot=not args.no_plot)
     front = res["front"]
-    console = Console()
+    console = wide_console()
     t = Table(title=f"Pareto front: {len(front)} of {res['n_candidates']} candidates")
     cols = ["candidate", *objectives, "crowding"]
     for c in cols:
-        t.add_column(c + (" (max)" if c in (maximize or []) else ""), justify="right")
+        label = column_label(c, c in (maximize or [])) if c in objectives else c
+        t.add_column(label, justify="right")
     for _, row in front.head(args.show).iterrows():
         t.add_row(*[str(int(row[c])) if c == "candidate" else f"{row[c]:.5g}" for c in cols])
     console.print(t)
-    console.print(f"hypervolume {res['hypervolume']:.6g} (reference {', '.join(f'{v:.4g}' for v in res['reference'])})")
+    console.print(
+        f"hypervolume {res['hypervolume']:.6g}: the volume of objective space the front dominates, up to the reference "
+        f"point ({', '.join(f'{v:.4g}' for v in res['reference'])}; "
+        + ("--ref" if args.ref else "10% beyond the worst candidate")
+        + "); larger is better, in the product of the objectives' units; it compares fronts of the same objectives"
+    )
+    console.print("crowding: the distance to the neighbours on the front (larger: a more isolated trade-off)")
     if res["n_excluded"]:
         console.print(f"{res['n_excluded']} candidates with non-finite objectives were left out")
     for f in res["files"]:

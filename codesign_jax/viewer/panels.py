@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from ..columns import column_label
 from ..errors import CodesignError
 from .scene import legend_html
 
@@ -50,14 +51,14 @@ class Panels:
                 lo, hi = float(v.min()), float(v.max())
                 step = (hi - lo) / 200
                 is_max = c in res.maximize
-                label = f"{'min' if is_max else 'max'} {c}"
+                label = f"{'min' if is_max else 'max'} {column_label(c)}"
                 self.filters[c] = gui.add_slider(
                     label,
                     lo,
                     hi + step,
                     step,
                     lo if is_max else hi + step,
-                    hint=f"keep candidates with {c} {'>=' if is_max else '<='} this value",
+                    hint=f"keep candidates with {column_label(c)} {'>=' if is_max else '<='} this value",
                 )
                 self.filters[c].on_update(lambda _: self.apply_filters())
             self.top.on_update(lambda _: self.apply_filters())
