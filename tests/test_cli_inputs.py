@@ -184,3 +184,22 @@ def test_viewer_humans_are_the_sweeps_found_like_every_command(monkeypatch, tmp_
     monkeypatch.setattr(reference, "default_dirs", lambda: [tmp_path / "none"])
     (label,) = [h.label for h in humans_from_config({})]
     assert "generated" in label and "no reference folder" in label and "the sweep has no humans" in label
+
+
+def test_view_of_a_screen_says_its_heights_and_human_are_not_the_sweeps(capsys, monkeypatch):
+    import codesign_jax.viewer
+
+    class Stop(Exception):
+        pass
+
+    def fake_app(*a, **k):
+        raise Stop
+
+    monkeypatch.setattr(codesign_jax.viewer, "ViewerApp", fake_app)
+    with pytest.raises(Stop):
+        main(["view", str(Path(__file__).resolve().parents[1] / "results" / "screen_small")])
+    out = capsys.readouterr().out
+    assert (
+        "the sweep has no humans" in out
+        and "load heights: the paper's [0.8, 1.0, 1.2, 1.5] m (the sweep has none)" in out
+    )

@@ -235,3 +235,64 @@ def test_optimize_report_figure(tmp_path):
         "designs": {"original": {**d, "cost": None}, "optimized": d},
     }  # fmt: skip
     assert plot_report(rep, tmp_path / "o.png").stat().st_size > 1000
+
+
+def test_every_command_is_in_the_readme_and_the_cli_docs():
+    readme, cli_doc = (ROOT / "README.md").read_text(), (ROOT / "docs" / "cli.md").read_text()
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    for name in sub.choices:
+        assert f"| `codesign {name}" in readme, name
+        assert f"| `codesign {name}" in cli_doc, name
+
+
+def test_top_level_help_starts_with_the_quick_commands(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    session = out.split("Typical session")[1]
+    assert session.index("sweeps/quickstart.toml") < session.index("sweeps/screen_small.toml")
+    assert "optimize sweeps/ergocub.toml" not in out
+
+
+def test_usage_errors_are_one_line_and_a_pointer_to_help(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["ergonomics", "--heights", "1.4:0.6:0.1"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "usage:" not in err
+    assert err.splitlines() == [
+        "codesign ergonomics: error: argument --heights: --heights '1.4:0.6:0.1': start 1.4 is above stop 0.6; "
+        "write the range from low to high, e.g. 0.6:1.4:0.1",
+        "(run 'codesign ergonomics --help' for the options)",
+    ]
+
+
+@pytest.mark.parametrize(
+    "command, flag, default", [("collab", "--speeds", "0.1,0.2"), ("walk", "--step-duration", "1.0")]
+)
+def test_collab_and_walk_help_state_the_defaults(command, flag, default, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert f"(default: {default})" in out.split(flag, 2)[2][:300]
+
+
+def test_optimize_help_lists_the_methods(capsys):
+    with pytest.raises(SystemExit):
+        main(["optimize", "--help"])
+    assert "--method {genetic,gradient,hybrid}" in capsys.readouterr().out
+
+
+def test_bench_line_without_pinocchio_says_why():
+    from codesign_jax.bench.dynamics import _vs_pinocchio
+
+    assert _vs_pinocchio(None).startswith("pinocchio not measured") and _vs_pinocchio(3.2) == "x3.20 pinocchio"
+
+
+def test_sweep_progress_counts_whole_candidates(tmp_path, capsys):
+    from codesign_jax.sweep import Evaluator, run_sweep
+
+    cfg = load_config(ROOT / "sweeps" / "screen_small.toml").replace_run(output=str(tmp_path))
+    ev = Evaluator(cfg.design.names, ("s",), lambda x: {"s": jnp.sum(x, -1)}, dtype="float64")
+    run_sweep(cfg, evaluator=ev, max_candidates=24, chunk_size=8, progress=True)
+    err = capsys.readouterr().err
+    assert "24/24" in err and ".0/24" not in err

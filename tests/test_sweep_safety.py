@@ -160,6 +160,7 @@ def test_cli_larger_n_of_a_latin_hypercube_is_another_configuration(tmp_path, mo
     assert main(["sweep", str(_with_n(tmp_path, "latin", 64)), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "different configuration" in err and "sampler.n (32 -> 64)" in err and "change run.name" in err
+    assert "overwrite=True" not in err  # the flag's name, not the Python argument
 
 
 @pytest.mark.parametrize("damage", ["truncated", "empty", "missing"])

@@ -288,7 +288,7 @@ def run(
                         records.append(rec)
                         log(
                             f"{case:8s} {quantity:13s} {dtype} B={batch:6d}: {rec['evals_per_s']:12.0f} /s "
-                            f"(x{rec['ratio_to_pinocchio'] or float('nan'):.2f} pinocchio), compile {t['compile_s']:.2f} s"
+                            f"({_vs_pinocchio(rec['ratio_to_pinocchio'])}), compile {t['compile_s']:.2f} s"
                         )
     # the targets are judged by the report (codesign bench report), not here
     return {
@@ -390,3 +390,8 @@ def main(args) -> None:
     payload = run(batches=batches, ref=_common.reference_dir(args), **kw)
     payload["load_average_1min"] = {"before": load_before, "after": _common.load_average()}
     _common.write_json(args.out, "dynamics", payload)
+
+
+def _vs_pinocchio(ratio: float | None) -> str:
+    """'x3.20 pinocchio', or why there is no ratio."""
+    return f"x{ratio:.2f} pinocchio" if ratio else "pinocchio not measured (not installed, or no such quantity)"

@@ -18,11 +18,12 @@ from ..errors import CodesignError
 DESCRIPTION = """\
 codesign_jax: co-design humanoid robots with the humans they lift loads with.
 
-Typical session:
-  codesign optimize sweeps/ergocub.toml     # the paper's hardware problem
-  codesign sweep sweeps/random_large.toml   # evaluate many candidate designs
-  codesign pareto results/<name>            # non-dominated candidates + plots
-  codesign view results/<name>              # look at candidates in the browser
+Typical session (the first two take seconds to minutes on a laptop CPU):
+  codesign optimize sweeps/quickstart.toml  # the paper's hardware problem, small budget
+  codesign sweep sweeps/screen_small.toml   # evaluate 512 candidate designs
+  codesign pareto results/screen_small      # non-dominated candidates + plots
+  codesign view results/screen_small        # look at candidates in the browser
+The paper-sized problems (sweeps/ergocub.toml, sweeps/random_large.toml) are GPU jobs.
 
 Run 'codesign <command> --help' for the options of each command.
 """
@@ -32,10 +33,15 @@ Run 'codesign <command> --help' for the options of each command.
 COMPILING = ("collab", "demo", "ergonomics", "hardware", "optimize", "sweep", "walk")
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser whose usage errors are one line and a pointer to --help (not the whole usage block)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n(run '{self.prog} --help' for the options)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="codesign", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = Parser(prog="codesign", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument(
         "--x64", action="store_true", help="compute in float64 (default: float32 unless a command says otherwise)"
     )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from ._common import add_output, add_reference_dir, finite_float, positive_int
+from ._common import DefaultsFormatter, add_output, add_reference_dir, finite_float, positive_int
 
 PAPER = {
     "tracking_mean": 0.0084,
@@ -21,6 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Plan the robot's range ends with the posture solver, simulate the psi-following controller with "
         "the human's hands as a driven partner, and report tracking error and the human's L5-S1 torque with and "
         "without the robot for each payload. With --optimize-gains, search the controller gains (genetic search).",
+        formatter_class=DefaultsFormatter,
     )
     p.add_argument("--design", default="original", help="'original' or 8 comma-separated length multipliers")
     p.add_argument(

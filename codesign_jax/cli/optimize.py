@@ -35,7 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("config", metavar="CONFIG.toml", help="configuration with task.kind = 'lifting' (see sweeps/)")
-    p.add_argument("--method", default="genetic", help="genetic (default), gradient or hybrid")
+    p.add_argument(
+        "--method",
+        default="genetic",
+        metavar="{genetic,gradient,hybrid}",
+        help="genetic (default), gradient or hybrid (see below)",
+    )
     p.add_argument("--population", type=positive_int, default=8, metavar="N", help="genetic population (default 8)")
     p.add_argument("--generations", type=positive_int, default=3, metavar="N", help="genetic generations (default 3)")
     add_reference_dir(

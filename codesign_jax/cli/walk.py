@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_reference_dir, finite_float, positive_int
+from ._common import DefaultsFormatter, add_reference_dir, finite_float, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -13,6 +13,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="simulate walking of designs in MuJoCo MJX and print the walking metrics",
         description="Walk designs (length multipliers of the default robot) with the DCM walking controller in MJX. "
         "With --search, simulate a grid of gaits and report the largest step length and shortest step duration that walk.",
+        formatter_class=DefaultsFormatter,
     )
     p.add_argument(
         "--design",
