@@ -214,10 +214,10 @@ def test_ergonomics_one_human_two_heights(tmp_path, capsys):
     out = tmp_path / "ergo"
     args = ["ergonomics", str(path), "--heights", "0.8:1.2:0.4", "--load-mass", "2", "--out", str(out)]
     assert cli.main([*args, "--continuation", "1", "--continuation-offsets", "1,-1"]) == 0
-    printed = capsys.readouterr().out
-    # 1 restart + 2 continuation solves + up to 3 polish passes, each reported with an estimate after the first
-    assert "solve 1 of at most 6 (restarts) done after" in printed and "the first includes the compile" in printed
-    assert "solve 3 of at most 6 (continuation)" in printed and "left" in printed.split("solve 2 of")[1]
+    printed = " ".join(capsys.readouterr().out.split())  # rich wraps long lines when piped
+    # 1 restart + 2 continuation solves + at most POLISH_PASSES (1) polish, each with an estimate after the first
+    assert "solve 1 of at most 4 (restarts) done after" in printed and "the first includes the compile" in printed
+    assert "solve 3 of at most 4 (continuation)" in printed and "left" in printed.split("solve 2 of")[1]
     table = pd.read_csv(out / "profile.csv")
     rep = json.loads((out / "profile.json").read_text())
     assert rep["continuation_passes"] == 1 and rep["polish_passes"] >= 1

@@ -58,7 +58,13 @@ def test_paper_formulation_checks_cost_against_c_and_l5s1_against_the_original_w
     assert a["reasons"] == ["1 m: |L5-S1| 0.03 N m vs original 0.02 N m"]
     text = markdown(_result(rows, a))
     assert "fail: 1 m: |L5-S1| 0.03 N m vs original 0.02 N m" in text
-    assert screen_lines(_result(rows, a)) == ["f: checks fail", "  1 m: |L5-S1| 0.03 N m vs original 0.02 N m"]
+    assert screen_lines(_result(rows, a)) == [
+        "f: checks FAIL",
+        "  the optimized design's paper cost not above design C's: pass",
+        "  the optimized |L5-S1| below the original's at every height the original reaches (0.8, 1, 1.2 m): FAIL",
+        "    1 m: |L5-S1| 0.03 N m vs original 0.02 N m",
+        "  (the original design cannot reach 1.5 m: not compared there)",
+    ]
     rows["optimized"] = _row(5e12, (0.1, 0.01, -0.15, 0.0))  # above design C's cost
     a = acceptance(rows, HEIGHTS)
     assert not a["cost_not_above_paper"] and a["reasons"] == ["paper cost: optimized 5e+12 vs design C 4.3e+12"]

@@ -4,7 +4,7 @@ Layout of ``results/<name>/``::
 
     metadata.json        config, its hash, evaluator columns, versions, git commit, devices, timings
     candidates.parquet   one row per candidate: ``candidate`` id, design parameters, metrics
-    chunks/              chunk_000123.parquet + chunk_000123.json (rows, sha256) while running
+    chunks/              chunk_000000512.parquet + .json (first row, count, sha256, hashes) while running
 """
 
 from __future__ import annotations
