@@ -12,26 +12,36 @@ import importlib
 import pkgutil
 import sys
 
-from ..compile_cache import enable_compile_cache, resolve_cache_dir
+from ..compile_cache import cache_entries, enable_compile_cache, resolve_cache_dir
 from ..errors import CodesignError
 
 DESCRIPTION = """\
 codesign_jax: co-design humanoid robots with the humans they lift loads with.
 
-Typical session:
-  codesign optimize sweeps/ergocub.toml     # the paper's hardware problem
-  codesign sweep sweeps/random_large.toml   # evaluate many candidate designs
-  codesign pareto results/<name>            # non-dominated candidates + plots
-  codesign view results/<name>              # look at candidates in the browser
+Typical session (the first two take seconds to minutes on a laptop CPU):
+  codesign optimize sweeps/quickstart.toml  # the paper's hardware problem, small budget
+  codesign sweep sweeps/screen_small.toml   # evaluate 512 candidate designs
+  codesign pareto results/screen_small      # non-dominated candidates + plots
+  codesign view results/screen_small        # look at candidates in the browser
+The paper-sized problems (sweeps/ergocub.toml, sweeps/random_large.toml) are GPU jobs.
 
 Run 'codesign <command> --help' for the options of each command.
 """
 
 
+#: Commands that compile posture problems or rollouts for a minute or more on a CPU (the cold-cache note).
+COMPILING = ("collab", "demo", "ergonomics", "hardware", "optimize", "sweep", "walk")
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser whose usage errors are one line and a pointer to --help (not the whole usage block)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n(run '{self.prog} --help' for the options)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="codesign", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = Parser(prog="codesign", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument(
         "--x64", action="store_true", help="compute in float64 (default: float32 unless a command says otherwise)"
     )
@@ -72,10 +82,22 @@ def main(argv: list[str] | None = None) -> int:
             enable_compile_cache(cache)
         except OSError as e:  # a read-only home must not stop the run
             print(f"codesign: compile cache disabled ({cache}: {e})", file=sys.stderr)
+        else:
+            if args.command in COMPILING and not cache_entries():
+                print(
+                    f"codesign: the compile cache {cache} is empty (cold): this run compiles every program, "
+                    "later runs of the same shapes load them from it (--compile-cache, docs/cli.md)",
+                    file=sys.stderr,
+                )
     try:
         return int(args.func(args) or 0)
     except CodesignError as e:
         print(f"codesign {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a read-only folder, a full disk: one line, not a traceback
+        from ._common import os_error_message
+
+        print(f"codesign {args.command}: error: {os_error_message(e, args)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"codesign {args.command}: interrupted; finished work is kept", file=sys.stderr)
