@@ -29,6 +29,47 @@ class Report:
 REPORTS: dict[str, Report] = {}
 
 
+@dataclasses.dataclass(frozen=True)
+class Fragment:
+    """A generated passage of a hand-written page: the text between its two markers (:func:`splice`)."""
+
+    page: str
+    name: str
+    sources: tuple[str, ...]
+    render: Callable[[], str]
+
+
+FRAGMENTS: dict[tuple[str, str], Fragment] = {}
+
+
+def markers(name: str) -> tuple[str, str]:
+    """The begin and end markers of fragment ``name`` (HTML comments: invisible on the rendered page)."""
+    return f"<!-- generated: {name} ({_cmd('README.md')}) -->", f"<!-- end generated: {name} -->"
+
+
+def splice(text: str, name: str, body: str) -> str:
+    """``text`` with the passage between fragment ``name``'s markers replaced by ``body``.
+
+    Raises:
+        KeyError: the markers are not in ``text`` (in this order, once each).
+    """
+    begin, end = markers(name)
+    a, b = text.find(begin), text.find(end)
+    if a < 0 or b < a or text.count(begin) != 1 or text.count(end) != 1:
+        raise KeyError(f"fragment '{name}': markers {begin!r} ... {end!r} not found once each, in order")
+    return text[: a + len(begin)] + body + text[b:]
+
+
+def register_fragment(page: str, name: str, sources: tuple[str, ...], target: str, *args, **kwargs) -> None:
+    """Register the passage ``name`` of ``page``, rendered like a page (:func:`register_report`)."""
+    mod, fn = target.split(":")
+
+    def render() -> str:
+        return getattr(importlib.import_module(mod), fn)(*args, **kwargs)
+
+    FRAGMENTS[page, name] = Fragment(page, name, tuple(sources), render)
+
+
 def register_report(page: str, sources: tuple[str, ...], target: str, *args, **kwargs) -> None:
     """Register ``page`` rendered by ``target`` ("module:function", imported when rendered) called
     with ``args``/``kwargs`` (source paths are relative to the repository root and resolved)."""
@@ -90,6 +131,26 @@ def _register_hardware_efforts() -> None:
 _register_hardware_efforts()
 
 register_report(
+    "results/hardware/claim.md",
+    tuple(sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "results/hardware").rglob("paper_problem.json"))),
+    "codesign_jax.paper_claim:claim_page",
+    str(ROOT / "results/hardware"),
+)
+
+
+def claim_limitation() -> str:
+    """The README's limitation line on the paper's claim (results/hardware/claim.md)."""
+    from .paper_claim import claim_sentence
+
+    text = claim_sentence(ROOT / "results/hardware")
+    return "\n* The paper's hardware claim, tested: " + text[0].lower() + text[1:] + "\n"
+
+
+register_fragment(
+    "README.md", "paper-claim", REPORTS["results/hardware/claim.md"].sources, "codesign_jax.reports:claim_limitation"
+)
+
+register_report(
     "results/collab/design_C/collab.md",
     ("results/collab/design_C/collab.json",),
     "codesign_jax.collab.report:render_file",
@@ -131,6 +192,21 @@ register_report(
     "codesign_jax.reports:bench_readme",
 )
 
+
+def sensitivity_page() -> str:
+    """``results/sensitivity/README.md`` from the maps committed beside it (each ``*/summary.json``)."""
+    from .sensitivity.report import page
+
+    return page(ROOT / "results/sensitivity")
+
+
+register_report(
+    "results/sensitivity/README.md",
+    tuple(sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "results/sensitivity").glob("*/summary.json"))),
+    "codesign_jax.reports:sensitivity_page",
+)
+
+
 #: Index pages: prose that names folders and commands, with no figure or table of results
 #: (the test checks that they carry no table).
 INDEX_PAGES = ("results/ergonomics/README.md",)
@@ -146,7 +222,11 @@ def render(page: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     check = "--check" in argv
-    pages = [a for a in argv if a != "--check"] or sorted(REPORTS)
+    given = [a for a in argv if a != "--check"]
+    pages = [p for p in given if p in REPORTS] if given else sorted(REPORTS)
+    unknown = [p for p in given if p not in REPORTS and not any(p == page for page, _ in FRAGMENTS)]
+    for page in unknown:
+        render(page)  # raises KeyError naming the registered pages
     stale = []
     for page in pages:
         text = render(page)
@@ -157,6 +237,16 @@ def main(argv: list[str] | None = None) -> int:
         if not check:
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(text)
+    for (page, name), frag in FRAGMENTS.items():
+        if given and page not in given:
+            continue
+        path = ROOT / page
+        old = path.read_text()
+        text = splice(old, name, frag.render())
+        if text != old:
+            stale.append(f"{page} ({name})")
+            if not check:
+                path.write_text(text)
     for page in stale:
         print(f"{'stale' if check else 'rewrote'}: {page}")
     return 1 if check and stale else 0

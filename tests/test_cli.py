@@ -17,7 +17,18 @@ from codesign_jax.errors import ConfigError
 from codesign_jax.tasks.ergonomics_report import NOISE_FLOOR_NM
 
 SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
-COMMANDS = ("bench", "demo", "ergonomics", "export", "optimize", "pareto", "sweep", "view", "walk")
+COMMANDS = (
+    "bench",
+    "demo",
+    "ergonomics",
+    "export",
+    "optimize",
+    "pareto",
+    "sensitivity",
+    "sweep",
+    "view",
+    "walk",
+)
 
 TINY = """
 [run]
@@ -108,8 +119,11 @@ def test_shipped_objectives_are_evaluator_metrics():
     from codesign_jax.sweep.lifting import LIFTING_METRICS
 
     known = {"lifting": LIFTING_METRICS, "screen": SCREEN_METRICS, "ergonomics": ("human_l5s1_torque",)}
+    from codesign_jax.sensitivity import load_sensitivity_config
+
     for path in sorted(SWEEPS.glob("*.toml")):
-        cfg = load_config(path)
+        # a sensitivity map's configuration is a sweep configuration with a [sensitivity] table
+        cfg = load_sensitivity_config(path).sweep if "[sensitivity]" in path.read_text() else load_config(path)
         missing = set(cfg.task.objectives) - set(known[cfg.task.kind])
         assert not missing, f"{path.name}: objectives {missing} are not metrics of the '{cfg.task.kind}' evaluator"
 

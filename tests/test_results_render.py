@@ -25,6 +25,28 @@ def test_committed_page_equals_its_rendering(page):
     assert any(c in text for c in ("python -m codesign_jax.reports", "Reproduce: `", "`codesign ")), page
 
 
+@pytest.mark.parametrize("key", sorted(reports.FRAGMENTS), ids=lambda k: f"{k[0]}:{k[1]}")
+def test_committed_fragment_equals_its_rendering(key):
+    """A generated passage of a hand-written page (the README's limitations) equals its rendering."""
+    frag = reports.FRAGMENTS[key]
+    for src in frag.sources:
+        assert (ROOT / src).is_file(), f"{key}: source {src} is not committed"
+    committed = (ROOT / frag.page).read_text()
+    assert reports.splice(committed, frag.name, frag.render()) == committed, (
+        f"{frag.page}: passage '{frag.name}' differs from its rendering (python -m codesign_jax.reports {frag.page})"
+    )
+
+
+def test_splice_replaces_only_between_its_markers():
+    begin, end = reports.markers("x")
+    text = f"a\n{begin}\nold\n{end}\nb\n"
+    assert reports.splice(text, "x", "\nnew\n") == f"a\n{begin}\nnew\n{end}\nb\n"
+    with pytest.raises(KeyError, match="fragment 'y'"):
+        reports.splice(text, "y", "")
+    with pytest.raises(KeyError, match="once each"):
+        reports.splice(text + begin, "x", "")
+
+
 def test_every_committed_results_readme_is_registered():
     """A results README or report page that nobody renders is a page that can drift."""
     pages = {str(p.relative_to(ROOT)) for p in (ROOT / "results").rglob("*.md")}
