@@ -111,6 +111,10 @@ class TaskConfig:
     weights: tuple[float, float, float]  # W1 (robot torque), W2 (human torque), W3 (1 / z_com0)
     #: The human's effort model of the lifting posture (codesign_jax.tasks.effort): one of EFFORT_MODELS.
     effort: str = "torque"
+    #: Independent restart sets (seed sets) of the first ``noise_candidates`` candidates whose spread is the
+    #: noise floor a lifting sweep's summary sets against the spread across candidates (0: not measured).
+    noise_seeds: int = 3
+    noise_candidates: int = 4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -193,6 +197,9 @@ class SweepConfig:
         }
         if t.effort != "torque":  # only when not the default, so that older configurations keep their hash
             out["task"]["effort"] = t.effort
+        for key, default in (("noise_seeds", 3), ("noise_candidates", 4)):  # the same
+            if getattr(t, key) != default:
+                out["task"][key] = getattr(t, key)
         if self.ergonomics != ErgonomicsConfig():  # only when set, so that older configurations keep their hash
             out["ergonomics"] = {"preset": self.ergonomics.preset, **dict(self.ergonomics.settings)}
         return out
@@ -389,6 +396,12 @@ def _task(r: _Reader, ctx: _Context) -> TaskConfig:
             ctx.fail(wr.key(k), f"weights must be >= 0, got {w}")
     wr.finish()
     effort = ctx.choice(r.key("effort"), r.get("effort", "str", "torque"), EFFORT_MODELS)
+    noise_seeds = r.get("noise_seeds", "int", 3)
+    if noise_seeds < 0 or noise_seeds == 1:
+        ctx.fail(r.key("noise_seeds"), f"0 (no noise floor) or >= 2 seed sets, got {noise_seeds}")
+    noise_candidates = r.get("noise_candidates", "int", 4)
+    if noise_candidates < 1:
+        ctx.fail(r.key("noise_candidates"), f"must be >= 1, got {noise_candidates}")
     r.finish()  # unknown keys first: a misspelt 'heights' is reported as such
     if kind != "screen" and not heights:
         ctx.fail(r.key("heights"), f"task kind '{kind}' needs load heights")
@@ -397,7 +410,9 @@ def _task(r: _Reader, ctx: _Context) -> TaskConfig:
             r.key("effort"),
             f"task.effort is for task kind 'lifting' (the ergonomics profile: [ergonomics] effort), got kind '{kind}'",
         )
-    return TaskConfig(kind, heights, masses, objectives, maximize, agg_h, agg_z, weights, effort)
+    return TaskConfig(
+        kind, heights, masses, objectives, maximize, agg_h, agg_z, weights, effort, noise_seeds, noise_candidates
+    )
 
 
 def _solver(r: _Reader, ctx: _Context) -> SolverConfig:

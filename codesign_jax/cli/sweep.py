@@ -107,11 +107,11 @@ def run(args: argparse.Namespace) -> int:
     )
     for note in summary.notes:
         print(f"codesign sweep: {note}", file=sys.stderr)
-    _print_summary(summary)
+    _print_summary(summary, lifting=config.task.kind == "lifting")
     return 0
 
 
-def _print_summary(s) -> None:
+def _print_summary(s, lifting: bool = False) -> None:
     from rich.console import Console
     from rich.table import Table
 
@@ -148,6 +148,11 @@ def _print_summary(s) -> None:
     if len(metric_cols) > 24:
         stats.caption = f"... and {len(metric_cols) - 24} more columns"
     console.print(stats)
+    if s.noise is not None or lifting:
+        from ..sweep.noise import noise_lines
+
+        for line in noise_lines(s.noise):
+            console.print(line, markup=False)
 
 
 def _rate(per_s: float) -> str:

@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-#: The design differences a ranking needs: this many noise floors.
-INFORMATIVE_RATIO = 10.0
+# The design differences a ranking needs, in noise floors (the sweep summary's figure too).
+from ..sweep.noise import INFORMATIVE_RATIO as INFORMATIVE_RATIO
 
 #: The quantities of a map: column of the table -> label (all N m).
 QUANTITIES = {"l5s1": "|L5-S1|", "human_torque_norm": "human torque norm", "robot_torque_norm": "robot torque norm"}

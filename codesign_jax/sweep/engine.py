@@ -51,6 +51,7 @@ class SweepSummary:
     candidates_per_s: float  # computed candidates per second of evaluation (compile excluded)
     columns: tuple[str, ...]
     notes: tuple[str, ...] = ()  # what the call kept or did not do, for the user (e.g. rows kept)
+    noise: dict | None = None  # signal vs noise per objective (sweep.noise), where measured
 
 
 def format_duration(seconds: float) -> str:
@@ -513,7 +514,7 @@ def run_sweep(
         notes.append(f"{out / CANDIDATES} is complete ({n} candidates): nothing to compute")
         return SweepSummary(
             out, n, num_chunks, 0, len(mine), True, 0.0, 0.0, time.perf_counter() - t_start, 0.0,
-            tuple(prior.column_names), tuple(notes),
+            tuple(prior.column_names), tuple(notes), meta_now.get("noise"),
         )  # fmt: skip
     # The evaluator is built only when there is work: building it may take a minute (posture problems).
     t0 = time.perf_counter()
@@ -630,10 +631,19 @@ def run_sweep(
     computed = sum(bounds(k)[1] for k in todo)
     rate = computed / evaluate_s if evaluate_s > 0 else 0.0
     total_s = time.perf_counter() - t_start
+    noise = None
     if merged:
         import pyarrow.parquet as pq
 
+        from .noise import measure_noise
+
         columns = tuple(pq.read_schema(out / CANDIDATES).names)
+        if evaluator.salted is not None and config.task.noise_seeds >= 2:
+            say(
+                f"noise floor: candidates 0..{min(config.task.noise_candidates, n) - 1} at "
+                f"{config.task.noise_seeds - 1} more seed sets (compiles the evaluation once more)"
+            )
+        noise = measure_noise(evaluator, config, pq.read_table(out / CANDIDATES))
         _write_metadata(
             out,
             {
@@ -656,9 +666,10 @@ def run_sweep(
                     "candidates_per_s": rate,
                 },
                 "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                **({"noise": noise} if noise is not None else {}),
             },
         )
     return SweepSummary(
         out, n, num_chunks, len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, total_s, rate, columns,
-        tuple(notes),
+        tuple(notes), noise,
     )  # fmt: skip

@@ -39,10 +39,10 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
     # Warm starts: the original design's solutions, found once (problem.warm_starts).
     starts = jnp.asarray(warm_starts(problem))  # (H, N, L, n_z)
 
-    def fn(designs):
+    def salted(designs, salts):
         B = designs.shape[0]
         st = jnp.broadcast_to(starts, (B, *starts.shape))
-        s = score_traced(problem, designs, design_keys(problem, designs), st)
+        s = score_traced(problem, designs, design_keys(problem, designs, salts), st)
         a = aggregate(s, problem.aggregation)
         return {
             "cost": a["cost"],
@@ -57,6 +57,9 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
             "robot_torque": a["robot_torque_hn"],
             "converged": a["converged_hn"],
         }
+
+    def fn(designs):
+        return salted(designs, jnp.zeros(designs.shape[0], jnp.int32))
 
     hl = tuple(f"h{h:g}" for h in problem.heights)
     labels = problem.human_labels
@@ -76,6 +79,8 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
         device_batch=512,
         # The posture solves and the statics call LAPACK: one CPU device (docs/sweeps.md).
         shard_cpu_devices=False,
+        # Independent restart sets of the same candidates: the sweep's noise floor (sweep.noise).
+        salted=salted,
     )
 
 

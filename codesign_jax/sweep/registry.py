@@ -37,6 +37,10 @@ class Evaluator:
             already uses every core). Evaluators that call LAPACK through XLA set it:
             sharded over forced CPU devices such programs hung in their first run
             (jax 0.10.2; docs/sweeps.md).
+        salted: for evaluators whose rows depend on random restarts: jittable
+            ``salted(designs (B, n), salts (B,) int32) -> {name: (B, *extra)}``, the rows of ``fn``
+            from independent restart sets (salt 0: ``fn``'s own rows). The sweep measures its noise
+            floor with it (:mod:`codesign_jax.sweep.noise`); None: rows are deterministic.
     """
 
     design_names: tuple[str, ...]
@@ -48,6 +52,7 @@ class Evaluator:
     host_batch: int | None = None
     device_batch: int | None = None
     shard_cpu_devices: bool = True
+    salted: Callable[[jax.Array, jax.Array], Mapping[str, jax.Array]] | None = None
 
     def columns(self, name: str, extra_shape: tuple[int, ...]) -> list[str]:
         """Flat column names of metric ``name`` with per-candidate shape ``extra_shape``."""
