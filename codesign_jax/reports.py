@@ -207,6 +207,20 @@ register_report(
 )
 
 
+def informative_page() -> str:
+    """``results/sensitivity/informative/README.md`` from the maps and the informative problem's result."""
+    from .sensitivity.informative_report import page
+
+    return page(ROOT / "results/sensitivity")
+
+
+register_report(
+    "results/sensitivity/informative/README.md",
+    REPORTS["results/sensitivity/README.md"].sources
+    + tuple(p.relative_to(ROOT).as_posix() for p in (ROOT / "results/sensitivity/informative").glob("result.json")),
+    "codesign_jax.reports:informative_page",
+)
+
 #: Index pages: prose that names folders and commands, with no figure or table of results
 #: (the test checks that they carry no table).
 INDEX_PAGES = ("results/ergonomics/README.md",)

@@ -32,12 +32,15 @@ METHODS = ("gradient", "genetic", "hybrid")
 
 def fitness_program(problem: Problem) -> Callable:
     """Jitted ``Scores -> fitness (B,)`` of :func:`~codesign_jax.problem.aggregate` under the
-    problem's aggregation (cached on the problem)."""
+    problem's aggregation (cached on the problem, per aggregation: problems that differ only in
+    their aggregation may share their compiled scoring programs, which do not depend on it)."""
     import jax
 
-    if "fitness_of" not in problem._programs:
-        problem._programs["fitness_of"] = jax.jit(lambda s: aggregate(s, problem.aggregation)["fitness"])
-    return problem._programs["fitness_of"]
+    key = ("fitness_of", problem.aggregation)
+    if key not in problem._programs:
+        how = problem.aggregation
+        problem._programs[key] = jax.jit(lambda s: aggregate(s, how)["fitness"])
+    return problem._programs[key]
 
 
 def fitness_function(problem: Problem, starts) -> Callable:

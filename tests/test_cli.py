@@ -22,6 +22,7 @@ COMMANDS = (
     "demo",
     "ergonomics",
     "export",
+    "informative",
     "optimize",
     "pareto",
     "sensitivity",
