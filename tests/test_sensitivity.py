@@ -110,6 +110,8 @@ def test_value_array_places_rows_and_blanks_unconverged():
     v = value_array(t, "torque", "l5s1", (2, 2, 2, 2, 2), ((0.8, 1.2), ("a", "b"), (0.0, 5.0)))
     assert v[0, 0, 1, 0, 1] == 1.0 and v[1, 0, 0, 1, 0] == 2.0
     assert np.isnan(v[1, 1, 1, 0, 0]) and np.isfinite(v).sum() == 2
+    reversed_heights = value_array(t, "torque", "l5s1", (2, 2, 2, 2, 2), ((1.2, 0.8), ("b", "a"), (5.0, 0.0)))
+    assert reversed_heights[0, 0, 0, 1, 0] == 1.0 and reversed_heights[1, 0, 1, 0, 1] == 2.0
 
 
 def test_informative_cells_and_page_state_the_finding():

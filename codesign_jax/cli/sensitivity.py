@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     if cfg.sweep.run.precision == "float64":
         jax.config.update("jax_enable_x64", True)
     from ..bench._common import device_name
-    from ..sensitivity.report import screen_lines, write_heatmaps
+    from ..sensitivity.report import heatmap_name, plot_heatmap, screen_lines
     from ..sensitivity.run import run_sensitivity
     from ._common import stage_logger
 
@@ -76,9 +76,8 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         device=device_name(),
         log=stage_logger("codesign sensitivity"),
+        after_effort=lambda s, effort: print(f"wrote {plot_heatmap(s, effort, out / heatmap_name(effort))}"),
     )
-    for path in write_heatmaps(summary, out):
-        print(f"wrote {path}")
     for line in screen_lines(summary):
         print(line)
     return 0

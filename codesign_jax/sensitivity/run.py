@@ -208,8 +208,12 @@ def run_sensitivity(
     progress: bool = True,
     device: str = "unknown",
     log: Callable[[str], None] = lambda msg: None,
+    after_effort: Callable[[dict[str, Any], str], None] | None = None,
 ) -> dict[str, Any]:
     """Compute (or resume) the map of ``cfg`` into ``out`` (default ``<run.output>/<run.name>``).
+
+    ``after_effort(summary, effort)`` is called once each effort model's rows are all written (the
+    command draws that effort's heatmap there, so a killed run keeps the figures of finished ones).
 
     Returns the summary (:func:`codesign_jax.sensitivity.stats.summarize`) written to ``summary.json``.
 
@@ -284,6 +288,8 @@ def run_sensitivity(
         done = pd.concat(frames, ignore_index=True)
         summary = summarize(cfg, problem, designs, done, device=device, seconds=seconds)
         atomic_write_bytes(out / SUMMARY, (json.dumps(summary, indent=1) + "\n").encode())
+        if after_effort is not None:
+            after_effort(summary, effort)
         log(f"{effort}: done in {t_end - t0:.1f} s; {out / SUMMARY} updated")
     atomic_write_bytes(out / SCORES, _parquet_bytes(done))
     return summary

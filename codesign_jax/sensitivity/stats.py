@@ -48,9 +48,14 @@ def value_array(table, effort: str, quantity: str, shape: tuple[int, int, int, i
     heights, humans, loads = axes
     t = table[table["effort"] == effort]
     out = np.full(shape, np.nan)
-    h = np.searchsorted(np.asarray(heights, float), t["height"].to_numpy(float))
-    n = np.asarray([list(humans).index(x) for x in t["human"]], np.int64)
-    m = np.searchsorted(np.asarray(loads, float), t["load"].to_numpy(float))
+
+    def place(column, values) -> np.ndarray:  # the axis index of each row (axes need not be sorted)
+        at = {v: i for i, v in enumerate(values)}
+        return np.asarray([at[v] for v in column], np.int64)
+
+    h = place(t["height"].to_numpy(float).tolist(), [float(v) for v in heights])
+    n = place(t["human"].tolist(), list(humans))
+    m = place(t["load"].to_numpy(float).tolist(), [float(v) for v in loads])
     v = np.where(t["converged"].to_numpy(bool), t[quantity].to_numpy(float), np.nan)
     out[t["design"].to_numpy(), t["salt"].to_numpy(), h, n, m] = v
     return out
