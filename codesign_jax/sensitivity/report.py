@@ -175,7 +175,10 @@ def page(root: str | Path, shown: str = "results/sensitivity") -> str:
         "the same run: the spread of the same quantity over independent restart sets (seed sets) of the same "
         "design. A design ranking on a quantity means something only where the designs span several noise floors; "
         f"{INFORMATIVE_RATIO:g} is the need set here. Every design is scored by `codesign_jax.problem.score` from the "
-        "original design's solved postures, as a sweep or a search scores it.",
+        "original design's solved postures, as a sweep or a search scores it. Each ratio is an estimate from the "
+        "noise designs' few seed sets, and the largest of many cells tends to overstate its setting's ratio: "
+        "`codesign informative` measures the noise again, design by design, on the setting it picks "
+        "(`informative/README.md`).",
         "",
         f"Rendered from each map's `summary.json` by `{RENDER}`; the heatmaps by the command that wrote the map "
         "(re-rendered from the same JSON by the tests). Raw rows: each folder's `scores.parquet`.",
