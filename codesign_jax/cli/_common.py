@@ -63,14 +63,20 @@ def add_reference_dir(p: argparse.ArgumentParser, what: str) -> None:
 SCRATCH_ROOT = "runs"
 
 
+#: ``committed`` of a command whose committed folder is its configuration's ``<run.output>/<run.name>``.
+RUN_FOLDER = "<run.output>/<run.name>"
+
+
 def add_output(p: argparse.ArgumentParser, command: str, committed: str | None, what: str) -> None:
     """``--out DIR`` (and ``--update-results`` where the command has committed results) of a command.
 
     Without either flag the command writes to ``runs/<command>/`` (git-ignored), so that trying a
     command never replaces a committed result; ``--update-results`` writes into ``committed``
-    (to regenerate it), ``--out`` anywhere. :func:`output_dir` resolves the choice.
+    (to regenerate it), ``--out`` anywhere. :func:`output_dir` resolves the choice. A command
+    whose committed folder is named by its configuration passes :data:`RUN_FOLDER`: its default
+    is then ``runs/<command>/<run.name>/``.
     """
-    scratch = f"{SCRATCH_ROOT}/{command}"
+    scratch = f"{SCRATCH_ROOT}/{command}" + ("/<run.name>" if committed == RUN_FOLDER else "")
     where = f"; --update-results writes {committed} instead" if committed else ""
     p.add_argument(
         "--out",
@@ -87,17 +93,28 @@ def add_output(p: argparse.ArgumentParser, command: str, committed: str | None, 
     p.set_defaults(scratch_out=scratch, committed_out=committed)
 
 
-def output_dir(args: argparse.Namespace):
-    """The output folder chosen by :func:`add_output`'s flags: --out, else --update-results, else runs/<command>."""
+def output_dir(args: argparse.Namespace, run_folder=None):
+    """The output folder chosen by :func:`add_output`'s flags: --out, else --update-results, else runs/<command>.
+
+    Args:
+        args: the parsed flags.
+        run_folder: for a command added with :data:`RUN_FOLDER`: its configuration's
+            ``<run.output>/<run.name>`` (the committed folder; the default is then
+            ``runs/<command>/<run.name>``). Without it such a command's folders keep their placeholders.
+    """
     from pathlib import Path
 
     from ..errors import ConfigError
 
+    committed, scratch = args.committed_out, args.scratch_out
+    if run_folder is not None and committed == RUN_FOLDER:
+        committed = Path(run_folder).as_posix()
+        scratch = scratch.replace("<run.name>", Path(run_folder).name)
     if getattr(args, "update_results", False):
-        if args.out is not None and Path(args.out) != Path(args.committed_out):
-            raise ConfigError(f"give --out {args.out} or --update-results ({args.committed_out}), not both")
-        return Path(args.committed_out)
-    return Path(args.out) if args.out is not None else Path(args.scratch_out)
+        if args.out is not None and Path(args.out) != Path(committed):
+            raise ConfigError(f"give --out {args.out} or --update-results ({committed}), not both")
+        return Path(committed)
+    return Path(args.out) if args.out is not None else Path(scratch)
 
 
 def parse_design(text: str, space, allow_c: bool = False, reference_dir=None, check_bounds: bool = True):

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_reference_dir, positive_int
+from ._common import add_output, add_reference_dir, positive_int
 
 EPILOG = """\
 examples:
-  codesign informative --from-map results/sensitivity/cpu/summary.json --write sweeps/back_load.toml
+  codesign informative --from-map results/sensitivity/cpu/summary.json --write runs/back_load.toml
   codesign informative sweeps/back_load.toml --reference-dir ../shared/reference
   codesign informative sweeps/back_load.toml --methods genetic --no-walk   # quicker
+  codesign informative sweeps/back_load.toml --update-results   # regenerates results/sensitivity/informative
 
 --from-map reads the map's informative setting (effort model, load mass and the heights whose
 design spread of |L5-S1| reaches 10 noise floors) and writes it as a lifting configuration; it
@@ -18,7 +19,8 @@ says so and writes nothing when the map has no such setting. With a configuratio
 search method x human aggregation (mean, worst) runs on it, and every design (the original,
 each search's result, and the paper's B and C as built in their URDFs) is scored at every
 height with --seeds restart sets, and walked once in MJX. Writes result.json and
-comparison.png into --out (default results/sensitivity/informative); the page
+comparison.png into runs/informative/ (git-ignored; --update-results writes the committed
+results/sensitivity/informative/, --out DIR anywhere); the page
 results/sensitivity/informative/README.md is rendered from the committed JSON by
 `python -m codesign_jax.reports results/sensitivity/informative/README.md`.
 """
@@ -54,7 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=positive_int, default=3, help="restart sets per design for the noise bars (>= 2)")
     p.add_argument("--no-walk", action="store_true", help="skip the MJX walking check")
     add_reference_dir(p, "robot/model_B.urdf, model_C.urdf and the reference subjects, required")
-    p.add_argument("--out", default="results/sensitivity/informative", metavar="DIR", help="output folder")
+    add_output(p, "informative", "results/sensitivity/informative", "result.json and comparison.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -80,6 +82,7 @@ def write_preset(args: argparse.Namespace) -> int:
     if setting is None:
         print(f"{path}: no setting reaches the need under any effort model; no preset written")
         return 0
+    Path(args.write).parent.mkdir(parents=True, exist_ok=True)
     Path(args.write).write_text(preset_toml(summary, setting, path.as_posix(), subjects=subjects))
     print(f"wrote {args.write}: effort {setting['effort']}, {setting['load_mass']:g} kg, heights {setting['heights']}")
     return 0
@@ -87,10 +90,11 @@ def write_preset(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     import json
-    from pathlib import Path
 
     from ..errors import ConfigError
+    from ._common import output_dir
 
+    out = output_dir(args)  # before any work: a run without a flag never replaces committed results
     if args.from_map:
         return write_preset(args)
     if not args.config:
@@ -133,7 +137,6 @@ def run(args: argparse.Namespace) -> int:
         log=stage_logger("codesign informative"),
     )
     result["device"] = device_name()
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out / RESULT, (json.dumps(result, indent=1) + "\n").encode())
     print(f"wrote {out / RESULT} and {plot_comparison(result, out / FIGURE)}")

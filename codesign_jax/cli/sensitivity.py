@@ -4,20 +4,21 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_reference_dir
+from ._common import RUN_FOLDER, add_output, add_reference_dir
 
 EPILOG = """\
 examples:
-  codesign sensitivity sweeps/sensitivity_cpu.toml     # CPU-sized map, 4-7 minutes on 2 cores
+  codesign sensitivity sweeps/sensitivity_cpu.toml     # CPU-sized map into runs/sensitivity/cpu, 4-7 min on 2 cores
   codesign sensitivity sweeps/sensitivity.toml         # 8 subjects, 0.4-1.6 m, 0-20 kg: a GPU job
-  codesign sensitivity sweeps/sensitivity.toml --out DIR
+  codesign sensitivity sweeps/sensitivity_cpu.toml --update-results   # regenerates results/sensitivity/cpu
 
 For every design of the configuration (the original and sampler.n Sobol designs) and
 every effort model of [sensitivity] efforts, the lifting postures are solved at each
 height x human x load mass through the problem layer; the first noise_designs designs
 are solved again with independent restart sets (seed sets). Writes, as it goes,
 chunks/, warm_<effort>.npy, summary.json (after each effort model) and at the end
-scores.parquet and heatmap_<effort>.png into <run.output>/<run.name>/ (or --out).
+scores.parquet and heatmap_<effort>.png into runs/sensitivity/<run.name>/ (git-ignored;
+--update-results writes the committed <run.output>/<run.name>/, --out DIR anywhere).
 Run the same command again after a kill: finished chunks are kept.
 The page results/sensitivity/README.md is rendered from the committed summary.json
 files by `python -m codesign_jax.reports results/sensitivity/README.md`.
@@ -36,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("config", metavar="CONFIG.toml", help="a lifting sweep configuration with a [sensitivity] table")
-    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/<run.name>)")
+    add_output(p, "sensitivity", RUN_FOLDER, "map")
     p.add_argument(
         "--overwrite",
         action="store_true",
@@ -48,12 +49,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from ..reference import activate, require_reference_dir
     from ..sensitivity.config import load_sensitivity_config
+    from ._common import output_dir
 
     cfg = load_sensitivity_config(args.config)
+    out = output_dir(args, cfg.output_dir)  # before any work: a run without a flag never replaces committed results
     activate(args.reference_dir)
     if cfg.sweep.humans.subjects:
         require_reference_dir(
@@ -68,7 +69,6 @@ def run(args: argparse.Namespace) -> int:
     from ..sensitivity.run import run_sensitivity
     from ._common import stage_logger
 
-    out = Path(args.out) if args.out else cfg.output_dir
     summary = run_sensitivity(
         cfg,
         out,

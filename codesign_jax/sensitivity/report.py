@@ -125,7 +125,8 @@ def _map_section(summary: dict, folder: str) -> list[str]:
     lines = [
         f"## `{folder}` ({summary['device']}, {summary['status']})",
         "",
-        f"Reproduce: `{COMMAND} {summary['source']}` (writes `{folder}/`). {len(summary['designs'])} designs (the "
+        f"Reproduce: `{COMMAND} {summary['source']} --update-results` (writes `{folder}/`; without the flag the "
+        f"map goes to the git-ignored `runs/sensitivity/{Path(folder).name}/`). {len(summary['designs'])} designs (the "
         f"original and {len(summary['designs']) - 1} Sobol designs of the 8 multipliers in "
         f"{cfg['design']['bounds'][cfg['design']['parameters'][0]]}), humans {', '.join(summary['humans'])}, hand "
         f"heights {', '.join(f'{h:g}' for h in hs)} m, load masses "

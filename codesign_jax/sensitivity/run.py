@@ -22,6 +22,7 @@ effort (:mod:`codesign_jax.sensitivity.stats`); at the end the chunks are merged
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import time
@@ -32,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import CodesignError
+from ..progress import Heartbeat, long_step
 from .config import SensitivityConfig
 
 CHUNKS = "chunks"
@@ -244,7 +246,8 @@ def run_sensitivity(
     frames, seconds, designs = [], {}, None
     for effort in cfg.efforts:
         t0 = time.perf_counter()
-        problem = build_problem(cfg.for_effort(effort), reference_dir=reference_dir)
+        with long_step(f"{effort}: building the posture problems", log, quiet_under=2.0):
+            problem = build_problem(cfg.for_effort(effort), reference_dir=reference_dir)
         designs = design_vectors(cfg, problem) if designs is None else designs
         H, N, L = problem.shape
         seeded = _seed_chunks(out, effort, bounds, chash)
@@ -257,20 +260,26 @@ def run_sensitivity(
         )
         t_warm = time.perf_counter()
         if todo:
-            log(f"{effort}: warm starts (the original design, {batch} seed sets; compiles the posture solve)")
-            warm = _load_or_solve_warm(out, effort, problem, batch, chash)
+            with long_step(
+                f"{effort}: warm starts (the original design, {batch} seed sets; compiles the posture solve)",
+                log, key=f"sensitivity-warm:{chash}:{effort}:{batch}",
+            ):  # fmt: skip
+                warm = _load_or_solve_warm(out, effort, problem, batch, chash)
         t_rows = time.perf_counter()
         bar = tqdm(total=len(bounds), initial=len(bounds) - len(todo), unit="chunk", desc=f"sensitivity {effort}")
         bar.disable = not progress
+        # The bar's clock moves while a chunk is scored (its counter moves once per chunk).
+        beat = Heartbeat(bar.refresh) if progress and todo else contextlib.nullcontext()
         try:
-            for k in todo:
-                a, c = bounds[k]
-                rows = plan[a : a + c]
-                s = score(
-                    problem, designs[rows[:, 0]], np.broadcast_to(warm, (c, *warm.shape)), rows[:, 1], batch=batch
-                )
-                _write_chunk(out, effort, k, a, frame_of(problem, effort, rows, a, s), chash)
-                bar.update(1)
+            with beat:
+                for k in todo:
+                    a, c = bounds[k]
+                    rows = plan[a : a + c]
+                    s = score(
+                        problem, designs[rows[:, 0]], np.broadcast_to(warm, (c, *warm.shape)), rows[:, 1], batch=batch
+                    )
+                    _write_chunk(out, effort, k, a, frame_of(problem, effort, rows, a, s), chash)
+                    bar.update(1)
         finally:
             bar.close()
         t_end = time.perf_counter()
