@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     from ..bench._common import device_name
     from ..sensitivity.informative import run_informative
     from ..sensitivity.informative_report import FIGURE, RESULT, plot_comparison
-    from ..sweep.engine import atomic_write_bytes
+    from ..sweep.store import atomic_write_bytes
     from ._common import stage_logger
 
     result = run_informative(

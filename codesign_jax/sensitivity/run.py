@@ -91,7 +91,7 @@ def _parquet_bytes(frame) -> bytes:
 
 
 def _write_chunk(out: Path, effort: str, k: int, start: int, frame, config_hash: str) -> None:
-    from ..sweep.engine import atomic_write_bytes
+    from ..sweep.store import atomic_write_bytes
 
     data_path, side_path = _chunk_paths(out, effort, k)
     data = _parquet_bytes(frame)
@@ -136,7 +136,7 @@ def warm_postures(problem, batch: int) -> np.ndarray:
 
 
 def _load_or_solve_warm(out: Path, effort: str, problem, batch: int, config_hash: str) -> np.ndarray:
-    from ..sweep.engine import atomic_write_bytes
+    from ..sweep.store import atomic_write_bytes
 
     path, side = out / f"warm_{effort}.npy", out / f"warm_{effort}.json"
     try:
@@ -226,7 +226,7 @@ def run_sensitivity(
     from tqdm.auto import tqdm
 
     from ..problem import build_problem, score
-    from ..sweep.engine import atomic_write_bytes
+    from ..sweep.store import atomic_write_bytes
     from .stats import summarize
 
     out = Path(out) if out is not None else cfg.output_dir
