@@ -199,7 +199,7 @@ class SweepConfig:
         }
         if t.effort != "torque":  # only when not the default, so that older configurations keep their hash
             out["task"]["effort"] = t.effort
-        for key, default in (("noise_seeds", 3), ("noise_candidates", 4)):  # the same
+        for key, default in NOISE_KEYS.items():  # the same
             if getattr(t, key) != default:
                 out["task"][key] = getattr(t, key)
         if self.ergonomics != ErgonomicsConfig():  # only when set, so that older configurations keep their hash
@@ -226,7 +226,8 @@ class SweepConfig:
 
     def rows_hash(self) -> str:
         """Hash of what the row of a given candidate id depends on: :meth:`hash` without ``sampler.n``
-        where the sampler's first rows do not depend on n (``PREFIX_SAMPLERS``).
+        where the sampler's first rows do not depend on n (``PREFIX_SAMPLERS``), and without the
+        noise floor's ``task.noise_seeds`` / ``noise_candidates`` (measured after the rows, from them).
 
         Two configurations with the same rows hash give identical rows for the ids both hold, so a
         folder of one is extended (not replaced) by the other.
@@ -234,6 +235,8 @@ class SweepConfig:
         d = json.loads(self._hashed_json())
         if self.sampler.kind in PREFIX_SAMPLERS:
             d["sampler"].pop("n", None)
+        for key in NOISE_KEYS:
+            d["task"].pop(key, None)
         text = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(b"rows:" + text.encode()).hexdigest()[:16]
 
@@ -247,6 +250,9 @@ class SweepConfig:
 
 #: (table, key, default) of configuration keys added after results were first written.
 _LATER_KEYS = (("solver", "broyden", False), ("solver", "jacobian_every", 1))
+#: ``[task]`` keys of a lifting sweep's noise floor (sweep.noise) and their defaults: they change the
+#: summary's noise section, not the rows (left out of :meth:`SweepConfig.rows_hash`).
+NOISE_KEYS = {"noise_seeds": 3, "noise_candidates": 4}
 
 
 def _design(r: _Reader, ctx: _Context) -> DesignConfig:

@@ -119,3 +119,32 @@ def test_summary_lines_say_whether_each_objective_ranks(swept):
     for line in lines[1:3]:
         assert "exceeds the noise" in line or "within the noise" in line or "not enough finite" in line
     assert noise_lines(None)[0].startswith("noise floor: not measured")
+
+
+def test_new_noise_settings_keep_the_rows_and_measure_the_noise_again(swept, tmp_path):
+    """task.noise_* change what the summary measures, not the rows: a finished folder is kept (no chunk
+    computed, the same rows) and its noise section is measured again with the new settings."""
+    import shutil
+
+    import pyarrow.parquet as pq
+
+    from codesign_jax.sweep import run_sweep
+
+    config, summary = swept
+    folder = tmp_path / "noisy"
+    shutil.copytree(summary.path, folder)
+    wider = loads_config(TINY.format(out=tmp_path).replace("noise_candidates = 2", "noise_candidates = 3"))
+    assert wider.rows_hash() == config.rows_hash() and wider.hash() != config.hash()
+    again = run_sweep(wider, progress=False)
+    assert again.computed_chunks == 0 and again.noise["candidate_ids"] == [0, 1, 2]
+    assert any("noise floor is measured again" in n for n in again.notes), again.notes
+    assert pq.read_table(folder / "candidates.parquet").equals(pq.read_table(summary.path / "candidates.parquet"))
+    meta = json.loads((folder / "metadata.json").read_text())
+    assert meta["noise"] == again.noise and meta["config"]["task"]["noise_candidates"] == 3
+    # The same settings again: the folder is complete, its noise section read back.
+    assert run_sweep(wider, progress=False).noise == again.noise
+    # A damaged metadata.json: rebuilt around the valid chunks, and the noise measured again.
+    (folder / "metadata.json").write_text("{}")
+    repaired = run_sweep(wider, progress=False)
+    assert repaired.computed_chunks == 0 and repaired.noise["candidate_ids"] == [0, 1, 2]
+    assert json.loads((folder / "metadata.json").read_text())["noise"] == repaired.noise

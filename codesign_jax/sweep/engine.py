@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..batching import fixed_batches
-from ..config import SweepConfig
+from ..config import NOISE_KEYS, SweepConfig
 from ..progress import Heartbeat, format_duration, last_time, long_step, record_time
 from .evaluators import Evaluator, make_evaluator
 from .results import CANDIDATES, FORMAT, METADATA, ResultsError, read_metadata
@@ -255,8 +255,9 @@ def _runner(evaluator: Evaluator, batch: int, devices: Sequence[Any]) -> _Runner
 
 
 def _evaluator(config: SweepConfig) -> Evaluator:
-    # Factories are pure functions of the result-relevant config, so the hash is a sound key.
-    key = f"{config.task.kind}:{config.hash()}"
+    # Factories are pure functions of what the rows depend on (never of the candidate count or the
+    # noise floor's keys), so the rows hash is a sound key.
+    key = f"{config.task.kind}:{config.rows_hash()}"
     if key not in _EVALUATORS:
         _EVALUATORS[key] = make_evaluator(config)
     return _EVALUATORS[key]
@@ -378,7 +379,15 @@ def run_sweep(
         )
     mine = [plan[k] for k in process_chunk_range(len(plan), pi, pc)]
     meta_now = read_metadata(out) if prior is not None else {}
-    if prior is not None and n_prior == n and (meta_now.get("status"), meta_now.get("n_candidates")) == ("complete", n):
+    stale = prior is not None and _noise_is_stale(config, meta_now)
+    if stale:
+        note(f"{out}: the noise floor is measured again ({stale}); the rows are kept")
+    if (
+        prior is not None
+        and not stale
+        and n_prior == n
+        and (meta_now.get("status"), meta_now.get("n_candidates")) == ("complete", n)
+    ):
         # Everything asked for is in the merged table already: nothing to compute or rewrite.
         note(f"{out / CANDIDATES} is complete ({n} candidates): nothing to compute")
         return SweepSummary(
@@ -478,13 +487,28 @@ def run_sweep(
                     "candidates_per_s": rate,
                 },
                 "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                **({"noise": noise} if noise is not None else {}),
+                "noise": noise,  # None: not measured (a deterministic evaluator, or task.noise_seeds = 0)
             },
         )
     return SweepSummary(
         out, n, len(plan), len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, total_s, rate, columns,
         tuple(notes), noise,
     )  # fmt: skip
+
+
+def _noise_is_stale(config: SweepConfig, meta: dict) -> str:
+    """Why a finished lifting folder's noise section (sweep.noise) does not answer ``config``'s task.noise_*
+    keys ('' where it does): measured with other keys, or not measured (a folder finished before it was)."""
+    if config.task.kind != "lifting":
+        return ""
+    asked = {k: v for k, v in config.to_dict()["task"].items() if k in NOISE_KEYS}
+    done = {k: v for k, v in meta.get("config", {}).get("task", {}).items() if k in NOISE_KEYS}
+    if asked != done:
+        keys = lambda d: ", ".join(f"task.{k} = {d.get(k, v)}" for k, v in NOISE_KEYS.items())  # noqa: E731
+        return f"it was measured with {keys(done)}, asked for {keys(asked)}"
+    if config.task.noise_seeds >= 2 and "noise" not in meta:
+        return "not measured when the folder was finished"
+    return ""
 
 
 def _evaluate(out, config, n, evaluator, devices, sampler, mine: list[Planned], todo: list[Planned], progress, say):

@@ -281,10 +281,17 @@ def prepare_folder(out: Path, config: SweepConfig, overwrite: bool) -> Folder:
             return Folder(frozenset({chash}), chash, ())
         if old_config.rows_hash() == rhash:
             (out / CHUNKS).mkdir(exist_ok=True)
-            note = (
-                f"{out} holds {old_config.sampler.n} candidates of the same {config.sampler.kind} sampler and seed: "
-                f"they are kept, and the folder is extended to sampler.n = {config.sampler.n}"
-            )
+            # Same rows: a larger sampler.n of a prefix sampler, or keys the rows do not depend on (task.noise_*).
+            other = [d for d in _differences(old_config.to_dict(), config.to_dict()) if not d.startswith("sampler.n ")]
+            if old_config.sampler.n != config.sampler.n:
+                note = (
+                    f"{out} holds {old_config.sampler.n} candidates of the same {config.sampler.kind} sampler and "
+                    f"seed: they are kept, and the folder is extended to sampler.n = {config.sampler.n}"
+                )
+            else:
+                note = f"{out} holds the rows of this configuration: they are kept"
+            if other:
+                note += f" (its rows do not depend on {', '.join(other)})"
             return Folder(frozenset({chash, old_hash}), old_hash, (note,))
         diffs = _differences(old_config.to_dict(), config.to_dict())
         raise ResultsError(
