@@ -90,7 +90,7 @@ def test_sweep_and_optimize_outputs_of_every_shipped_config_are_ignored(clone, c
         default = output_dir(p.parse_args([f"sweeps/{config}"]), cfg.output_dir)
         assert default == Path("runs/sensitivity") / cfg.sweep.run.name
         _ignored_and_untracked(clone, default)
-        for derived in ("chunks/torque_00000.json", "warm_torque.npy"):  # never committed, even in results/
+        for derived in ("chunks/torque_000000.json", "warm_torque.npy"):  # never committed, even in results/
             assert _git(clone, "check-ignore", "-q", (cfg.output_dir / derived).as_posix()).returncode == 0
         return
     cfg = load_config(ROOT / "sweeps" / config)

@@ -212,7 +212,7 @@ def test_a_killed_run_resumes_and_recomputes_only_missing_chunks(tiny_map, tmp_p
     cfg, out, summary = tiny_map
     folder = tmp_path / "resumed"
     shutil.copytree(out, folder)
-    (folder / "chunks" / "torque_00001.json").unlink()  # killed before chunk 1's sidecar was written
+    (folder / "chunks" / "torque_000003.json").unlink()  # killed before the sidecar of rows 3.. was written
     (folder / "scores.parquet").unlink()
     again = run_sensitivity(cfg, folder, progress=False, device="test")
     assert again["seconds"]["torque"]["chunks_computed"] == 1
@@ -221,6 +221,32 @@ def test_a_killed_run_resumes_and_recomputes_only_missing_chunks(tiny_map, tmp_p
     other = parse_sensitivity(_data(seeds=3))
     with pytest.raises(SensitivityError, match="another configuration"):
         run_sensitivity(other, folder, progress=False)
+
+
+def test_another_chunk_size_keeps_every_finished_chunk(tiny_map, tmp_path):
+    """Chunks are named by their first row: a resume with another run.chunk_size keeps every valid chunk
+    and cuts only the missing rows into chunks of the new size."""
+    from codesign_jax.sensitivity.run import plan_rows
+
+    cfg, out, _ = tiny_map
+    folder = tmp_path / "rechunked"
+    shutil.copytree(out, folder)
+    chash = cfg.hash()
+    assert sorted(p.name for p in (folder / "chunks").glob("*.json")) == ["torque_000000.json", "torque_000003.json"]
+    for size in (1, 2, 5):
+        assert [(p.start, p.count, p.source) for p in plan_rows(folder, "torque", 5, size, chash)] == [
+            (0, 3, "kept"),
+            (3, 2, "kept"),
+        ]
+    (folder / "chunks" / "torque_000003.parquet").write_bytes(b"cut short")  # fails its checksum
+    assert [(p.start, p.count, p.source) for p in plan_rows(folder, "torque", 5, 1, chash)] == [
+        (0, 3, "kept"),
+        (3, 1, "compute"),
+        (4, 1, "compute"),
+    ]
+    assert [(p.start, p.count, p.source) for p in plan_rows(folder, "torque", 5, 1, "another")] == [
+        (a, 1, "compute") for a in range(5)
+    ]
 
 
 def test_a_committed_map_without_its_chunks_is_complete_without_solving(tiny_map, tmp_path, monkeypatch):

@@ -12,10 +12,10 @@ postures), kept in ``warm_<effort>.npy`` so that a resumed run scores from the s
 starts.
 
 Rows are scored ``run.chunk_size`` at a time (one compiled program per effort model)
-and each chunk is written atomically as ``chunks/<effort>_<k>.parquet`` with a JSON
-sidecar (its rows, config hash and SHA-256) written last: a killed run loses only the
-chunk in flight, and running the command again recomputes only missing or damaged
-chunks. After each effort model ``summary.json`` is rewritten from every finished
+and each chunk is written atomically as ``chunks/<effort>_<first row>.parquet`` with a
+JSON sidecar (its rows, config hash and SHA-256) written last: a killed run loses only
+the chunk in flight, and running the command again, with any ``run.chunk_size``, keeps
+every valid chunk and computes only the missing rows. After each effort model ``summary.json`` is rewritten from every finished
 effort (:mod:`codesign_jax.sensitivity.stats`); at the end the chunks are merged into
 ``scores.parquet``.
 """
@@ -64,15 +64,16 @@ def row_plan(cfg: SensitivityConfig) -> np.ndarray:
     return np.asarray(rows, np.int64)
 
 
-def _chunk_paths(out: Path, effort: str, k: int) -> tuple[Path, Path]:
-    base = out / CHUNKS / f"{effort}_{k:05d}"
+def _chunk_paths(out: Path, effort: str, start: int) -> tuple[Path, Path]:
+    """The data and sidecar files of ``effort``'s chunk whose first row is ``start``."""
+    base = out / CHUNKS / f"{effort}_{start:06d}"
     return base.with_suffix(".parquet"), base.with_suffix(".json")
 
 
-def chunk_is_valid(out: Path, effort: str, k: int, start: int, count: int, config_hash: str) -> bool:
-    """Whether chunk ``k`` of ``effort`` exists, holds rows ``[start, start + count)`` of this config and
-    matches its checksum."""
-    data, side = _chunk_paths(out, effort, k)
+def chunk_is_valid(out: Path, effort: str, start: int, count: int, config_hash: str) -> bool:
+    """Whether ``effort``'s chunk starting at row ``start`` exists, holds rows ``[start, start + count)`` of
+    this config and matches its checksum."""
+    data, side = _chunk_paths(out, effort, start)
     try:
         meta = json.loads(side.read_text())
         if (meta.get("start"), meta.get("count"), meta.get("config_hash")) != (start, count, config_hash):
@@ -80,6 +81,29 @@ def chunk_is_valid(out: Path, effort: str, k: int, start: int, count: int, confi
         return hashlib.sha256(data.read_bytes()).hexdigest() == meta.get("sha256")
     except (OSError, ValueError, AttributeError):
         return False
+
+
+def plan_rows(out: Path, effort: str, rows: int, chunk_size: int, config_hash: str) -> list:
+    """Rows ``0 .. rows - 1`` of ``effort`` as chunks (:func:`codesign_jax.sweep.store.plan_chunks`): every
+    valid chunk already in ``out`` kept whatever its size, the gaps cut into chunks of ``chunk_size``."""
+    from ..sweep.store import Chunk, plan_chunks
+
+    found = []
+    for side in sorted((out / CHUNKS).glob(f"{effort}_*.json")):
+        try:
+            meta = json.loads(side.read_text())
+            start, count = int(meta["start"]), int(meta["count"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if side.stem == f"{effort}_{start:06d}" and start + count <= rows:
+            if chunk_is_valid(out, effort, start, count, config_hash):
+                found.append(Chunk(start, count, side.stem))
+    kept, end = [], 0
+    for c in sorted(found, key=lambda c: c.start):
+        if c.start >= end and c.count > 0:
+            kept.append(c)
+            end = c.stop
+    return plan_chunks(kept, rows, chunk_size)
 
 
 def _parquet_bytes(frame) -> bytes:
@@ -90,13 +114,13 @@ def _parquet_bytes(frame) -> bytes:
     return buf.getvalue()
 
 
-def _write_chunk(out: Path, effort: str, k: int, start: int, frame, config_hash: str) -> None:
+def _write_chunk(out: Path, effort: str, start: int, frame, config_hash: str) -> None:
     from ..sweep.store import atomic_write_bytes
 
-    data_path, side_path = _chunk_paths(out, effort, k)
+    data_path, side_path = _chunk_paths(out, effort, start)
     data = _parquet_bytes(frame)
     atomic_write_bytes(data_path, data)
-    side = {"effort": effort, "chunk": k, "start": start, "count": int(frame["row"].nunique())}
+    side = {"effort": effort, "start": start, "count": int(frame["row"].nunique())}
     side |= {"sha256": hashlib.sha256(data).hexdigest(), "config_hash": config_hash}
     # The sidecar goes last: a kill between the two writes leaves a chunk without one, which is recomputed.
     atomic_write_bytes(side_path, json.dumps(side).encode())
@@ -156,8 +180,8 @@ def _load_or_solve_warm(out: Path, effort: str, problem, batch: int, config_hash
     return z
 
 
-def _seed_chunks(out: Path, effort: str, bounds, config_hash: str) -> int:
-    """Write the missing chunks of ``effort`` that the folder's merged ``scores.parquet`` (of this
+def _seed_chunks(out: Path, effort: str, plan, config_hash: str) -> int:
+    """Write the chunks of ``plan`` to compute that the folder's merged ``scores.parquet`` (of this
     configuration, by its ``summary.json``) already holds; returns how many were written. A committed
     map, whose chunks are not kept, is then complete again without solving anything."""
     import pandas as pd
@@ -170,12 +194,12 @@ def _seed_chunks(out: Path, effort: str, bounds, config_hash: str) -> int:
         return 0
     mine = table[table["effort"] == effort]
     written = 0
-    for k, (a, c) in enumerate(bounds):
-        if chunk_is_valid(out, effort, k, a, c, config_hash):
+    for p in plan:
+        if p.source == "kept":
             continue
-        rows = mine[(mine["row"] >= a) & (mine["row"] < a + c)]
-        if rows["row"].nunique() == c:
-            _write_chunk(out, effort, k, a, rows.reset_index(drop=True), config_hash)
+        rows = mine[(mine["row"] >= p.start) & (mine["row"] < p.stop)]
+        if rows["row"].nunique() == p.count:
+            _write_chunk(out, effort, p.start, rows.reset_index(drop=True), config_hash)
             written += 1
     return written
 
@@ -242,7 +266,6 @@ def run_sensitivity(
     except (OSError, ValueError, KeyError):
         prior = {}
     batch = min(cfg.sweep.run.chunk_size, R)
-    bounds = [(a, min(batch, R - a)) for a in range(0, R, batch)]
     frames, seconds, designs = [], {}, None
     for effort in cfg.efforts:
         t0 = time.perf_counter()
@@ -250,13 +273,16 @@ def run_sensitivity(
             problem = build_problem(cfg.for_effort(effort), reference_dir=reference_dir)
         designs = design_vectors(cfg, problem) if designs is None else designs
         H, N, L = problem.shape
-        seeded = _seed_chunks(out, effort, bounds, chash)
+        chunks = plan_rows(out, effort, R, batch, chash)
+        seeded = _seed_chunks(out, effort, chunks, chash)
         if seeded:
             log(f"{effort}: {seeded} chunk(s) taken from the finished {SCORES}, not computed again")
-        todo = [k for k, (a, c) in enumerate(bounds) if not chunk_is_valid(out, effort, k, a, c, chash)]
+            chunks = plan_rows(out, effort, R, batch, chash)
+        todo = [p for p in chunks if p.source != "kept"]
+        kept = sum(p.count for p in chunks if p.source == "kept")
         log(
             f"{effort}: {R} rows (designs x seed sets) x {H} heights x {N} humans x {L} load masses; "
-            f"{len(bounds) - len(todo)} of {len(bounds)} chunks of {batch} rows already done"
+            f"{kept} rows already done, {len(todo)} chunk(s) of at most {batch} rows to compute"
         )
         t_warm = time.perf_counter()
         if todo:
@@ -266,19 +292,22 @@ def run_sensitivity(
             ):  # fmt: skip
                 warm = _load_or_solve_warm(out, effort, problem, batch, chash)
         t_rows = time.perf_counter()
-        bar = tqdm(total=len(bounds), initial=len(bounds) - len(todo), unit="chunk", desc=f"sensitivity {effort}")
+        bar = tqdm(total=len(chunks), initial=len(chunks) - len(todo), unit="chunk", desc=f"sensitivity {effort}")
         bar.disable = not progress
         # The bar's clock moves while a chunk is scored (its counter moves once per chunk).
         beat = Heartbeat(bar.refresh) if progress and todo else contextlib.nullcontext()
         try:
             with beat:
-                for k in todo:
-                    a, c = bounds[k]
-                    rows = plan[a : a + c]
+                for p in todo:
+                    rows = plan[p.start : p.stop]
                     s = score(
-                        problem, designs[rows[:, 0]], np.broadcast_to(warm, (c, *warm.shape)), rows[:, 1], batch=batch
+                        problem,
+                        designs[rows[:, 0]],
+                        np.broadcast_to(warm, (p.count, *warm.shape)),
+                        rows[:, 1],
+                        batch=batch,
                     )
-                    _write_chunk(out, effort, k, a, frame_of(problem, effort, rows, a, s), chash)
+                    _write_chunk(out, effort, p.start, frame_of(problem, effort, rows, p.start, s), chash)
                     bar.update(1)
         finally:
             bar.close()
@@ -291,9 +320,9 @@ def run_sensitivity(
                 "warm_s": t_rows - t_warm,
                 "rows_s": t_end - t_rows,
                 "chunks_computed": len(todo),
-                "problems_per_s": len(todo) * batch * H * N * L / (t_end - t_rows) if todo else None,
+                "problems_per_s": sum(p.count for p in todo) * H * N * L / (t_end - t_rows) if todo else None,
             }
-        frames.append(pd.concat([pd.read_parquet(_chunk_paths(out, effort, k)[0]) for k in range(len(bounds))]))
+        frames.append(pd.concat([pd.read_parquet(_chunk_paths(out, effort, p.start)[0]) for p in chunks]))
         done = pd.concat(frames, ignore_index=True)
         summary = summarize(cfg, problem, designs, done, device=device, seconds=seconds)
         atomic_write_bytes(out / SUMMARY, (json.dumps(summary, indent=1) + "\n").encode())
@@ -313,6 +342,7 @@ __all__ = [
     "chunk_is_valid",
     "design_vectors",
     "frame_of",
+    "plan_rows",
     "row_plan",
     "run_sensitivity",
     "warm_postures",
