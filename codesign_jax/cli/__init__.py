@@ -30,7 +30,7 @@ Run 'codesign <command> --help' for the options of each command.
 
 
 #: Commands that compile posture problems or rollouts for a minute or more on a CPU (the cold-cache note).
-COMPILING = ("collab", "demo", "ergonomics", "hardware", "optimize", "sweep", "walk")
+COMPILING = ("collab", "demo", "ergonomics", "hardware", "informative", "optimize", "sensitivity", "sweep", "walk")
 
 
 class Parser(argparse.ArgumentParser):

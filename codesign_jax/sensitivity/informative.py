@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ..progress import long_step
 from .stats import INFORMATIVE_RATIO, NOISE_RESOLUTION
 
 AGGREGATIONS = ("mean", "worst")
@@ -121,7 +122,8 @@ def run_informative(
     t0 = time.perf_counter()
     seconds: dict[str, float] = {}
     searches, problems = {}, {}
-    base = build_problem(config, reference_dir=reference_dir)
+    with long_step("building the lifting problem", log, quiet_under=2.0):
+        base = build_problem(config, reference_dir=reference_dir)
     for agg in aggregations:
         # The aggregation only reduces scores: the problems share their compiled scoring programs
         # (search.fitness_program keys its own on the aggregation), so each program compiles once.
@@ -151,23 +153,26 @@ def run_informative(
             seconds[f"search {m}/{agg}"] = time.perf_counter() - t
     problem = problems[aggregations[0]]
     t = time.perf_counter()
-    log(f"scoring every design at {seeds} seed sets")
-    warm = warm_starts(problem)
     vectors = {"original": problem.original}
     vectors |= {f"optimized {k}": np.asarray(v["design"]) for k, v in searches.items()}
     rows = [(label, salt) for label in vectors for salt in range(seeds)]
     pis = np.stack([vectors[label] for label, _ in rows])
-    s = score(
-        problem, pis, np.broadcast_to(warm, (len(rows), *warm.shape)), [salt for _, salt in rows], batch=population
-    )
+    with long_step(
+        f"scoring every design at {seeds} seed sets", log, key=f"informative-scoring:{config.hash()}:{len(rows)}"
+    ):
+        warm = warm_starts(problem)
+        s = score(
+            problem, pis, np.broadcast_to(warm, (len(rows), *warm.shape)), [salt for _, salt in rows], batch=population
+        )
     designs = {}
     for label in vectors:
         mine = [s.row(i) for i, (lab, _) in enumerate(rows) if lab == label]
         designs[label] = design_record([_batched(r) for r in mine], problem.heights)
         designs[label]["design"] = np.asarray(vectors[label], float).round(6).tolist()
     for paper in ("B", "C"):
-        built = paper_design_model(reference_dir, paper)
-        mine = [score_model(problem, built, warm, salt) for salt in range(seeds)]
+        with long_step(f"scoring design {paper} as built (robot/model_{paper}.urdf) at {seeds} seed sets", log):
+            built = paper_design_model(reference_dir, paper)
+            mine = [score_model(problem, built, warm, salt) for salt in range(seeds)]
         designs[f"{paper}_file"] = design_record(mine, problem.heights)
         designs[f"{paper}_file"]["design"] = paper_design_multipliers(reference_dir, paper).round(6).tolist()
     seconds["scoring"] = time.perf_counter() - t
@@ -177,13 +182,14 @@ def run_informative(
         from ..walking.metrics import walk_candidates
 
         labels = list(designs)
-        log(f"walking check: {len(labels)} designs, step {GAIT[0]:g} m every {GAIT[1]:g} s (compiles MJX)")
-        # Design C's root_link multiplier (0.583) lies below the search's bounds: walk in wider ones.
-        w = walk_candidates(
-            problem.space.with_bounds(0.5, 2.0),
-            np.stack([designs[k]["design"] for k in labels]),
-            {"step_length": GAIT[0], "step_duration": GAIT[1]},
-        )
+        step = f"walking check: {len(labels)} designs, step {GAIT[0]:g} m every {GAIT[1]:g} s (compiles MJX)"
+        with long_step(step, log, key=f"informative-walk:{len(labels)}"):
+            # Design C's root_link multiplier (0.583) lies below the search's bounds: walk in wider ones.
+            w = walk_candidates(
+                problem.space.with_bounds(0.5, 2.0),
+                np.stack([designs[k]["design"] for k in labels]),
+                {"step_length": GAIT[0], "step_duration": GAIT[1]},
+            )
         walking = {
             "gait": {"step_length": GAIT[0], "step_duration": GAIT[1]},
             "walks": dict(zip(labels, np.asarray(w["walks"]).astype(bool).tolist())),
