@@ -165,7 +165,7 @@ def tiny_map(tmp_path_factory):
 
 def test_rows_equal_direct_scores_of_the_same_design_and_seed_set(tiny_map):
     from codesign_jax.problem import build_problem, score
-    from codesign_jax.sensitivity.run import design_vectors
+    from codesign_jax.sensitivity.run import design_vectors, warm_postures
 
     cfg, out, _ = tiny_map
     table = pd.read_parquet(out / "scores.parquet")
@@ -180,6 +180,8 @@ def test_rows_equal_direct_scores_of_the_same_design_and_seed_set(tiny_map):
         np.testing.assert_allclose(rows["l5s1"], np.abs(s.l5s1[0, :, 0, :]).reshape(-1), rtol=1e-9)
         np.testing.assert_allclose(rows["robot_torque_norm"], s.robot_torque_norm[0, :, 0, :].reshape(-1), rtol=1e-9)
         np.testing.assert_array_equal(rows["converged"], s.converged[0, :, 0, :].reshape(-1))
+    # The warm starts do not depend on the chunk size (the map's, 3) either: the same from batches of 1.
+    np.testing.assert_allclose(warm_postures(problem, 1), warm, rtol=1e-8, atol=1e-10)
 
 
 def test_summary_is_the_statistics_of_the_written_rows(tiny_map):

@@ -7,7 +7,7 @@ Per effort model, the rows of the map are (design, seed set) pairs: every design
 restarts a sweep or a search gives it, another salt an independent set of restarts
 of the same design. Each row is scored on every (height, human, load mass) of the
 problem, from warm starts: the original design's best solved posture per problem
-over one batch of seed sets (scored by the same compiled program, from its nominal
+over ``WARM_SEED_SETS`` seed sets (scored by the same compiled program, from its nominal
 postures), kept in ``warm_<effort>.npy`` so that a resumed run scores from the same
 starts.
 
@@ -41,6 +41,9 @@ SCORES = "scores.parquet"
 SUMMARY = "summary.json"
 #: Salts of the warm-start solve, far from the seed sets' 0 .. seeds - 1.
 WARM_SALT = 1_000_000
+#: Seed sets of the warm-start solve: a fixed number, so that the map's rows do not depend on run.chunk_size
+#: (8: the CPU map's chunk size, whose committed rows were solved from 8).
+WARM_SEED_SETS = 8
 #: Per-problem columns of ``scores.parquet`` (besides effort, design, salt, height, human, load).
 COLUMNS = ("l5s1", "human_torque_norm", "robot_torque_norm", "cost", "violation", "converged", "restarts_converged")
 
@@ -149,14 +152,16 @@ def frame_of(problem, effort: str, plan: np.ndarray, first_row: int, scores) -> 
 
 
 def warm_postures(problem, batch: int) -> np.ndarray:
-    """(H, N, L, n_z) the original design's best posture per problem over ``batch`` seed sets scored from
-    its nominal postures (salts ``WARM_SALT + j``), by the program that scores the map's rows."""
+    """(H, N, L, n_z) the original design's best posture per problem over :data:`WARM_SEED_SETS` seed sets
+    scored from its nominal postures (salts ``WARM_SALT + j``), by the program that scores the map's rows
+    (compiled for ``batch`` rows; the warm starts do not depend on it)."""
     from ..problem import merge_rows, nominal_postures, score
 
+    k = WARM_SEED_SETS
     nominal = nominal_postures(problem, problem.original)
-    designs = np.repeat(problem.original[None], batch, 0)
-    s = score(problem, designs, np.broadcast_to(nominal, (batch, *nominal.shape)), WARM_SALT + np.arange(batch))
-    return np.asarray(merge_rows(s, np.arange(batch)).z[0])
+    designs = np.repeat(problem.original[None], k, 0)
+    s = score(problem, designs, np.broadcast_to(nominal, (k, *nominal.shape)), WARM_SALT + np.arange(k), batch=batch)
+    return np.asarray(merge_rows(s, np.arange(k)).z[0])
 
 
 def _load_or_solve_warm(out: Path, effort: str, problem, batch: int, config_hash: str) -> np.ndarray:
@@ -165,7 +170,8 @@ def _load_or_solve_warm(out: Path, effort: str, problem, batch: int, config_hash
     path, side = out / f"warm_{effort}.npy", out / f"warm_{effort}.json"
     try:
         meta = json.loads(side.read_text())
-        if meta.get("config_hash") == config_hash and hashlib.sha256(path.read_bytes()).hexdigest() == meta["sha256"]:
+        same = (meta.get("config_hash"), meta.get("seed_sets")) == (config_hash, WARM_SEED_SETS)
+        if same and hashlib.sha256(path.read_bytes()).hexdigest() == meta["sha256"]:
             return np.load(path)
     except (OSError, ValueError, KeyError):
         pass
@@ -175,7 +181,11 @@ def _load_or_solve_warm(out: Path, effort: str, problem, batch: int, config_hash
     buf = io.BytesIO()
     np.save(buf, z)
     atomic_write_bytes(path, buf.getvalue())
-    meta = {"config_hash": config_hash, "sha256": hashlib.sha256(buf.getvalue()).hexdigest()}
+    meta = {
+        "config_hash": config_hash,
+        "seed_sets": WARM_SEED_SETS,
+        "sha256": hashlib.sha256(buf.getvalue()).hexdigest(),
+    }
     atomic_write_bytes(side, json.dumps(meta).encode())
     return z
 
@@ -287,7 +297,7 @@ def run_sensitivity(
         t_warm = time.perf_counter()
         if todo:
             with long_step(
-                f"{effort}: warm starts (the original design, {batch} seed sets; compiles the posture solve)",
+                f"{effort}: warm starts (the original design, {WARM_SEED_SETS} seed sets; compiles the posture solve)",
                 log, key=f"sensitivity-warm:{chash}:{effort}:{batch}",
             ):  # fmt: skip
                 warm = _load_or_solve_warm(out, effort, problem, batch, chash)
