@@ -4,11 +4,10 @@ XLA's CPU backend runs its LAPACK operations (Cholesky, triangular solves, SVD, 
 through scipy's OpenBLAS, called from XLA's own worker threads, several at a time. A
 multi-threaded OpenBLAS called concurrently from several threads can deadlock in its
 thread pool (OpenBLAS has had several such reports, all cured by one thread): a float64
-batch of 256 lifting posture solves on the 2-core CPU stopped at 0 % CPU twice in two
-runs, and finished in 37 s with one OpenBLAS thread. When the cores are busy, extra
-OpenBLAS threads also stall each small factorization: a 76 x 70 SVD took 25-330 ms
-instead of 2-4 ms on the loaded 2-core CPU (docs/bench_gpu.md). One thread per call is
-the right size for these small matrices anyway.
+batch of lifting posture solves on a 2-core CPU stalled at 0 % CPU, and finished with one
+OpenBLAS thread. When the cores are busy, extra OpenBLAS threads also stall each small
+factorization (the measurements are in docs/bench_gpu.md). One thread per call is the
+right size for these small matrices anyway.
 
 ``import codesign_jax`` therefore sets scipy's OpenBLAS (the library XLA's LAPACK calls
 use; numpy's own OpenBLAS is left alone) to one thread, unless ``OPENBLAS_NUM_THREADS``

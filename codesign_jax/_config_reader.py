@@ -9,7 +9,7 @@ from typing import Any
 
 from .errors import ConfigError
 
-_REQUIRED = object()
+REQUIRED = object()
 
 
 def _line_of(text: str | None, path: str) -> int | None:
@@ -44,10 +44,10 @@ def _close(word: str, choices) -> str | None:
     return hits[0] if hits else None
 
 
-class _Reader:
+class TableReader:
     """Reads one table, tracking its key path; ``finish`` rejects keys nobody asked for."""
 
-    def __init__(self, data: Any, path: str, ctx: _Context) -> None:
+    def __init__(self, data: Any, path: str, ctx: ReaderContext) -> None:
         self.path, self.ctx = path, ctx
         if not isinstance(data, Mapping):
             ctx.fail(path, f"must be a table, got {type(data).__name__}")
@@ -59,22 +59,22 @@ class _Reader:
     def has(self, k: str) -> bool:
         return k in self.data
 
-    def get(self, k: str, kind: str, default: Any = _REQUIRED) -> Any:
+    def get(self, k: str, kind: str, default: Any = REQUIRED) -> Any:
         self.used.add(k)
         if k not in self.data:
-            if default is _REQUIRED:
+            if default is REQUIRED:
                 self.ctx.fail(self.key(k), "missing (required)")
             return default
         return self.ctx.check(self.key(k), self.data[k], kind)
 
-    def table(self, k: str, required: bool = False) -> _Reader:
+    def table(self, k: str, required: bool = False) -> TableReader:
         self.used.add(k)
         if k not in self.data and required:
             near = _close(k, [x for x in self.data if x not in self.used])
             hint = f"; '{near}' is there: did you mean [{self.key(k)}]?" if near else ""
             path = self.key(near) if near else self.key(k)
             self.ctx.fail(path, f"missing table [{self.key(k)}] (required){hint}")
-        return _Reader(self.data.get(k, {}), self.key(k), self.ctx)
+        return TableReader(self.data.get(k, {}), self.key(k), self.ctx)
 
     def finish(self, allowed_hint: str = "") -> None:
         extra = [k for k in self.data if k not in self.used]
@@ -87,7 +87,7 @@ class _Reader:
             )
 
 
-class _Context:
+class ReaderContext:
     def __init__(self, text: str | None, source: str | None) -> None:
         self.text, self.source = text, source
 

@@ -16,24 +16,26 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import re
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ._config_reader import _REQUIRED, _Context, _Reader
+from ._config_reader import REQUIRED, ReaderContext, TableReader
+from .choices import DESIGN_SPACES, TASK_KINDS
+from .choices import EFFORT_MODELS as EFFORT_REGISTRY
 from .errors import ConfigError
 
 SAMPLERS = ("grid", "uniform", "sobol", "latin")
 #: Samplers whose first rows do not depend on sampler.n (a larger n extends a sweep; grid and latin redraw).
 PREFIX_SAMPLERS = ("uniform", "sobol")
-TASKS = ("screen", "lifting", "ergonomics")
 AGGREGATIONS = ("mean", "worst")
 PRECISIONS = ("float32", "float64")
 #: Setup choices of the ergonomics profile (codesign_jax.tasks.ergonomics_setup), by key.
 ERGONOMICS_CHOICES = {
-    "effort": ("torque", "strength", "discomfort"),
+    "effort": tuple(EFFORT_REGISTRY),
     "load": ("none", "box", "bar"),
     "hands": ("height", "separation"),
     "grasp": ("hand_com", "wrist"),
@@ -43,14 +45,14 @@ ERGONOMICS_CHOICES = {
     "search": ("global", "local"),
 }
 ERGONOMICS_PRESETS = ("default", "paper")
-#: Human effort models of ``task.effort`` (codesign_jax.tasks.effort.EFFORT_MODELS).
+#: Human effort models of ``task.effort`` (the registry codesign_jax.choices.EFFORT_MODELS).
 EFFORT_MODELS = ERGONOMICS_CHOICES["effort"]
 
 
 def design_space_names(space: str, densities: bool = False) -> tuple[str, ...]:
     """Design-vector names of a named design space (``"stickbot"``: the paper's 8 multipliers)."""
-    if space != "stickbot":
-        raise ConfigError(f"design.space: unknown design space '{space}' (known: stickbot)")
+    if space not in DESIGN_SPACES:
+        raise ConfigError(f"design.space: unknown design space '{space}' (known: {', '.join(DESIGN_SPACES)})")
     from .robots.stickbot import PAPER_DESIGN_GROUPS
 
     names = tuple(g.name for g in PAPER_DESIGN_GROUPS)
@@ -113,6 +115,8 @@ class TaskConfig:
     weights: tuple[float, float, float]  # W1 (robot torque), W2 (human torque), W3 (1 / z_com0)
     #: The human's effort model of the lifting posture (codesign_jax.tasks.effort): one of EFFORT_MODELS.
     effort: str = "torque"
+    #: The ergonomic requirement: a bound on the human's |L5-S1| (N m) per height (inf where free); None: none.
+    l5s1_limits: tuple[float, ...] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -195,6 +199,8 @@ class SweepConfig:
         }
         if t.effort != "torque":  # only when not the default, so that older configurations keep their hash
             out["task"]["effort"] = t.effort
+        if t.l5s1_limits is not None:  # only when set, likewise; a free height is left out
+            out["task"]["l5s1_limits"] = {f"{h:g}": v for h, v in zip(t.heights, t.l5s1_limits) if math.isfinite(v)}
         if self.ergonomics != ErgonomicsConfig():  # only when set, so that older configurations keep their hash
             out["ergonomics"] = {"preset": self.ergonomics.preset, **dict(self.ergonomics.settings)}
         return out
@@ -242,7 +248,7 @@ class SweepConfig:
 _LATER_KEYS = (("solver", "broyden", False), ("solver", "jacobian_every", 1))
 
 
-def _design(r: _Reader, ctx: _Context) -> DesignConfig:
+def _design(r: TableReader, ctx: ReaderContext) -> DesignConfig:
     space = r.get("space", "str", "stickbot")
     densities = r.get("densities", "bool", False)
     try:
@@ -284,18 +290,18 @@ def _design(r: _Reader, ctx: _Context) -> DesignConfig:
     return DesignConfig(space, names, tuple(params), tuple(bounds), tuple(fixed), densities)
 
 
-def _sampler(r: _Reader, ctx: _Context, design: DesignConfig, run_seed: int) -> SamplerConfig:
+def _sampler(r: TableReader, ctx: ReaderContext, design: DesignConfig, run_seed: int) -> SamplerConfig:
     kind = ctx.choice(r.key("kind"), r.get("kind", "str", "uniform"), SAMPLERS)
     seed = r.get("seed", "int", run_seed)
     scramble = r.get("scramble", "bool", True) if kind == "sobol" else True
     if kind == "grid":
         if r.has("n"):
             ctx.fail(r.key("n"), "a grid sampler takes sampler.points (per axis), not n")
-        raw = r.get("points", "any", 1 if design.dim == 0 else _REQUIRED)
+        raw = r.get("points", "any", 1 if design.dim == 0 else REQUIRED)
         if isinstance(raw, int) and not isinstance(raw, bool):
             points = [raw] * design.dim
         elif isinstance(raw, Mapping):
-            pt = _Reader(raw, r.key("points"), ctx)
+            pt = TableReader(raw, r.key("points"), ctx)
             points = [pt.get(p, "int") for p in design.parameters]
             pt.finish()
         else:
@@ -322,7 +328,7 @@ def _sampler(r: _Reader, ctx: _Context, design: DesignConfig, run_seed: int) -> 
     return SamplerConfig(kind, n, (), seed, scramble)
 
 
-def _subject(ctx: _Context, path: str, v: Any) -> int:
+def _subject(ctx: ReaderContext, path: str, v: Any) -> int:
     if isinstance(v, str) and re.fullmatch(r"(humanSubject)?0?[1-8]", v):
         return int(v[-1])
     if isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 8:
@@ -330,7 +336,7 @@ def _subject(ctx: _Context, path: str, v: Any) -> int:
     ctx.fail(path, f"reference subjects are 1..8 (or '01'..'08'), got {v!r}")
 
 
-def _humans(r: _Reader, ctx: _Context, run_seed: int) -> HumansConfig:
+def _humans(r: TableReader, ctx: ReaderContext, run_seed: int) -> HumansConfig:
     raw = r.get("subjects", "any", [])
     if not isinstance(raw, list):
         ctx.fail(r.key("subjects"), f"must be a list of subject numbers, got {raw!r}")
@@ -359,10 +365,10 @@ def _humans(r: _Reader, ctx: _Context, run_seed: int) -> HumansConfig:
     return HumansConfig(subjects, population, generated)
 
 
-def _heights(r: _Reader, ctx: _Context) -> tuple[float, ...]:
+def _heights(r: TableReader, ctx: ReaderContext) -> tuple[float, ...]:
     raw = r.get("heights", "any", [])
     if isinstance(raw, Mapping):
-        hr = _Reader(raw, r.key("heights"), ctx)
+        hr = TableReader(raw, r.key("heights"), ctx)
         start, stop, step = hr.get("start", "float"), hr.get("stop", "float"), hr.get("step", "float")
         hr.finish()
         if step <= 0 or stop < start:
@@ -377,8 +383,8 @@ def _heights(r: _Reader, ctx: _Context) -> tuple[float, ...]:
     return heights
 
 
-def _task(r: _Reader, ctx: _Context) -> TaskConfig:
-    kind = ctx.choice(r.key("kind"), r.get("kind", "str", "screen"), TASKS)
+def _task(r: TableReader, ctx: ReaderContext) -> TaskConfig:
+    kind = ctx.choice(r.key("kind"), r.get("kind", "str", "screen"), tuple(TASK_KINDS))
     heights = _heights(r, ctx)
     masses = r.get("load_masses", "floats", (5.0,))
     if any(m < 0 for m in masses):
@@ -393,7 +399,7 @@ def _task(r: _Reader, ctx: _Context) -> TaskConfig:
     if isinstance(agg, str):
         agg_h = agg_z = ctx.choice(r.key("aggregation"), agg, AGGREGATIONS)
     elif isinstance(agg, Mapping):
-        ar = _Reader(agg, r.key("aggregation"), ctx)
+        ar = TableReader(agg, r.key("aggregation"), ctx)
         agg_h = ctx.choice(ar.key("humans"), ar.get("humans", "str", "worst"), AGGREGATIONS)
         agg_z = ctx.choice(ar.key("heights"), ar.get("heights", "str", "worst"), AGGREGATIONS)
         ar.finish()
@@ -406,6 +412,7 @@ def _task(r: _Reader, ctx: _Context) -> TaskConfig:
             ctx.fail(wr.key(k), f"weights must be >= 0, got {w}")
     wr.finish()
     effort = ctx.choice(r.key("effort"), r.get("effort", "str", "torque"), EFFORT_MODELS)
+    limits = _l5s1_limits(r.table("l5s1_limits"), ctx, heights) if r.has("l5s1_limits") else None
     r.finish()  # unknown keys first: a misspelt 'heights' is reported as such
     if kind != "screen" and not heights:
         ctx.fail(r.key("heights"), f"task kind '{kind}' needs load heights")
@@ -414,10 +421,28 @@ def _task(r: _Reader, ctx: _Context) -> TaskConfig:
             r.key("effort"),
             f"task.effort is for task kind 'lifting' (the ergonomics profile: [ergonomics] effort), got kind '{kind}'",
         )
-    return TaskConfig(kind, heights, masses, objectives, maximize, agg_h, agg_z, weights, effort)
+    if limits is not None and kind != "lifting":
+        ctx.fail(r.key("l5s1_limits"), f"task.l5s1_limits is for task kind 'lifting', got kind '{kind}'")
+    return TaskConfig(kind, heights, masses, objectives, maximize, agg_h, agg_z, weights, effort, limits)
 
 
-def _solver(r: _Reader, ctx: _Context) -> SolverConfig:
+def _l5s1_limits(r: TableReader, ctx: ReaderContext, heights: tuple[float, ...]) -> tuple[float, ...]:
+    """``[task.l5s1_limits]``: ``"<height>" = bound`` (N m, >= 0) for the bounded heights; the others are free (inf)."""
+    names = [f"{h:g}" for h in heights]
+    for k in r.data:
+        if k not in names:
+            ctx.fail(r.key(k), f"not one of task.heights ({', '.join(names)}): bounds are keyed by height (m)")
+    out = []
+    for name in names:
+        v = r.get(name, "float", math.inf)
+        if not v >= 0:
+            ctx.fail(r.key(name), f"must be >= 0 N m, got {v}")
+        out.append(v)
+    r.finish()
+    return tuple(out)
+
+
+def _solver(r: TableReader, ctx: ReaderContext) -> SolverConfig:
     vals = {}
     for k, d in (("outer_iterations", 20), ("inner_iterations", 50), ("restarts", 1)):
         vals[k] = r.get(k, "int", d)
@@ -436,7 +461,7 @@ def _solver(r: _Reader, ctx: _Context) -> SolverConfig:
     return SolverConfig(tol=tol, broyden=broyden, jacobian_every=every, **vals)
 
 
-def _ergonomics(r: _Reader, ctx: _Context) -> ErgonomicsConfig:
+def _ergonomics(r: TableReader, ctx: ReaderContext) -> ErgonomicsConfig:
     preset = ctx.choice(r.key("preset"), r.get("preset", "str", "default"), ERGONOMICS_PRESETS)
     settings = []
     for key, choices in ERGONOMICS_CHOICES.items():
@@ -452,7 +477,7 @@ def _ergonomics(r: _Reader, ctx: _Context) -> ErgonomicsConfig:
     return ErgonomicsConfig(preset, tuple(settings))
 
 
-def _run(r: _Reader, ctx: _Context) -> RunConfig:
+def _run(r: TableReader, ctx: ReaderContext) -> RunConfig:
     name = r.get("name", "str")
     if not re.fullmatch(r"[A-Za-z0-9_.-]+", name) or name in (".", ".."):
         ctx.fail(r.key("name"), f"must be a folder name of letters, digits, '_', '-', '.', got '{name}'")
@@ -466,15 +491,27 @@ def _run(r: _Reader, ctx: _Context) -> RunConfig:
     return RunConfig(name, chunk, seed, output, precision)
 
 
-def parse_config(data: Mapping[str, Any], *, text: str | None = None, source: str | None = None) -> SweepConfig:
-    """A :class:`SweepConfig` from a nested dict (as read from TOML, or from ``to_dict``)."""
-    ctx = _Context(text, source)
-    top = _Reader(data, "", ctx)
+def parse_config(
+    data: Mapping[str, Any], *, text: str | None = None, source: str | None = None, kinds=None
+) -> SweepConfig:
+    """A :class:`SweepConfig` from a nested dict (as read from TOML, or from ``to_dict``).
+
+    ``kinds``: the task kinds the caller runs (e.g. a sweep: those with an evaluator); another
+    ``task.kind`` is refused, naming what runs it (:data:`codesign_jax.choices.TASK_KINDS`).
+    """
+    ctx = ReaderContext(text, source)
+    top = TableReader(data, "", ctx)
     run = _run(top.table("run", required=True), ctx)
     design = _design(top.table("design"), ctx)
     sampler = _sampler(top.table("sampler", required=True), ctx, design, run.seed)
     humans = _humans(top.table("humans"), ctx, run.seed)
     task = _task(top.table("task"), ctx)
+    if kinds is not None and task.kind not in kinds:
+        what = TASK_KINDS.get(task.kind, "")
+        ctx.fail(
+            "task.kind",
+            f"'{task.kind}' ({what}) is not a kind this command runs (it runs: {', '.join(kinds)})",
+        )
     solver = _solver(top.table("solver"), ctx)
     ergonomics = _ergonomics(top.table("ergonomics"), ctx)
     top.finish()
@@ -486,17 +523,17 @@ def parse_config(data: Mapping[str, Any], *, text: str | None = None, source: st
     return SweepConfig(design, sampler, humans, task, solver, run, source, ergonomics)
 
 
-def loads_config(text: str, source: str | None = None) -> SweepConfig:
-    """Parse TOML text (``source`` names it in error messages)."""
+def loads_config(text: str, source: str | None = None, kinds=None) -> SweepConfig:
+    """Parse TOML text (``source`` names it in error messages; ``kinds``: :func:`parse_config`)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{source + ': ' if source else ''}not valid TOML: {e}") from None
-    return parse_config(data, text=text, source=source)
+    return parse_config(data, text=text, source=source, kinds=kinds)
 
 
-def load_config(path: str | Path) -> SweepConfig:
-    """Read a sweep configuration file.
+def load_config(path: str | Path, kinds=None) -> SweepConfig:
+    """Read a sweep configuration file (``kinds``: the task kinds the caller runs, :func:`parse_config`).
 
     Raises:
         ConfigError: missing file, TOML syntax error (with its line), unknown
@@ -507,4 +544,4 @@ def load_config(path: str | Path) -> SweepConfig:
         text = path.read_text()
     except OSError as e:
         raise ConfigError(f"{path}: cannot read the configuration: {e.strerror}") from None
-    return loads_config(text, source=str(path))
+    return loads_config(text, source=str(path), kinds=kinds)

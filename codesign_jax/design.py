@@ -44,6 +44,70 @@ class DesignGroup:
     default: float = 1.0
 
 
+def _scaled_links(topo, groups, anchors) -> tuple[list[int], list[int]]:
+    """(scaled link indices, the group of each) of a design space's groups, each link checked: known,
+    in one group only, a box, cylinder or sphere; anchors only for scaled links."""
+    scaled, group_of, seen = [], [], {}
+    for gi, g in enumerate(groups):
+        if not g.links:
+            raise DesignError(f"design parameter '{g.name}' names no links")
+        for ln in g.links:
+            if ln not in topo.link_names:
+                raise DesignError(f"design parameter '{g.name}': model '{topo.name}' has no link '{ln}'")
+            if ln in seen:
+                raise DesignError(f"link '{ln}' is in both '{seen[ln]}' and '{g.name}'")
+            seen[ln] = g.name
+            i = topo.link_index(ln)
+            if topo.visual_shapes[i] not in ("box", "cylinder", "sphere"):
+                raise DesignError(
+                    f"design parameter '{g.name}': link '{ln}' has visual '{topo.visual_shapes[i]}', but only box, cylinder or sphere links can be scaled"
+                )
+            scaled.append(i)
+            group_of.append(gi)
+    unknown_anchor = set(anchors) - set(seen)
+    if unknown_anchor:
+        raise DesignError(f"anchors given for links that are not scaled: {sorted(unknown_anchor)}")
+    return scaled, group_of
+
+
+def _anchoring(topo, scaled, u, p, anchors):
+    """Where each point of a scaled link moves per unit length change (``shift = coeff * delta * u``):
+    the sign of the far end per scaled link (0: stretched symmetrically about its centre), and the
+    child joints that move with it as (child links, owning scaled link, coefficient) arrays."""
+    center_t = np.einsum("sk,sk->s", u, np.stack([p["visual_pos"][i] for i in scaled]))
+    sigma = np.zeros(len(scaled))
+    for k, i in enumerate(scaled):
+        mode = anchors.get(topo.link_names[i], "auto")
+        if mode not in ("auto", "start", "center"):
+            raise DesignError(f"anchor of link '{topo.link_names[i]}' must be 'start' or 'center', got '{mode}'")
+        at_center = abs(center_t[k]) < 1e-9
+        if mode == "center" or (mode == "auto" and at_center):
+            sigma[k] = 0.0
+        else:
+            sigma[k] = 1.0 if center_t[k] > 0 else -1.0
+    child_link, child_owner, child_coeff = [], [], []
+    for k, i in enumerate(scaled):
+        for c in range(topo.num_links):
+            if topo.parents[c] != i:
+                continue
+            if sigma[k] != 0.0:
+                # Anchored at the start: every child keeps its offset to the far end.
+                coeff = sigma[k]
+            else:
+                # Symmetric stretch: children follow the end on their side; centred ones stay.
+                t = float(u[k] @ p["joint_pos"][c]) - center_t[k]
+                coeff = 0.0 if abs(t) < 1e-9 else np.sign(t) / 2.0
+            child_link.append(c)
+            child_owner.append(k)
+            child_coeff.append(coeff)
+    children = (
+        np.asarray(child_link, dtype=np.int32),
+        np.asarray(child_owner, dtype=np.int32),
+        np.asarray(child_coeff),
+    )
+    return sigma, children
+
+
 class DesignSpace:
     """Length (and optionally density) multipliers over groups of links of a nominal model.
 
@@ -92,26 +156,7 @@ class DesignSpace:
         self.density_bounds = (float(lo), float(hi))
 
         p = {k: np.asarray(v, dtype=float) for k, v in vars(model.params).items()}
-        scaled, group_of, seen = [], [], {}
-        for gi, g in enumerate(self.groups):
-            if not g.links:
-                raise DesignError(f"design parameter '{g.name}' names no links")
-            for ln in g.links:
-                if ln not in topo.link_names:
-                    raise DesignError(f"design parameter '{g.name}': model '{topo.name}' has no link '{ln}'")
-                if ln in seen:
-                    raise DesignError(f"link '{ln}' is in both '{seen[ln]}' and '{g.name}'")
-                seen[ln] = g.name
-                i = topo.link_index(ln)
-                if topo.visual_shapes[i] not in ("box", "cylinder", "sphere"):
-                    raise DesignError(
-                        f"design parameter '{g.name}': link '{ln}' has visual '{topo.visual_shapes[i]}', but only box, cylinder or sphere links can be scaled"
-                    )
-                scaled.append(i)
-                group_of.append(gi)
-        unknown_anchor = set(anchors) - set(seen)
-        if unknown_anchor:
-            raise DesignError(f"anchors given for links that are not scaled: {sorted(unknown_anchor)}")
+        scaled, group_of = _scaled_links(topo, self.groups, anchors)
         self._scaled = np.asarray(scaled, dtype=np.int32)
         self._group_of = np.asarray(group_of, dtype=np.int32)
         self._shape = tuple(topo.visual_shapes[i] for i in scaled)
@@ -128,38 +173,9 @@ class DesignSpace:
             raise DesignError(f"scaled links with zero-volume visuals: {bad}")
         self._rho0 = np.array([p["mass"][i] for i in scaled]) / vol0
         self._u, self._length0 = u, length0
-
-        # Where each point moves per unit length change: shift = coeff * delta * u.
-        center_t = np.einsum("sk,sk->s", u, np.stack([p["visual_pos"][i] for i in scaled]))
-        sigma = np.zeros(len(scaled))
-        for k, i in enumerate(scaled):
-            mode = anchors.get(topo.link_names[i], "auto")
-            if mode not in ("auto", "start", "center"):
-                raise DesignError(f"anchor of link '{topo.link_names[i]}' must be 'start' or 'center', got '{mode}'")
-            at_center = abs(center_t[k]) < 1e-9
-            if mode == "center" or (mode == "auto" and at_center):
-                sigma[k] = 0.0
-            else:
-                sigma[k] = 1.0 if center_t[k] > 0 else -1.0
+        sigma, children = _anchoring(topo, scaled, u, p, anchors)
         self._center_coeff = sigma / 2.0
-        child_link, child_owner, child_coeff = [], [], []
-        for k, i in enumerate(scaled):
-            for c in range(topo.num_links):
-                if topo.parents[c] != i:
-                    continue
-                if sigma[k] != 0.0:
-                    # Anchored at the start: every child keeps its offset to the far end.
-                    coeff = sigma[k]
-                else:
-                    # Symmetric stretch: children follow the end on their side; centred ones stay.
-                    t = float(u[k] @ p["joint_pos"][c]) - center_t[k]
-                    coeff = 0.0 if abs(t) < 1e-9 else np.sign(t) / 2.0
-                child_link.append(c)
-                child_owner.append(k)
-                child_coeff.append(coeff)
-        self._child_link = np.asarray(child_link, dtype=np.int32)
-        self._child_owner = np.asarray(child_owner, dtype=np.int32)
-        self._child_coeff = np.asarray(child_coeff)
+        self._child_link, self._child_owner, self._child_coeff = children
 
     # ---- the design vector -----------------------------------------------------
     @property

@@ -38,8 +38,6 @@ HEIGHTS = (0.8, 1.0, 1.2, 1.5)
 #: The paper's two hardware problems: load heights (m) and the published answer's design label.
 PROBLEMS = {"blue": ((0.8, 1.0, 1.2), "B"), "green": (HEIGHTS, "C")}
 SUBJECT = 4
-COMMAND = "codesign hardware"
-RENDER_COMMAND = "codesign hardware --render"
 
 
 def paper_design_model(reference_dir, label: str = "C"):
@@ -74,7 +72,9 @@ def record(problem, scores) -> dict[str, Any]:
     one load mass): per height converged, violation, paper cost, |L5-S1|, torque norms."""
     from .problem import aggregate
 
-    at = lambda v: np.asarray(v)[0, :, 0, 0]  # noqa: E731  (H,) of the single design, human and load
+    def at(v) -> np.ndarray:  # (H,) of the single design, human and load
+        return np.asarray(v)[0, :, 0, 0]
+
     conv = at(scores.converged).astype(bool)
     paper_h = at(scores.paper_cost)
     total = float(paper_h.sum() + np.asarray(scores.com_cost)[0]) if conv.all() else None
@@ -141,15 +141,15 @@ def acceptance(rows: dict[str, dict], heights, limits=None, paper: str = "C") ->
     }
     ok = cost_ok
     if limits is None:
-        lower = {}
-        for i, ok_o in enumerate(orig["converged"]):
-            if not ok_o:
-                continue
-            h, v = f"{heights[i]:g}", opt["l5s1"][i]
-            lower[h] = v is not None and abs(v) < abs(orig["l5s1"][i])
-            if not lower[h]:
+        from .problem.verdicts import l5s1_below
+
+        original = [v if c else None for v, c in zip(orig["l5s1"], orig["converged"])]
+        lower = l5s1_below(original, opt["l5s1"], heights).below
+        for i, h in enumerate(heights):
+            if not lower.get(f"{h:g}", True):
+                v = opt["l5s1"][i]
                 got = "infeasible" if v is None else f"{abs(v):.3g} N m"
-                reasons.append(f"{h} m: |L5-S1| {got} vs original {abs(orig['l5s1'][i]):.3g} N m")
+                reasons.append(f"{h:g} m: |L5-S1| {got} vs original {abs(orig['l5s1'][i]):.3g} N m")
         out["l5s1_lower_than_original"] = lower
         ok = ok and all(lower.values())
     else:
@@ -169,24 +169,75 @@ def acceptance(rows: dict[str, dict], heights, limits=None, paper: str = "C") ->
     return out
 
 
-def paper_problem(
-    space, human, *, heights=HEIGHTS, limits=None, restarts=4, seed=0, settings=None, effort: str = "torque"
+def paper_config(
+    heights=HEIGHTS, *, limits=None, restarts: int = 4, seed: int = 0, effort: str = "torque", name: str = "paper"
 ):
-    """The paper's problem for one human and the 5 kg box (``limits``: the L5-S1 requirement's
-    bounds per height, N m, inf where free; None: the paper formulation; ``effort``: the
-    human's effort model)."""
+    """The paper's problem as a configuration: the 8 length multipliers of the default robot within the
+    default bounds, reference subject 04, the 5 kg box at ``heights``, the published weights, the
+    posture solver's default settings with ``restarts`` starts, float64.
+
+    ``limits``: the L5-S1 requirement's bounds per height (N m, inf where free; None: the paper
+    formulation); ``effort``: the human's effort model.
+    """
+    from .config import parse_config
     from .optim.least_squares import SolverSettings
+
+    solver = SolverSettings()
+    task = {
+        "kind": "lifting",
+        "heights": list(heights),
+        "load_masses": [5.0],
+        "aggregation": "mean",
+        "effort": effort,
+    }
+    if limits is not None:
+        task["l5s1_limits"] = {f"{h:g}": float(v) for h, v in zip(heights, limits) if np.isfinite(v)}
+    return parse_config(
+        {
+            "run": {"name": name, "seed": int(seed), "precision": "float64"},
+            "sampler": {"kind": "grid", "points": 1},
+            "humans": {"subjects": [SUBJECT]},
+            "task": task,
+            "solver": {
+                "outer_iterations": solver.outer_iterations,
+                "inner_iterations": solver.inner_iterations,
+                "restarts": int(restarts),
+                "tol": solver.tol,
+            },
+        }
+    )
+
+
+def paper_problem(config, reference_dir=None):
+    """The :class:`~codesign_jax.problem.Problem` of a configuration (:func:`paper_config`), built by
+    :func:`codesign_jax.problem.build_problem`, with its ``task.l5s1_limits`` requirement."""
+    from .problem import build_problem
+
+    problem = build_problem(config, reference_dir=reference_dir)
+    limits = config.task.l5s1_limits
+    if limits is None or problem.task.l5s1_limits == limits:
+        return problem
+    # The same problem under the requirement, where build_problem leaves task.l5s1_limits out.
+    from .model import index_model
     from .problem import make_problem
 
+    humans = [(label, index_model(problem.humans, i)) for i, label in enumerate(problem.human_labels)]
     return make_problem(
-        space,
-        [(f"s{SUBJECT:02d}", human)],
-        heights=heights,
-        restarts=restarts,
-        seed=seed,
+        problem.space,
+        humans,
+        heights=problem.heights,
+        load_masses=problem.load_masses,
+        weights=problem.weights,
+        settings=problem.settings,
+        restarts=problem.restarts,
+        seed=problem.seed,
+        aggregation=problem.aggregation,
         l5s1_limits=limits,
-        effort=effort,
-        settings=settings or SolverSettings(),
+        effort=config.task.effort,
+        dtype=problem.dtype,
+        vary=problem.vary,
+        base=problem.base,
+        config=config,
     )
 
 
@@ -233,10 +284,6 @@ def compare_designs(
         "formulations": {name: {"l5s1_limits", "rows", "acceptance", "seconds"[, "noise"]}}}``.
     """
     from .optim.least_squares import SolverSettings
-    from .problem import score, score_model, warm_starts
-    from .problem.joint import optimize_hardware
-    from .robots import stickbot, stickbot_design_space
-    from .robots.human import reference_human
 
     if not 0 <= margin < 1:
         raise ConfigError(f"--margin must be in [0, 1), got {margin}")
@@ -248,13 +295,7 @@ def compare_designs(
         raise ConfigError("the 'l5s1_requirement' formulation needs 'paper' first (its bounds come from it)")
     heights, label = PROBLEMS[problem]
     reference_dir = Path(reference_dir)
-    dtype = np.float64
-    human = reference_human(SUBJECT, reference_dir=reference_dir, dtype=dtype)
-    space = stickbot_design_space(stickbot(dtype=dtype))
-    designs = {"original": space.default, label: paper_design_multipliers(reference_dir, label)}
-    built = paper_design_model(reference_dir, label)
     outer, inner = (int(v) for v in joint_iterations)
-    joint = SolverSettings(outer_iterations=outer, inner_iterations=inner)
     out: dict[str, Any] = {
         "problem": problem,
         "paper_design": label,
@@ -267,38 +308,58 @@ def compare_designs(
     }
     if noise_seeds > 1:
         out["budget"]["noise_seeds"] = int(noise_seeds)
-
+    paper = (paper_design_multipliers(reference_dir, label), paper_design_model(reference_dir, label))
+    joint = SolverSettings(outer_iterations=outer, inner_iterations=inner)
     limits = None
     for name in formulations:
-        t0 = time.perf_counter()
-        prob = paper_problem(space, human, heights=heights, limits=limits, restarts=restarts, seed=seed, effort=effort)
-        log(f"[{name}] scoring the original design and design {label} (compiles the posture problem)")
-        # One row per call: every score below runs one compiled program.
-        rows = score_rows(prob, {k: (pi, []) for k, pi in designs.items()}, batch=1)
-        log(f"[{name}] design {label} as built in model_{label}.urdf (its geometry and masses)")
-        warm = warm_starts(prob)
-        rows[f"{label}_file"] = record(prob, score_model(prob, built, warm))
-        log(f"[{name}] joint design + postures optimization from the original design")
-        res = optimize_hardware(prob, starts=warm, joint_settings=joint)
-        # Scored like the search's gradient result: from the warm starts and from its own postures.
-        rows.update(score_rows(prob, {"optimized": (res.design, [warm, res.scores.z[0]])}, batch=1))
-        rows["optimized"]["joint_converged"] = bool(res.joint_converged)
-        json_limits = None if limits is None else [None if not np.isfinite(v) else v for v in limits]
-        entry = {
-            "l5s1_limits": json_limits,
-            "rows": rows,
-            "acceptance": acceptance(rows, heights, json_limits, paper=label),
-        }
-        if noise_seeds > 1:
-            log(f"[{name}] restart noise: {noise_seeds} restart seeds per design")
-            pis = {"original": designs["original"], label: designs[label], "optimized": res.design}
-            entry["noise"] = restart_noise(prob, pis, warm, noise_seeds, score)
-        entry["seconds"] = time.perf_counter() - t0
+        config = paper_config(heights, limits=limits, restarts=restarts, seed=seed, effort=effort, name=problem)
+        prob = paper_problem(config, reference_dir)
+        entry = score_formulation(prob, label, paper, joint, noise_seeds, log=lambda msg, n=name: log(f"[{n}] {msg}"))
         out["formulations"][name] = entry
         if limits is None:
-            orig = rows["original"]
-            limits = tuple((1 - margin) * abs(v) if ok else np.inf for v, ok in zip(orig["l5s1"], orig["converged"]))
+            limits = requirement_bounds(entry["rows"]["original"], margin)
     return out
+
+
+def requirement_bounds(original: dict, margin: float) -> tuple[float, ...]:
+    """The L5-S1 requirement's bounds per height (N m) from the original design's row (:func:`record`) of
+    the paper formulation: ``(1 - margin) |L5-S1|`` where it converged, inf (free) where it cannot reach."""
+    return tuple((1 - margin) * abs(v) if ok else np.inf for v, ok in zip(original["l5s1"], original["converged"]))
+
+
+def score_formulation(problem, label: str, paper, joint, noise_seeds: int = 0, log=lambda msg: None) -> dict:
+    """One formulation's entry of :func:`compare_designs`: the rows (:func:`record`) of the original design,
+    the paper's design ``label`` (``paper``: its multipliers and its URDF model, scored as ``<label>_file``)
+    and the design the joint solve (``joint`` settings) finds from the original, scored under ``problem``;
+    their :func:`acceptance`; the restart noise with ``noise_seeds`` > 1."""
+    from .problem import score, score_model, warm_starts
+    from .problem.joint import optimize_hardware
+
+    t0 = time.perf_counter()
+    heights, limits = problem.heights, problem.task.l5s1_limits
+    designs = {"original": problem.original, label: paper[0]}
+    log(f"scoring the original design and design {label} (compiles the posture problem)")
+    # One row per call: every score below runs one compiled program.
+    rows = score_rows(problem, {k: (pi, []) for k, pi in designs.items()}, batch=1)
+    log(f"design {label} as built in model_{label}.urdf (its geometry and masses)")
+    warm = warm_starts(problem)
+    rows[f"{label}_file"] = record(problem, score_model(problem, paper[1], warm))
+    log("joint design + postures optimization from the original design")
+    res = optimize_hardware(problem, starts=warm, joint_settings=joint)
+    # Scored like the search's gradient result: from the warm starts and from its own postures.
+    rows.update(score_rows(problem, {"optimized": (res.design, [warm, res.scores.z[0]])}, batch=1))
+    rows["optimized"]["joint_converged"] = bool(res.joint_converged)
+    json_limits = None if limits is None else [None if not np.isfinite(v) else v for v in limits]
+    entry = {
+        "l5s1_limits": json_limits,
+        "rows": rows,
+        "acceptance": acceptance(rows, heights, json_limits, paper=label),
+    }
+    if noise_seeds > 1:
+        log(f"restart noise: {noise_seeds} restart seeds per design")
+        entry["noise"] = restart_noise(problem, {**designs, "optimized": res.design}, warm, noise_seeds, score)
+    entry["seconds"] = time.perf_counter() - t0
+    return entry
 
 
 def restart_noise(problem, designs: dict, warm, seeds: int, score) -> dict[str, Any]:
@@ -320,207 +381,6 @@ def restart_noise(problem, designs: dict, warm, seeds: int, score) -> dict[str, 
     return {"l5s1_by_seed": per, "spread": spread}
 
 
-def _fmt(v, spec=".4g") -> str:
-    return "infeasible" if v is None else format(v, spec)
-
-
-def _yes(ok: bool) -> str:
-    return "yes" if ok else "no"
-
-
-#: What each row label of a result is, and which masses it uses.
-ROW_NOTES = {
-    "original": "the default robot (masses from its shapes)",
-    "paper": "the paper's design {X} as the multiplier reconstruction of model_{X}.urdf "
-    "(`multipliers_between`; masses recomputed from the shapes)",
-    "file": "design {X} as built in model_{X}.urdf: the file's own geometry and masses (the original "
-    "robot's masses kept, the four 1 kg dummies of model.urdf included)",
-    "optimized": "the joint design + postures optimization from the original design (masses from the shapes)",
-}
-
-
-def row_note(label: str, paper: str) -> str:
-    """The legend line of a row label (:data:`ROW_NOTES`)."""
-    key = "paper" if label == paper else "file" if label == f"{paper}_file" else label
-    return ROW_NOTES.get(key, label).format(X=paper)
-
-
-def effort_note(effort: str) -> str:
-    """What the solver's objective and the paper cost are under ``effort``."""
-    if effort == "torque":
-        return "Effort model `torque` (the paper's): the solver's objective is the paper cost."
-    return (
-        f"Effort model `{effort}`: the solver weighs the human's effort rows (W2 x sum (tau_i / tau_max,i)^2, "
-        "unitless, for `strength`; plus the discomfort rows for `discomfort`), so its objective is not in "
-        "N^2 m^2. `paper cost` is W1 ||tau_R||^2 + W2 ||tau_H||^2 recomputed from the solved torques in N m; "
-        "`objective` is the solver's."
-    )
-
-
-def command_of(result: dict[str, Any]) -> str:
-    """The ``codesign hardware`` command line that writes ``result`` (its output folder left out)."""
-    b = result.get("budget")
-    if b is None:  # written before the options existed: the defaults
-        return COMMAND
-    forms = tuple(result["formulations"])
-    cmd = f"{COMMAND} --problem {result['problem']} --formulation {'paper' if forms == ('paper',) else 'both'}"
-    cmd += f" --effort {result['effort']} --restarts {b['restarts']}"
-    cmd += f" --joint-iterations {b['joint_outer_iterations']} {b['joint_inner_iterations']}"
-    return cmd + (f" --noise-seeds {b['noise_seeds']}" if b.get("noise_seeds") else "")
-
-
-def markdown(result: dict[str, Any], folder: str | None = None) -> str:
-    """The README of a ``codesign hardware`` folder, rendered from its ``paper_problem.json`` alone.
-
-    ``folder`` (the folder's path as a command would name it) goes into the commands it quotes as
-    ``--out folder``: without it they would write to ``runs/hardware``, not here.
-    """
-    out = f" --out {folder}" if folder else ""
-    hs = result["heights"]
-    problem, paper = result.get("problem", "green"), result.get("paper_design", "C")
-    effort = result.get("effort", "torque")
-    budget = result.get("budget")
-    lines = [
-        f"# The paper's {problem} hardware problem (subject {result['subject']:02d}, 5 kg box, effort {effort})",
-        "",
-        f"Reproduce: `{command_of(result)}{out}` (`codesign_jax.paper`); re-rendered from `paper_problem.json` by "
-        f"`{RENDER_COMMAND}{out}` or `python -m codesign_jax.reports`. Cost `W1 ||tau_R||^2 + W2 ||tau_H||^2 + W3 (1/z_CoM0)^2` summed over the load "
-        "heights, W1 = 1e5, W2 = 1e10, W3 = 1. Every design is scored by `codesign_jax.problem.score` (the "
-        "path sweeps and `codesign optimize` use); the file's design by `codesign_jax.problem.score_model`. "
-        "`paper cost` leaves the requirement's penalty out, so the two formulations compare directly.",
-        f"Device: {result.get('device', 'unknown')}; raw numbers in `paper_problem.json`. Why two "
-        "formulations: docs/cli.md, `codesign hardware`.",
-        "",
-        effort_note(effort),
-        "",
-    ]
-    if budget:
-        lines += [
-            f"Budget: {budget['restarts']} posture restarts per height, joint solve {budget['joint_outer_iterations']} "
-            f"outer x {budget['joint_inner_iterations']} inner iterations.",
-            "",
-        ]
-    labels = list(next(iter(result["formulations"].values()))["rows"])
-    lines += [f"- `{label}`: {row_note(label, paper)}." for label in labels] + [""]
-    for f in result["formulations"].values():
-        req = f["l5s1_limits"] is not None
-        title = (
-            f"With the requirement |L5-S1| <= {1 - result['margin']:.2f} x the original's"
-            if req
-            else "Paper formulation"
-        )
-        lines += [f"## {title}", ""]
-        if req:
-            lim = ", ".join(
-                f"{h:g} m: {'none' if v is None else format(v, '.4f')}" for h, v in zip(hs, f["l5s1_limits"])
-            )
-            lines += [
-                f"Bounds (N m, from the paper formulation's original design): {lim} (none where the original "
-                "cannot reach).",
-                "",
-            ]
-        head = "| design | paper cost | robot height (m) | robot mass (kg) | z_CoM0 (m) |"
-        lines += [head, "|---|---|---|---|---|"]
-        for label, r in f["rows"].items():
-            lines.append(
-                f"| {label} | {_fmt(r['paper_cost'], '.5g')} | {r['robot_height']:.3f} | {r['robot_mass']:.2f} "
-                f"| {r['z_com0']:.3f} |"
-            )
-        lines += [
-            "",
-            "| height (m) | design | paper cost | objective | \\|L5-S1\\| (N m) | human torque norm (N m) "
-            "| robot torque norm (N m) |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for i, h in enumerate(hs):
-            for label, r in f["rows"].items():
-                l5 = r["l5s1"][i]
-                obj = r.get("objective_per_height")
-                ht = r.get("human_torque_norm")
-                lines.append(
-                    f"| {h:g} | {label} | {_fmt(r['paper_cost_per_height'][i], '.5g')} | "
-                    f"{'n/a' if obj is None else _fmt(obj[i], '.5g')} | "
-                    f"{_fmt(None if l5 is None else abs(l5), '.4f')} | "
-                    f"{'n/a' if ht is None else _fmt(ht[i], '.2f')} | {_fmt(r['robot_torque_norm'][i], '.2f')} |"
-                )
-        names = list(next(iter(f["rows"].values()))["design"])
-        lines += ["", "| design | " + " | ".join(names) + " |", "|" + "---|" * (1 + len(names))]
-        for label, r in f["rows"].items():
-            lines.append(f"| {label} | " + " | ".join(f"{v:.3f}" for v in r["design"].values()) + " |")
-        if "noise" in f:
-            sp = ", ".join(f"{h:g} m: {_fmt(v, '.4f')}" for h, v in zip(hs, f["noise"]["spread"]))
-            n = len(next(iter(f["noise"]["l5s1_by_seed"].values())))
-            lines += [
-                "",
-                f"Restart noise: |L5-S1| spread (max - min, N m) over {n} restart seeds from the warm starts, the "
-                f"largest over {', '.join(f['noise']['l5s1_by_seed'])}: {sp}.",
-            ]
-        a = f["acceptance"]
-        what = "postures converged, |L5-S1| within its bound" if req else "postures converged"
-        lines += [""]
-        for label, met in a["constraints"].items():
-            per = ", ".join(f"{h} m: {_yes(ok)}" for h, ok in met.items())
-            lines.append(f"- Constraints met ({what}), {label}: {per}.")
-        cost_ok = a.get("cost_not_above_paper", a.get("cost_not_above_C"))
-        lines.append(f"- Finding: optimized paper cost no higher than design {paper}'s: **{_yes(cost_ok)}**.")
-        if not req:
-            lower = ", ".join(f"{h} m: {_yes(ok)}" for h, ok in a["l5s1_lower_than_original"].items())
-            lines.append(f"- Finding: optimized |L5-S1| below the original's where the original reaches: {lower}.")
-        lines.append(f"- Heights the original cannot reach: {a['original_unreachable_heights'] or 'none'}.")
-        verdict = "pass" if a["pass"] else "fail: " + "; ".join(a["reasons"])
-        lines += [f"- Checks: **{verdict}** ({f['seconds']:.0f} s for this formulation).", ""]
-    return "\n".join(lines)
-
-
-def markdown_file(path) -> str:
-    """:func:`markdown` of a ``paper_problem.json`` file (the reports registry's renderer)."""
-    import json
-    import os
-
-    from .reference import repository_root
-
-    path = Path(path).resolve()
-    try:
-        folder = path.parent.relative_to(repository_root()).as_posix()
-    except ValueError:  # outside the repository: the path as given
-        folder = os.path.relpath(path.parent)
-    return markdown(json.loads(path.read_text()), folder=folder)
-
-
-def screen_lines(result: dict[str, Any]) -> list[str]:
-    """For the terminal, per formulation: its verdict, then each check with what it compares and, where it
-    failed, why (the figures in N m)."""
-    paper = result.get("paper_design", "C")
-
-    def verdict(ok) -> str:
-        return "pass" if ok else "FAIL"
-
-    out = []
-    for name, f in result["formulations"].items():
-        a = f["acceptance"]
-        out.append(f"{name}: checks {verdict(a['pass'])}")
-        cost_why = [r for r in a["reasons"] if r.startswith("paper cost")]
-        height_why = [r for r in a["reasons"] if not r.startswith("paper cost")]
-        out.append(
-            f"  the optimized design's paper cost not above design {paper}'s: {verdict(a['cost_not_above_paper'])}"
-        )
-        out += [f"    {r}" for r in cost_why]
-        if "l5s1_lower_than_original" in a:
-            where = ", ".join(a["l5s1_lower_than_original"]) or "none"
-            ok = all(a["l5s1_lower_than_original"].values())
-            out.append(
-                f"  the optimized |L5-S1| below the original's at every height the original reaches ({where} m): {verdict(ok)}"
-            )
-        else:
-            ok = all(a["constraints"]["optimized"].values())
-            out.append(f"  the optimized postures within the |L5-S1| bound at every height: {verdict(ok)}")
-        out += [f"    {r}" for r in height_why]
-        if a.get("original_unreachable_heights"):
-            gone = ", ".join(f"{h:g}" for h in a["original_unreachable_heights"])
-            out.append(f"  (the original design cannot reach {gone} m: not compared there)")
-    return out
-
-
 __all__ = [
     "HEIGHTS",
     "SUBJECT",
@@ -529,16 +389,13 @@ __all__ = [
     "compare_designs",
     "constraint_satisfaction",
     "design_c_multipliers",
-    "command_of",
-    "effort_note",
-    "markdown",
-    "markdown_file",
-    "row_note",
     "paper_design_model",
+    "paper_config",
     "paper_design_multipliers",
     "paper_problem",
-    "restart_noise",
     "record",
+    "requirement_bounds",
+    "restart_noise",
+    "score_formulation",
     "score_rows",
-    "screen_lines",
 ]

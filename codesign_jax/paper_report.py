@@ -11,9 +11,12 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .paper import PROBLEMS, row_note
+from .choices import EFFORT_MODELS
+from .paper import PROBLEMS
+from .paper_pages import row_note
+from .problem.verdicts import l5s1_below
 
-EFFORTS = ("torque", "strength", "discomfort")
+EFFORTS = tuple(EFFORT_MODELS)
 RUN_COMMAND = (
     "codesign hardware --problem P --formulation paper --effort E --restarts 2 --joint-iterations 8 20 "
     "--noise-seeds 3 --out results/hardware/P/E"
@@ -39,17 +42,12 @@ def _f(v, spec=".4f") -> str:
 def lowers_beyond_noise(rows: dict, spread: list, heights) -> dict[str, Any]:
     """Whether the optimized design's |L5-S1| is below the original's by more than the restart
     noise (``spread``, N m per height) at every height the original reaches; ``margins``:
-    ``|orig| - |opt|`` per such height (None where the optimized posture is infeasible)."""
+    ``|orig| - |opt|`` per such height (None where the optimized posture is infeasible)
+    (:func:`codesign_jax.problem.verdicts.l5s1_below`)."""
     orig, opt = rows["original"], rows["optimized"]
-    margins, ok = {}, True
-    for i, h in enumerate(heights):
-        if not orig["converged"][i]:
-            continue
-        o, n = opt["l5s1"][i], spread[i]
-        m = None if o is None else abs(orig["l5s1"][i]) - abs(o)
-        margins[f"{h:g}"] = m
-        ok = ok and m is not None and n is not None and m > n
-    return {"every_reachable_height": bool(ok and margins), "margins": margins}
+    original = [v if c else None for v, c in zip(orig["l5s1"], orig["converged"])]
+    v = l5s1_below(original, opt["l5s1"], heights, noise=spread)
+    return {"every_reachable_height": bool(v.every_height), "margins": v.margins}
 
 
 def _section(result: dict, source: str) -> tuple[list[str], bool | None]:

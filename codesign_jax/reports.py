@@ -36,7 +36,10 @@ def register_report(page: str, sources: tuple[str, ...], target: str, *args, **k
 
     def render() -> str:
         f = getattr(importlib.import_module(mod), fn)
-        resolve = lambda v: str(ROOT / v) if isinstance(v, str) and v in sources else v  # noqa: E731
+
+        def resolve(v):
+            return str(ROOT / v) if isinstance(v, str) and v in sources else v
+
         return f(*(resolve(a) for a in args), **{k: resolve(v) for k, v in kwargs.items()})
 
     REPORTS[page] = Report(page, tuple(sources), render)
@@ -67,7 +70,7 @@ register_report(
 register_report(
     "results/hardware/README.md",
     ("results/hardware/paper_problem.json",),
-    "codesign_jax.paper:markdown_file",
+    "codesign_jax.paper_pages:markdown_file",
     "results/hardware/paper_problem.json",
 )
 
@@ -78,7 +81,9 @@ def _register_hardware_efforts() -> None:
     found = [*folder.glob("*/*/paper_problem.json"), *folder.glob("default_budget/*/*/paper_problem.json")]
     runs = sorted(str(p.relative_to(ROOT)) for p in found)
     for src in runs:
-        register_report(src.replace("paper_problem.json", "README.md"), (src,), "codesign_jax.paper:markdown_file", src)
+        register_report(
+            src.replace("paper_problem.json", "README.md"), (src,), "codesign_jax.paper_pages:markdown_file", src
+        )
     register_report(
         "results/hardware/efforts.md",
         tuple(runs),

@@ -51,17 +51,8 @@ def _attr_float(elem: ET.Element, name: str, what: str, default: float | None = 
         raise URDFError(f"{what}: attribute {name}='{text}' is not a number") from None
 
 
-def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
-    """Read a URDF file (path) or URDF XML string into a float64 Model.
-
-    Supported: revolute, continuous, prismatic and fixed joints; fixed-joint
-    frames become massless links; inertial origins with rotation; the first
-    visual's box/cylinder/sphere (other visuals are kept as ``none``); limits.
-
-    Raises:
-        URDFError: malformed XML, unsupported joint types, missing links,
-            several roots or a cycle, non-numeric values.
-    """
+def _parse_root(source) -> ET.Element:
+    """The ``<robot>`` element of a URDF file (path) or XML string."""
     text = str(source)
     if not text.lstrip().startswith("<"):
         path = Path(source)
@@ -74,8 +65,11 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
         raise URDFError(f"malformed URDF XML: {e}") from None
     if root.tag != "robot":
         raise URDFError(f"URDF root element is <{root.tag}>, expected <robot>")
-    name = root.get("name", "robot")
+    return root
 
+
+def _tree(root: ET.Element) -> tuple[dict[str, ET.Element], dict[str, ET.Element], list[str]]:
+    """(links by name, joints by child link, links in depth-first order from the one root)."""
     links = {}
     for le in root.findall("link"):
         lname = le.get("name")
@@ -86,7 +80,6 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
         links[lname] = le
     if not links:
         raise URDFError("URDF has no links")
-
     joints_by_child: dict[str, ET.Element] = {}
     children: dict[str, list[str]] = {n: [] for n in links}
     for je in root.findall("joint"):
@@ -109,11 +102,9 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
             raise URDFError(f"link '{child}' is the child of two joints")
         joints_by_child[child] = je
         children[parent].append(child)
-
     roots = [n for n in links if n not in joints_by_child]
     if len(roots) != 1:
         raise URDFError(f"URDF must have exactly one root link, found {roots}")
-
     order: list[str] = []
     stack = [roots[0]]
     while stack:
@@ -123,8 +114,93 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
     if len(order) != len(links):
         missing = sorted(set(links) - set(order))
         raise URDFError(f"links not connected to the root (cycle?): {missing}")
-    index = {n: i for i, n in enumerate(order)}
+    return links, joints_by_child, order
 
+
+def _inertial(le: ET.Element, lname: str) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass (kg), CoM (3,), inertia about the CoM in link axes (3, 3)) of a link; zeros without ``<inertial>``."""
+    ie = le.find("inertial")
+    if ie is None:
+        return 0.0, np.zeros(3), np.zeros((3, 3))
+    me = ie.find("mass")
+    m = _attr_float(me, "value", f"link '{lname}' mass") if me is not None else 0.0
+    if not np.isfinite(m) or m < 0:
+        raise URDFError(f"link '{lname}' has invalid mass {m}")
+    xyz, R = _origin(ie.find("origin"), f"link '{lname}' inertial")
+    iel = ie.find("inertia")
+    I = np.zeros((3, 3))
+    if iel is not None:
+        g = {k: _attr_float(iel, k, f"link '{lname}' inertia", 0.0) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        I = np.array([[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]])
+    return m, xyz, R @ I @ R.T
+
+
+def _visual(le: ET.Element, lname: str) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+    """(shape, size (3,), origin (3,), rotation (3, 3)) of a link's first visual (``none`` unless a box,
+    cylinder or sphere; size: box sides, cylinder (radius, length, 0), sphere (radius, 0, 0))."""
+    size, pos, rot = np.zeros(3), np.zeros(3), np.eye(3)
+    ve = le.find("visual")
+    ge = ve.find("geometry") if ve is not None else None
+    prim = ge[0] if ge is not None and len(ge) else None
+    if prim is None or prim.tag not in ("box", "cylinder", "sphere"):
+        return "none", size, pos, rot
+    shape, what = prim.tag, f"link '{lname}' visual {prim.tag}"
+    if shape == "box":
+        size = np.asarray(_floats(prim.get("size"), 3, what + " size"), float)
+    elif shape == "cylinder":
+        size = np.array([_attr_float(prim, "radius", what), _attr_float(prim, "length", what), 0.0])
+    else:
+        size = np.array([_attr_float(prim, "radius", what), 0.0, 0.0])
+    pos, rot = _origin(ve.find("origin"), f"link '{lname}' visual")
+    return shape, size, pos, rot
+
+
+def _axis(je: ET.Element, jname: str) -> tuple[float, float, float]:
+    """A moving joint's unit axis (default x)."""
+    ae = je.find("axis")
+    axis = _floats(ae.get("xyz") if ae is not None else None, 3, f"joint '{jname}' axis", default=[1.0, 0.0, 0.0])
+    norm = np.linalg.norm(axis)
+    if not np.isfinite(norm) or norm < 1e-12:
+        raise URDFError(f"joint '{jname}' has a zero or non-finite axis {axis}")
+    # Dividing an axis that is already unit length (e.g. one write_urdf wrote)
+    # changes its last bits, and a read-back model would not equal (or stack
+    # with) the one written.
+    if abs(norm - 1.0) > 1e-12:
+        axis = axis / norm
+    return tuple(float(a) for a in axis)
+
+
+def _limits(je: ET.Element, jname: str, jtype: str) -> tuple[float, float, float, float]:
+    """A moving joint's (lower, upper, effort, velocity) limits; infinite where not given."""
+    lim = je.find("limit")
+    lo, hi, ef, vel = -np.inf, np.inf, np.inf, np.inf
+    if lim is not None:
+        ef = _attr_float(lim, "effort", f"joint '{jname}' limit", np.inf)
+        vel = _attr_float(lim, "velocity", f"joint '{jname}' limit", np.inf)
+        if jtype != "continuous":
+            lo = _attr_float(lim, "lower", f"joint '{jname}' limit", -np.inf)
+            hi = _attr_float(lim, "upper", f"joint '{jname}' limit", np.inf)
+    # The writer stores unbounded values as +-1e30 (URDF has no infinity).
+    lo, hi, ef, vel = (np.sign(v) * np.inf if abs(v) >= 1e30 else v for v in (lo, hi, ef, vel))
+    if lo > hi:
+        raise URDFError(f"joint '{jname}' has lower limit {lo} above upper limit {hi}")
+    return lo, hi, ef, vel
+
+
+def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
+    """Read a URDF file (path) or URDF XML string into a float64 Model.
+
+    Supported: revolute, continuous, prismatic and fixed joints; fixed-joint
+    frames become massless links; inertial origins with rotation; the first
+    visual's box/cylinder/sphere (other visuals are kept as ``none``); limits.
+
+    Raises:
+        URDFError: malformed XML, unsupported joint types, missing links,
+            several roots or a cycle, non-numeric values.
+    """
+    root = _parse_root(source)
+    links, joints_by_child, order = _tree(root)
+    index = {n: i for i, n in enumerate(order)}
     L = len(order)
     parents, jnames, jtypes, axes, shapes = [-1], [""], ["root"], [(1.0, 0.0, 0.0)], []
     joint_pos = np.zeros((L, 3))
@@ -132,43 +208,10 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
     mass, com, inertia = np.zeros(L), np.zeros((L, 3)), np.zeros((L, 3, 3))
     vsize, vpos = np.zeros((L, 3)), np.zeros((L, 3))
     vrot = np.broadcast_to(np.eye(3), (L, 3, 3)).copy()
-    lower, upper, effort, velocity = [], [], [], []
-
+    limits: list[tuple[float, float, float, float]] = []
     for i, lname in enumerate(order):
-        le = links[lname]
-        ie = le.find("inertial")
-        if ie is not None:
-            me = ie.find("mass")
-            m = _attr_float(me, "value", f"link '{lname}' mass") if me is not None else 0.0
-            if not np.isfinite(m) or m < 0:
-                raise URDFError(f"link '{lname}' has invalid mass {m}")
-            xyz, R = _origin(ie.find("origin"), f"link '{lname}' inertial")
-            iel = ie.find("inertia")
-            I = np.zeros((3, 3))
-            if iel is not None:
-                g = {
-                    k: _attr_float(iel, k, f"link '{lname}' inertia", 0.0)
-                    for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-                }
-                I = np.array(
-                    [[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]]
-                )
-            mass[i], com[i], inertia[i] = m, xyz, R @ I @ R.T
-        shape = "none"
-        ve = le.find("visual")
-        if ve is not None:
-            ge = ve.find("geometry")
-            prim = ge[0] if ge is not None and len(ge) else None
-            if prim is not None and prim.tag in ("box", "cylinder", "sphere"):
-                shape = prim.tag
-                what = f"link '{lname}' visual {shape}"
-                if shape == "box":
-                    vsize[i] = _floats(prim.get("size"), 3, what + " size")
-                elif shape == "cylinder":
-                    vsize[i] = [_attr_float(prim, "radius", what), _attr_float(prim, "length", what), 0.0]
-                else:
-                    vsize[i] = [_attr_float(prim, "radius", what), 0.0, 0.0]
-                vpos[i], vrot[i] = _origin(ve.find("origin"), f"link '{lname}' visual")
+        mass[i], com[i], inertia[i] = _inertial(links[lname], lname)
+        shape, vsize[i], vpos[i], vrot[i] = _visual(links[lname], lname)
         shapes.append(shape)
         if i == 0:
             continue
@@ -181,36 +224,10 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
         if jtype == "fixed":
             axes.append((1.0, 0.0, 0.0))
             continue
-        ae = je.find("axis")
-        axis = _floats(ae.get("xyz") if ae is not None else None, 3, f"joint '{jname}' axis", default=[1.0, 0.0, 0.0])
-        norm = np.linalg.norm(axis)
-        if not np.isfinite(norm) or norm < 1e-12:
-            raise URDFError(f"joint '{jname}' has a zero or non-finite axis {axis}")
-        # Dividing an axis that is already unit length (e.g. one write_urdf wrote)
-        # changes its last bits, and a read-back model would not equal (or stack
-        # with) the one written.
-        if abs(norm - 1.0) > 1e-12:
-            axis = axis / norm
-        axes.append(tuple(float(a) for a in axis))
-        lim = je.find("limit")
-        lo, hi, ef, ve_ = -np.inf, np.inf, np.inf, np.inf
-        if lim is not None:
-            ef = _attr_float(lim, "effort", f"joint '{jname}' limit", np.inf)
-            ve_ = _attr_float(lim, "velocity", f"joint '{jname}' limit", np.inf)
-            if jtype != "continuous":
-                lo = _attr_float(lim, "lower", f"joint '{jname}' limit", -np.inf)
-                hi = _attr_float(lim, "upper", f"joint '{jname}' limit", np.inf)
-        # The writer stores unbounded values as +-1e30 (URDF has no infinity).
-        lo, hi, ef, ve_ = (np.sign(v) * np.inf if abs(v) >= 1e30 else v for v in (lo, hi, ef, ve_))
-        if lo > hi:
-            raise URDFError(f"joint '{jname}' has lower limit {lo} above upper limit {hi}")
-        lower.append(lo)
-        upper.append(hi)
-        effort.append(ef)
-        velocity.append(ve_)
-
+        axes.append(_axis(je, jname))
+        limits.append(_limits(je, jname, jtype))
     topo = Topology(
-        name=name,
+        name=root.get("name", "robot"),
         link_names=tuple(order),
         parents=tuple(parents),
         joint_names=tuple(jnames),
@@ -219,6 +236,7 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
         visual_shapes=tuple(shapes),
         floating_base=floating_base,
     )
+    lower, upper, effort, velocity = (np.asarray(v) for v in zip(*limits)) if limits else [np.zeros(0)] * 4
     params = make_params(
         L,
         topo.num_dofs,
@@ -230,10 +248,10 @@ def read_urdf(source: str | os.PathLike, floating_base: bool = True) -> Model:
         visual_size=vsize,
         visual_pos=vpos,
         visual_rot=vrot,
-        lower=np.asarray(lower),
-        upper=np.asarray(upper),
-        effort=np.asarray(effort),
-        velocity=np.asarray(velocity),
+        lower=lower,
+        upper=upper,
+        effort=effort,
+        velocity=velocity,
     )
     return Model(topo, params)
 

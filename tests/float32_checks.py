@@ -17,30 +17,17 @@ from pathlib import Path
 
 import jax
 import numpy as np
+from configs import lifting_toml  # beside this script, which Python puts first on the path
 
-CONFIG = """
-[run]
-name = "{name}"
-output = "{out}"
-precision = "{precision}"
-seed = 3
-[design]
-parameters = ["upper_arm", "thigh"]
-default_bounds = [0.9, 1.1]
-[sampler]
-kind = "uniform"
-n = 3
-[humans]
-generated = [4]
-[task]
-kind = "lifting"
-heights = [1.0]
-[solver]
-outer_iterations = 8
-inner_iterations = 10
-restarts = 1
-tol = 1e-4
-"""
+CONFIG = lifting_toml(
+    name="{name}",
+    precision="{precision}",
+    seed=3,
+    default_bounds=(0.9, 1.1),
+    n=3,
+    outer_iterations=8,
+    inner_iterations=10,
+)
 METRICS = ("cost", "human_l5s1_torque", "robot_torque_norm", "feasible", "converged")
 
 

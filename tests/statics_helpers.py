@@ -79,3 +79,19 @@ def forward_mode(fn):
         return r, c, Jr, Jc
 
     return jax.jit(run)
+
+
+def check_structured_jacobian(task, data, zs):
+    """Assert a posture task's structured ``residual_jacobian`` (per-agent tangents, implicit KKT tangent)
+    equals ``jax.jacfwd`` of its residuals at the postures ``zs`` (k, n_z); returns its (r, c, J_r, J_c).
+
+    The fast path's shift (1e-9 relative) meets rounding differences of the two programs amplified
+    by a human-only scene's conditioning: residuals and their Jacobian agree to 1e-6, not 1e-12.
+    """
+    r, c, Jr, Jc = jax.jit(jax.vmap(lambda z: task.residual_jacobian(z, data)))(zs)
+    r_d, c_d, Jr_d, Jc_d = jax.vmap(forward_mode(lambda z: task.residual_and_constraint(z, data)))(zs)
+    np.testing.assert_allclose(r, r_d, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(c, c_d, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Jr, Jr_d, rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d))))
+    np.testing.assert_allclose(Jc, Jc_d, rtol=1e-9, atol=1e-12)
+    return r, c, Jr, Jc

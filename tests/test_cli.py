@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from configs import lifting_toml
 
 from codesign_jax import cli
 from codesign_jax.config import load_config, loads_config
@@ -19,27 +20,7 @@ from codesign_jax.tasks.ergonomics_report import NOISE_FLOOR_NM
 SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
 COMMANDS = ("bench", "demo", "ergonomics", "export", "optimize", "pareto", "sweep", "view", "walk")
 
-TINY = """
-[run]
-name = "tiny"
-output = "{out}"
-precision = "float64"
-[design]
-parameters = ["upper_arm", "thigh"]
-[sampler]
-kind = "uniform"
-n = 4
-[humans]
-generated = [4]
-[task]
-kind = "lifting"
-heights = [1.0]
-[solver]
-outer_iterations = 4
-inner_iterations = 5
-restarts = 1
-tol = 1e-4
-"""
+TINY = lifting_toml()
 
 
 def _write(tmp_path, text, name="tiny.toml"):
@@ -76,8 +57,8 @@ def test_ergonomics_help_states_the_profile_defaults(capsys):
 
 
 def test_generated_humans_of_reference_subjects():
+    from codesign_jax.problem.builders import human_specs
     from codesign_jax.robots.human import REFERENCE_SUBJECTS
-    from codesign_jax.sweep.evaluators import human_specs
 
     cfg = loads_config(
         '[run]\nname = "g"\n[sampler]\nkind = "grid"\n[design]\nparameters = []\n'
@@ -188,7 +169,7 @@ def test_optimize_tiny_genetic_writes_its_report(tmp_path):
         assert (d["l5s1_per_height"][0] is None) == (not conv.all())
     # robot mass and CoM height against the design space applied independently of the scorer
     from codesign_jax.kinematics import center_of_mass, forward_kinematics
-    from codesign_jax.sweep.evaluators import design_space
+    from codesign_jax.problem.builders import design_space
 
     space = design_space(load_config(path).design)
     model = space.apply_model(np.asarray(list(opt["multipliers"].values())))
@@ -247,7 +228,8 @@ def test_ergonomics_one_human_two_heights(tmp_path, capsys):
 
 def test_ergonomics_says_when_it_generates_humans(tmp_path, monkeypatch):
     import codesign_jax.reference as reference
-    from codesign_jax.cli.ergonomics import parse_heights, resolve_humans
+    from codesign_jax.cli.ergonomics import parse_heights
+    from codesign_jax.problem.builders import resolve_humans
 
     monkeypatch.delenv("CODESIGN_REFERENCE_DIR", raising=False)
     cfg = load_config(SWEEPS / "ergonomics_profile.toml")
@@ -329,7 +311,7 @@ def test_demo_prints_robot_and_human_torques_at_a_solved_lift(monkeypatch, capsy
 
 
 def test_ergonomics_names_the_heights_that_did_not_converge():
-    from codesign_jax.cli.ergonomics import convergence_lines
+    from codesign_jax.ergonomics_study import convergence_lines
 
     conv = np.array([[True, True, False], [True, False, False]])
     lines = convergence_lines(conv, np.array([0.8, 1.0, 2.6]), ("s01", "s02"))

@@ -173,17 +173,26 @@ def test_collab_report_of_another_human_shows_no_paper_figures():
 
 def test_viewer_humans_are_the_sweeps_found_like_every_command(monkeypatch, tmp_path):
     from codesign_jax import reference
+    from codesign_jax.config import parse_config
     from codesign_jax.viewer.postures import humans_from_config
 
+    def labels(humans: dict | None) -> list[str]:
+        cfg = {"run": {"name": "v"}, "sampler": {"kind": "uniform", "n": 1}}
+        if humans is not None:
+            cfg |= {"humans": humans, "task": {"kind": "lifting", "heights": [1.0]}}
+        return [h.label for h in humans_from_config(parse_config(cfg))[1]]
+
     monkeypatch.delenv(reference.ENV_VAR, raising=False)
-    assert [h.label for h in humans_from_config({"humans": {"generated": [4]}})] == [
-        "gs04 (generated, 1.82 m, 72.7 kg)"
-    ]
+    assert labels({"generated": [4]}) == ["gs04 (generated, 1.82 m, 72.7 kg)"]
     if reference.find_reference_dir(None, "human") is not None:
-        assert [h.label for h in humans_from_config({"humans": {"subjects": [4]}})] == ["subject 04 (reference)"]
+        assert labels({"subjects": [4]}) == ["subject 04 (reference)"]
     monkeypatch.setattr(reference, "default_dirs", lambda: [tmp_path / "none"])
-    (label,) = [h.label for h in humans_from_config({})]
+    (label,) = labels(None)
     assert "generated" in label and "no reference folder" in label and "the sweep has no humans" in label
+    assert labels({"subjects": [4], "generated": [1]}) == [
+        "gs01 (generated, 1.68 m, 62.2 kg)",
+        "subject 04's size, generated (1.82 m, 72.7 kg; no reference folder)",
+    ]
 
 
 def test_view_of_a_screen_says_its_heights_and_human_are_not_the_sweeps(capsys, monkeypatch):

@@ -140,7 +140,7 @@ def test_docs_name_only_files_that_exist():
 
 
 def test_optimize_verdicts_say_what_they_compare_and_why_they_failed():
-    from codesign_jax.cli.optimize import verdict_lines
+    from codesign_jax.search_report import verdict_lines
 
     rep = {
         "checks": {"cost_not_above_original": True, "l5s1_below_original_where_reachable": False},
@@ -158,7 +158,7 @@ def test_optimize_verdicts_say_what_they_compare_and_why_they_failed():
 
 
 def test_optimize_table_shows_the_digits_its_verdict_compares():
-    from codesign_jax.cli.optimize import summary_rows
+    from codesign_jax.search_report import summary_rows
 
     design = {
         "multipliers": {"chest": 1.0},
@@ -181,7 +181,7 @@ def test_optimize_table_shows_the_digits_its_verdict_compares():
 def test_hardware_screen_lines_name_each_check():
     import json
 
-    from codesign_jax.paper import screen_lines
+    from codesign_jax.paper_pages import screen_lines
 
     lines = screen_lines(json.loads((ROOT / "results" / "hardware" / "paper_problem.json").read_text()))
     assert lines[0] == "paper: checks FAIL"

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from statics_helpers import forward_mode
+from statics_helpers import check_structured_jacobian
 
 from codesign_jax.errors import CodesignError
 from codesign_jax.optim import SolverSettings
@@ -95,12 +95,7 @@ def test_effort_jacobian_equals_forward_mode_and_finite_differences(human, bar, 
     task = lifting_task(None, human, bar, weights=HUMAN_ONLY, effort=kind, hand_mode=hand_mode)
     data = PostureData(None, human, bar if hand_mode == "grasp" else None, jnp.asarray(0.8))
     zs = jnp.asarray(np.random.default_rng(7).normal(scale=0.15, size=(2, task.size)))
-    r, c, Jr, Jc = jax.jit(jax.vmap(lambda z: task.residual_jacobian(z, data)))(zs)
-    r_d, c_d, Jr_d, Jc_d = jax.vmap(forward_mode(lambda z: task.residual_and_constraint(z, data)))(zs)
-    np.testing.assert_allclose(r, r_d, rtol=1e-6, atol=1e-9)
-    np.testing.assert_allclose(c, c_d, rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(Jr, Jr_d, rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d))))
-    np.testing.assert_allclose(Jc, Jc_d, rtol=1e-9, atol=1e-12)
+    r, c, Jr, Jc = check_structured_jacobian(task, data, zs)
     extra = 0 if kind == "strength" else int(task.effort.rows_of_posture.size)
     assert r.shape[1] == human.topology.num_dofs + extra
     eps = 1e-6

@@ -122,3 +122,136 @@ def test_the_cycle_finder_finds_cycles(tmp_path):
     (pkg / "d.py").write_text("from . import a\n")
     mods = modules(pkg, "pkg")
     assert cycles(import_graph(mods)) == [["pkg.a", "pkg.sub.b"], ["pkg.c", "pkg.c2"]]
+
+
+# ---- private names ---------------------------------------------------------------------------
+#: Namedtuple methods and fields: public API despite the underscore.
+NAMEDTUPLE_API = {"_replace", "_asdict", "_fields", "_make", "_field_defaults"}
+#: Other libraries' fields read off their objects: an MJX model's backend fields (``mjx.Model._impl``).
+FOREIGN_FIELDS = {"_impl"}
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def _defined_names(tree: ast.AST) -> set[str]:
+    """Every name a module defines or binds: functions, classes, assignments, attributes it sets on
+    ``self`` or ``cls``, arguments (a class's private attribute used by its own module is fine)."""
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            out.add(node.name)
+        elif (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.ctx, ast.Store)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in ("self", "cls")
+        ):
+            out.add(node.attr)
+        elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            out.add(node.id)
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            out.add(node.target.id)
+        elif isinstance(node, ast.arg):
+            out.add(node.arg)
+    return out
+
+
+def private_uses(mods: dict[str, tuple[Path, bool]], package: str = PACKAGE) -> list[str]:
+    """Uses of another module's private names, as ``module: what``.
+
+    A private module (``pkg._m``) may be imported by the modules of its package ``pkg``; a
+    private name (``_f``) of a module may be used by that module only: imported by name, or
+    read or written as an attribute (``obj._f``) in a module that does not define it.
+    Attributes of modules outside the package (``argparse._SubParsersAction``) are not ours.
+    """
+    found = []
+    for name, (path, is_pkg) in mods.items():
+        tree = ast.parse(path.read_text(), str(path))
+        own = _defined_names(tree)
+        here = name if is_pkg else name.rsplit(".", 1)[0]
+        external: set[str] = set()  # names bound to modules outside the package
+        for node in ast.walk(tree):
+            targets: list[tuple[str, str]] = []  # (dotted module path, name imported from it or "")
+            if isinstance(node, ast.Import):
+                for a in node.names:
+                    if not a.name.startswith(package):
+                        external.add((a.asname or a.name).split(".")[0])
+                    targets.append((a.name, ""))
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    parent = name.split(".") if is_pkg else name.split(".")[:-1]
+                    parent = parent[: len(parent) - (node.level - 1)]
+                    base = ".".join(parent + ([base] if base else []))
+                if not base.startswith(package):
+                    external.update(a.asname or a.name for a in node.names)
+                    continue
+                targets = [(base, a.name) for a in node.names]
+            for module, imported in targets:
+                if not module.startswith(package):
+                    continue
+                parts = module.split(".")
+                for i, part in enumerate(parts):  # a private module on the path: only its package's modules
+                    owner = ".".join(parts[:i])
+                    if _private(part) and not (here == owner or here.startswith(owner + ".")):
+                        found.append(f"{name}: imports {module}")
+                if imported and _private(imported):
+                    full = f"{module}.{imported}"
+                    if full in mods:  # a private module imported by name
+                        if not (here == module or here.startswith(module + ".")):
+                            found.append(f"{name}: imports {full}")
+                    else:
+                        found.append(f"{name}: imports {module}.{imported}")
+        for node in ast.walk(tree):
+            if (
+                isinstance(node, ast.Attribute)
+                and _private(node.attr)
+                and node.attr not in NAMEDTUPLE_API | FOREIGN_FIELDS
+            ):
+                base = node.value
+                while isinstance(base, ast.Attribute):
+                    base = base.value
+                if isinstance(base, ast.Name) and base.id in external:
+                    continue
+                if node.attr not in own:
+                    found.append(f"{name}: uses {ast.unparse(node)}")
+    return sorted(set(found))
+
+
+#: Private names still used across modules in files changed elsewhere at the same time
+#: (each to be made public or moved; this list only shrinks).
+KNOWN_PRIVATE_USES = {
+    "codesign_jax.cli.collab: imports codesign_jax.bench._common",
+}
+
+
+def test_no_module_uses_another_modules_private_names():
+    uses = set(private_uses(modules()))
+    assert uses - KNOWN_PRIVATE_USES == set(), "private names used outside their module"
+    assert KNOWN_PRIVATE_USES <= uses, "a known use is gone: remove it from KNOWN_PRIVATE_USES"
+
+
+def test_the_private_name_checker_finds_private_uses(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("from . import _m\n")  # its own package's private module: fine
+    (pkg / "_m.py").write_text("def f():\n    pass\n")
+    (pkg / "a.py").write_text(
+        "class A:\n    def __init__(self):\n        self._x = 1\n\n    def y(self):\n        return self._x\n"
+    )
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "sub" / "_h.py").write_text("_SECRET = 1\n")
+    (pkg / "sub" / "b.py").write_text(
+        "import argparse\nfrom .._m import f\nfrom ._h import _SECRET\nfrom ..a import A\n\n"
+        "def g(p):\n    p._cache = {}\n    return A()._x, argparse._SubParsersAction, p._asdict()\n"
+    )
+    (pkg / "c.py").write_text("from .sub._h import _SECRET\n")
+    assert private_uses(modules(pkg, "pkg"), "pkg") == [
+        "pkg.c: imports pkg.sub._h",
+        "pkg.c: imports pkg.sub._h._SECRET",
+        "pkg.sub.b: imports pkg.sub._h._SECRET",
+        "pkg.sub.b: uses A()._x",
+        "pkg.sub.b: uses p._cache",
+    ]

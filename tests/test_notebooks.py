@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -37,8 +38,10 @@ def monkeypatch_module():
     mp.undo()
 
 
-def test_there_are_notebooks():
-    assert [p.name for p in NOTEBOOKS] == ["01_pareto_front.ipynb", "02_ergonomics_profile.ipynb"]
+def test_every_notebook_is_linked_from_the_readme_and_every_link_is_a_notebook():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    linked = set(re.findall(r"\(notebooks/([\w.-]+\.ipynb)\)", readme))
+    assert NOTEBOOKS and linked == {p.name for p in NOTEBOOKS}
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from codesign_jax.errors import ConfigError
-from codesign_jax.paper import acceptance, compare_designs, markdown, screen_lines
+from codesign_jax.paper import acceptance, compare_designs
+from codesign_jax.paper_pages import markdown, screen_lines
 
 HEIGHTS = (0.8, 1.0, 1.2, 1.5)
 RESULTS = Path(__file__).resolve().parents[1] / "results" / "hardware"

@@ -104,13 +104,18 @@ def test_z_com0_and_mass_against_the_model(problem, searched):
     assert searched.com_cost[0] == pytest.approx(problem.weights.com / z**2, rel=1e-12)
 
 
-def test_four_entry_points_give_the_same_numbers(config, problem, searched):
+def test_four_entry_points_give_the_same_numbers(config, problem, searched, tmp_path):
     """One design, one configuration: the sweep row, the search's score, the paper pipeline's
-    row and the viewer's solve agree."""
+    row and the viewer's panel agree (the viewer builds its problem from the results folder's
+    metadata, as ``codesign view`` does)."""
+    import json
+
+    import pandas as pd
+
     from codesign_jax.paper import paper_problem, score_rows
-    from codesign_jax.robots.human import generate_human
     from codesign_jax.sweep import make_evaluator
-    from codesign_jax.viewer.postures import HumanChoice
+    from codesign_jax.viewer.postures import humans_from_config
+    from codesign_jax.viewer.results import Results
     from codesign_jax.viewer.solved import SolvedPostures
 
     heights = tuple(config.task.heights)
@@ -119,21 +124,16 @@ def test_four_entry_points_give_the_same_numbers(config, problem, searched):
     row = {k: np.asarray(v)[0] for k, v in jax.jit(ev.fn)(jax.numpy.asarray(DESIGN[None])).items()}
     # 2. the search (codesign optimize)
     agg = {k: np.asarray(v)[0] for k, v in aggregate(searched, problem.aggregation).items()}
-    # 3. the paper pipeline's evaluation (codesign hardware), on the configuration's human and heights
-    human = generate_human(1.82, 72.7, dtype=np.float64)
-    settings = SolverSettings.from_config(config.solver)
-    pp = paper_problem(problem.space, human, heights=heights, restarts=1, seed=config.run.seed, settings=settings)
-    paper = score_rows(pp, {"d": (DESIGN, [])})["d"]
-    # 4. the viewer's background solve
-    viewer = SolvedPostures(
-        problem.space,
-        [HumanChoice("gs04", lambda: generate_human(1.82, 72.7, dtype=np.float64))],
-        heights,
-        restarts=1,
-        seed=config.run.seed,
-        settings=settings,
-    )
-    shown = [viewer(DESIGN, h, 0) for h in heights]
+    # 3. the paper pipeline's evaluation (codesign hardware), on the configuration
+    paper = score_rows(paper_problem(config), {"d": (DESIGN, [])})["d"]
+    # 4. the viewer's panel of the row, from a results folder holding it
+    folder = tmp_path / "results"
+    folder.mkdir()
+    pd.DataFrame({n: [v] for n, v in zip(problem.space.names, DESIGN)}).to_parquet(folder / "candidates.parquet")
+    (folder / "metadata.json").write_text(json.dumps({"config": config.to_dict()}))
+    results = Results(folder, problem.space.names, problem.space.default)
+    viewer = SolvedPostures(*humans_from_config(results.config))
+    shown = [viewer(results.designs[0], h, 0) for h in heights]
 
     assert row["feasible"] and agg["feasible"] and all(paper["converged"]) and all(v["solved"] for v in shown)
     rel = dict(rtol=1e-9)

@@ -90,7 +90,7 @@ def test_screen_evaluator_against_pinocchio_and_cvxpy(screen_run):
     import cvxpy as cp
     import pinocchio as pin
 
-    from codesign_jax.sweep.evaluators import design_space
+    from codesign_jax.problem.builders import design_space
     from codesign_jax.urdf import write_urdf
 
     cfg, summary = screen_run
@@ -131,7 +131,7 @@ def test_screen_evaluator_against_pinocchio_and_cvxpy(screen_run):
 def test_screen_robot_height_by_surface_points(screen_run):
     import pinocchio as pin
 
-    from codesign_jax.sweep.evaluators import design_space
+    from codesign_jax.problem.builders import design_space
     from codesign_jax.urdf import write_urdf
 
     cfg, summary = screen_run
@@ -295,7 +295,7 @@ def test_unregistered_task_kind_says_so(monkeypatch):
 
 def test_cli_pareto_and_export(screen_run, tmp_path, capsys):
     from codesign_jax.cli import main
-    from codesign_jax.sweep.evaluators import design_space
+    from codesign_jax.problem.builders import design_space
     from codesign_jax.urdf import read_urdf
 
     cfg, summary = screen_run

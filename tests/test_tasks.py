@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pinocchio as pin
 import pytest
-from statics_helpers import forward_mode
+from statics_helpers import check_structured_jacobian, forward_mode
 
 from codesign_jax.errors import CodesignError
 from codesign_jax.optim import SolverSettings
@@ -228,7 +228,7 @@ def test_block_jacobian_of_joint_problem_equals_dense(human):
 
 
 @pytest.mark.parametrize("agents", ["robot+human", "human", "robot"])
-def test_structured_posture_jacobian_equalsforward_mode(human, agents):
+def test_structured_posture_jacobian_equals_forward_mode(human, agents):
     """The posture solver's Jacobian (per-agent tangents, implicit KKT tangent) is jax.jacfwd's."""
     robot = stickbot() if "robot" in agents else None
     hum = human if "human" in agents else None
@@ -237,14 +237,7 @@ def test_structured_posture_jacobian_equalsforward_mode(human, agents):
     data = PostureData(robot, hum, box, jnp.asarray(1.05))
     rng = np.random.default_rng(11)
     zs = jnp.asarray(rng.normal(scale=0.15, size=(3, task.size)))
-    r, c, Jr, Jc = jax.jit(jax.vmap(lambda z: task.residual_jacobian(z, data)))(zs)
-    r_d, c_d, Jr_d, Jc_d = jax.vmap(forward_mode(lambda z: task.residual_and_constraint(z, data)))(zs)
-    # The fast path's shift (1e-9 relative) meets rounding differences of the two programs
-    # amplified by the human-only scene's conditioning: agreement to 1e-6, not 1e-12.
-    np.testing.assert_allclose(r, r_d, rtol=1e-6, atol=1e-9)
-    np.testing.assert_allclose(c, c_d, rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(Jr, Jr_d, rtol=1e-6, atol=1e-7 * float(jnp.max(jnp.abs(Jr_d))))
-    np.testing.assert_allclose(Jc, Jc_d, rtol=1e-9, atol=1e-12)
+    check_structured_jacobian(task, data, zs)
 
 
 def test_structured_posture_jacobian_equals_finite_differences(human):
@@ -267,7 +260,7 @@ def test_structured_posture_jacobian_equals_finite_differences(human):
     np.testing.assert_allclose(Jr[0, :, k], fd, rtol=1e-5, atol=1e-7)
 
 
-def test_l5s1_requirement_rows_equalforward_mode(human):
+def test_l5s1_requirement_rows_equal_forward_mode(human):
     """The L5-S1 requirement's penalty row and its structured gradient are jax.jacfwd's (hardware problem too)."""
     space = stickbot_design_space()
     box = box_load()

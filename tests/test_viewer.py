@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from codesign_jax.config import parse_config
 from codesign_jax.dynamics import gravity_vector
 from codesign_jax.kinematics import forward_kinematics, frame_jacobians
 from codesign_jax.robots import stickbot_design_space
@@ -40,16 +41,22 @@ sole_jacobians = jax.jit(
 OBJECTIVES = ["l5s1_worst", "robot_tau_norm", "com_height"]
 
 
-def write_results(root: Path, designs: np.ndarray, metrics: dict[str, np.ndarray], names) -> Path:
+def sweep_config(**task) -> dict:
+    """A lifting sweep's configuration as its metadata.json holds it (``to_dict``)."""
+    config = {
+        "run": {"name": "tiny"},
+        "sampler": {"kind": "uniform", "n": 5},
+        "task": {"kind": "lifting", "heights": [0.8, 1.2], "objectives": OBJECTIVES, "maximize": ["com_height"]} | task,
+        "humans": {"subjects": [4, 1]},
+    }
+    return parse_config(config).to_dict()
+
+
+def write_results(root: Path, designs: np.ndarray, metrics: dict[str, np.ndarray], names, **task) -> Path:
     root.mkdir(parents=True, exist_ok=True)
     table = {n: designs[:, i] for i, n in enumerate(names)} | metrics
     pd.DataFrame(table).to_parquet(root / "candidates.parquet")
-    config = {
-        "run": {"name": "tiny"},
-        "task": {"heights": [0.8, 1.2], "objectives": OBJECTIVES, "maximize": ["com_height"]},
-        "humans": {"subjects": [4, 1]},
-    }
-    (root / "metadata.json").write_text(json.dumps({"config": config}))
+    (root / "metadata.json").write_text(json.dumps({"config": sweep_config(**task)}))
     return root
 
 
@@ -88,8 +95,8 @@ def results_dir(tmp_path_factory, space):
 @pytest.fixture(scope="module")
 def app(results_dir, space):
     # Neutral postures keep the tests fast (the lifting solver compiles for minutes on a CPU).
-    config = json.loads((results_dir / "metadata.json").read_text())["config"]
-    app = ViewerApp(results_dir, port=0, provider=NeutralPostures(space, humans_from_config(config)))
+    config = parse_config(json.loads((results_dir / "metadata.json").read_text())["config"])
+    app = ViewerApp(results_dir, port=0, provider=NeutralPostures(space, humans_from_config(config)[1]))
     app.start(verbose=False)
     yield app
     app.stop()
@@ -274,6 +281,12 @@ def test_bad_results_paths_raise(tmp_path, results_dir, space):
     (bad / "candidates.parquet").write_bytes(b"not parquet")
     with pytest.raises(ResultsError, match="cannot read the candidates table"):
         Results(bad, space.names, space.default)
+    (bad / "metadata.json").write_text(json.dumps({"config": {"run": {"name": "x"}}}))
+    with pytest.raises(ResultsError, match="the sweep configuration does not read: .*sampler"):
+        Results(bad, space.names, space.default)
+    (bad / "metadata.json").write_text(json.dumps({"run": {"name": "x"}}))
+    with pytest.raises(ResultsError, match="no sweep configuration under 'config'"):
+        Results(bad, space.names, space.default)
     with pytest.raises(ResultsError, match="outside the results folder"):
         safe_path(results_dir, "..", "secret")
     with pytest.raises(ResultsError, match="outside the results folder"):
@@ -357,7 +370,7 @@ def test_background_provider_answers_at_once_and_redraws_when_solved(space):
     bg.wait(30)
     assert "posture solver failed (RuntimeError: no posture)" in bg(space.default, 1.5, 0)["label"]
     bg.close()
-    provider, name = default_provider(space, humans_from_config({}))
+    provider, name = default_provider(*humans_from_config(parse_config(sweep_config())))
     assert isinstance(provider, Background) and isinstance(provider.provider, SolvedPostures)
     provider.close()
 
@@ -426,13 +439,13 @@ def test_solved_provider_gets_the_sweeps_effort_model(tmp_path, space):
     from codesign_jax.viewer.results import Results
 
     root = write_results(tmp_path / "e", np.ones((1, len(space.names))), {"l5s1_worst": np.ones(1)}, space.names)
-    assert Results(root, space.names, space.default).effort == "torque"
-    meta = json.loads((root / "metadata.json").read_text())
-    meta["config"]["task"]["effort"] = "strength"
-    (root / "metadata.json").write_text(json.dumps(meta))
+    assert Results(root, space.names, space.default).config.task.effort == "torque"
+    root = write_results(
+        tmp_path / "s", np.ones((1, len(space.names))), {"l5s1_worst": np.ones(1)}, space.names, effort="strength"
+    )
     results = Results(root, space.names, space.default)
-    assert results.effort == "strength"
-    provider, _ = default_provider(space, humans_from_config(results.config), results.heights, effort=results.effort)
+    assert results.config.task.effort == "strength"
+    provider, _ = default_provider(*humans_from_config(results.config))
     assert provider.provider.effort == "strength"
-    problem, _ = provider.provider._problem(0.8)  # builds the task only; no solve
+    problem, _ = provider.provider.problem(0.8)  # builds the task only; no solve
     assert problem.task.posture.effort.kind == "strength"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -156,5 +157,17 @@ def test_absurd_design_is_reported_fallen(rollouts):
     assert all(np.isfinite(rollouts[k][2]) for k in ("com_rms", "torque_mean", "distance"))
 
 
-def test_walk_config_is_hashable():
-    assert hash(dataclasses.replace(SHORT, fall_fraction=0.5)) != hash(SHORT)
+def test_walk_config_is_a_static_argument_compared_by_value():
+    """Rollout programs are compiled per configuration (a static argument): an equal configuration
+    built anew reuses the program, a changed field compiles another."""
+    same, other = dataclasses.replace(SHORT), dataclasses.replace(SHORT, fall_fraction=0.5)
+    assert same == SHORT and hash(same) == hash(SHORT) and other != SHORT
+    traced = []
+
+    @functools.partial(jax.jit, static_argnums=0)
+    def scaled(cfg, x):
+        traced.append(cfg)
+        return x * cfg.fall_fraction
+
+    values = [float(scaled(c, 2.0)) for c in (SHORT, same, other)]
+    assert traced == [SHORT, other] and values == [2.0 * SHORT.fall_fraction] * 2 + [1.0]

@@ -14,6 +14,9 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from ..devices import device_name as device_name
+from ..devices import device_tag as device_tag
+
 
 def load_average() -> float | None:
     """The machine's 1-minute load average (None where the OS has none).
@@ -55,23 +58,6 @@ def precision(dtype: str):
         yield np.dtype(dtype)
     finally:
         jax.config.update("jax_enable_x64", old)
-
-
-def device_name() -> str:
-    """Human-readable name of the default JAX device (e.g. 'NVIDIA H100 80GB HBM3' or 'cpu (2 cores)')."""
-    d = jax.devices()[0]
-    if d.platform == "cpu":
-        import os
-
-        return f"cpu: {platform.processor() or platform.machine()} ({os.cpu_count()} cores)"
-    return getattr(d, "device_kind", d.platform)
-
-
-def device_tag() -> str:
-    d = jax.devices()[0]
-    if d.platform == "cpu":
-        return "cpu"
-    return getattr(d, "device_kind", d.platform).lower().replace(" ", "_").replace("/", "_")
 
 
 def block(x):

@@ -103,7 +103,7 @@ def main(args) -> None:
 
     from ..config import loads_config
     from ..sweep import make_evaluator, registered_kinds
-    from ..sweep.engine import _evaluator, _runner
+    from ..sweep.engine import cached_evaluator, cached_runner
 
     precision = "float64" if jax.config.jax_enable_x64 else "float32"
     quick = bool(getattr(args, "quick", False))
@@ -125,7 +125,7 @@ def main(args) -> None:
             )
         # The bare compiled evaluator on one chunk (already on the devices): the engine's overhead is the rest.
         cfg = loads_config(SCREEN.format(chunk=chunk, precision=precision, out=tmp, n=max(counts)))
-        runner = _runner(_evaluator(cfg), chunk, list(jax.local_devices()))
+        runner = cached_runner(cached_evaluator(cfg), chunk, list(jax.local_devices()))
         x = jax.device_put(np.ones((runner.batch, len(cfg.design.names)), runner.dtype), runner.sharding)
         times = []
         for _ in range(5):

@@ -63,7 +63,7 @@ def main(args) -> None:
         t0 = time.perf_counter()
         batch = rollout.prepare(models, cfg, workers=workers, timings=stages)
         prepare_s = time.perf_counter() - t0
-        fn = rollout._simulator(cfg, batch.layout, n_ticks, False)
+        fn = rollout.simulator(cfg, batch.layout, n_ticks, False)
         dtype = batch.ref.com_height.dtype
         sim_args = (
             batch.model,

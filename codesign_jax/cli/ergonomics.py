@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
+from ..choices import EFFORT_MODELS
 from ._common import finite_float
 
 EPILOG = """\
@@ -122,8 +122,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="setup preset (default: [ergonomics] preset or default)",
     )
     helps = {
-        "effort": "human effort model: torque (sum tau^2, the paper's), strength (sum (tau/tau_max)^2), "
-        "discomfort (strength + deviation from the neutral posture)",
+        "effort": "human effort model: " + "; ".join(f"{k}: {v}" for k, v in EFFORT_MODELS.items()),
         "load": "held load: none, box (load mass split between the hands), bar (grasped light bar)",
         "hands": "hand constraint: height (each hand at h only) or separation (hands a fixed distance apart)",
         "grasp": "grasp frames: hand_com (LeftHandCOM/RightHandCOM) or wrist (LeftHand/RightHand, the paper's)",
@@ -149,27 +148,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def convergence_lines(converged, heights, names) -> list[str]:
-    """Which heights have postures that did not converge, and for whom ([] when every posture converged).
-
-    A height where no human converged is most likely out of reach (hands above the raised arms,
-    or below what the joint limits allow); the line says so.
-    """
-    import numpy as np
-
-    conv = np.asarray(converged, bool)  # (humans, heights)
-    lines = []
-    for k in np.flatnonzero(~conv.all(axis=0)):
-        who = [names[i] for i in np.flatnonzero(~conv[:, k])]
-        if len(who) == conv.shape[0]:
-            lines.append(
-                f"  {heights[k]:g} m: no posture converged for any of the {len(who)} human(s): probably out of reach"
-            )
-        else:
-            lines.append(f"  {heights[k]:g} m: not converged for {', '.join(who)} ({len(who)} of {conv.shape[0]})")
-    return lines
-
-
 def parse_offsets(text: str) -> tuple[int, ...]:
     """``--continuation-offsets``: comma-separated non-zero integers."""
     try:
@@ -181,47 +159,13 @@ def parse_offsets(text: str) -> tuple[int, ...]:
     return offsets
 
 
-def resolve_humans(humans, reference_dir):
-    """(HumansConfig to build, note): reference subjects if their files are found, else generated ones."""
-    import dataclasses
-    import os
-
-    from ..reference import ENV_VAR, find_reference_dir, part_dir
-
-    if not humans.subjects:
-        return humans, "humans as configured"
-    # The one search order of every command: --reference-dir, $CODESIGN_REFERENCE_DIR, the default places.
-    root = find_reference_dir(reference_dir, need="human")
-    if root is not None:
-        folder = part_dir(root, "human")
-        if all((folder / f"humanSubject{s:02d}_48dof.urdf").is_file() for s in humans.subjects):
-            # Relative to the working directory: the note is saved in profile.json, which must not name this machine.
-            return humans, f"reference subjects {list(humans.subjects)} read from {os.path.relpath(folder)}"
-    generated = tuple(dict.fromkeys(humans.generated + humans.subjects))
-    note = (
-        f"no reference subjects found (give --reference-dir or set ${ENV_VAR}): using generated humans of the "
-        f"height and mass of subjects {list(humans.subjects)}"
-    )
-    return dataclasses.replace(humans, subjects=(), generated=generated), note
-
-
-def run(args: argparse.Namespace) -> int:
-    import json
-    import time
+def _read_config(args: argparse.Namespace):
+    """(configuration, hand heights, load mass) of the command line, checked before anything is built."""
     from pathlib import Path
 
-    import numpy as np
-    from rich.console import Console
-
-    from ..config import ERGONOMICS_CHOICES, load_config
+    from ..config import load_config
     from ..errors import ConfigError
-    from ._common import output_dir
 
-    if args.render_table:
-        from ..tasks.ergonomics_report import write_comparison
-
-        Console().print(f"wrote {write_comparison(args.render_table)}")
-        return 0
     path = args.config
     if path is None:
         path = DEFAULT_CONFIG
@@ -240,51 +184,14 @@ def run(args: argparse.Namespace) -> int:
     load_mass = config.task.load_masses[0] if args.load_mass is None else args.load_mass
     if not load_mass >= 0:
         raise ConfigError(f"--load-mass must be >= 0 kg, got {load_mass}")
-    if args.continuation is not None and args.continuation < 0:
-        raise ConfigError(f"--continuation must be >= 0 passes, got {args.continuation}")
-    import jax
+    return config, heights, load_mass
 
-    if config.run.precision == "float64":
-        jax.config.update("jax_enable_x64", True)
-    # imported after the precision is set
-    from ..model import stack_models
-    from ..optim.least_squares import SolverSettings
-    from ..sweep.evaluators import build_humans
-    from ..tasks.ergonomics import CONTINUATION_OFFSETS, CONTINUATION_PASSES, ergonomics_profile
-    from ..tasks.ergonomics_setup import setup_from
 
-    preset = args.preset or config.ergonomics.preset
-    given = dict(config.ergonomics.settings)
-    given.update({k: getattr(args, k) for k in (*ERGONOMICS_CHOICES, "gravity") if getattr(args, k) is not None})
-    try:
-        setup = setup_from(preset, **given)
-    except Exception as e:
-        raise ConfigError(str(e)) from None
+def _progress(log):
+    """``on_solve`` of the profile: each batched solve's time and, from the second on, the time left."""
+    import time
 
-    passes = CONTINUATION_PASSES if args.continuation is None else args.continuation
-
-    console = Console()
-    t0 = time.perf_counter()
-
-    def log(msg: str) -> None:
-        console.print(f"[dim]{time.perf_counter() - t0:7.1f} s[/dim]  {msg}")
-
-    humans_cfg, note = resolve_humans(config.humans, args.reference_dir)
-    log(f"humans: {note}")
-    built = build_humans(humans_cfg, reference_dir=args.reference_dir, dtype=np.dtype(config.run.precision))
-    names = tuple(label for label, _ in built)
-    s = config.solver
-    settings = SolverSettings.from_config(s)
-    offsets = CONTINUATION_OFFSETS if args.continuation_offsets is None else args.continuation_offsets
-    if setup.load == "none":
-        load_mass = 0.0
-    search = "one local solve" if setup.search == "local" else f"{s.restarts} restarts + continuation + polish"
-    log(
-        f"solving {len(names)} humans x {len(heights)} heights ({search}) in batched calls; preset {preset}, "
-        f"effort {setup.effort}, load {setup.load} {load_mass:g} kg, hands {setup.hands}, grasp {setup.grasp}, "
-        f"heights from the {setup.height_reference}, {setup.joint_limits} joint limits, g = {setup.gravity:g} m/s^2"
-    )
-    from ..progress import format_duration, long_step
+    from ..progress import format_duration
 
     t_solve = time.perf_counter()
     first = [None]
@@ -300,73 +207,80 @@ def run(args: argparse.Namespace) -> int:
             left = f"at most about {format_duration(per * (most - done))} left"
         log(f"solve {done} of at most {most} ({stage}) done after {format_duration(elapsed)}; {left}")
 
-    key = f"ergonomics:{config.hash()}:{len(names)}x{len(heights)}:{setup.as_dict()}:{passes}:{offsets}"
-    with long_step("compiling and solving", log, key=key):
-        prof = ergonomics_profile(
-            stack_models([m for _, m in built]),
-            heights,
-            names=names,
-            load_mass=load_mass,
-            restarts=s.restarts,
-            settings=settings,
-            seed=config.run.seed,
-            # continuation and polish from kept postures, with the same settings: one compiled solve serves all
-            continuation_passes=passes,
-            continuation_settings=settings,
-            continuation_offsets=offsets,
-            polish_settings=settings,
-            setup=setup,
-            hand_separation=setup.hand_separation,
-            reference_dir=args.reference_dir,
-            on_solve=on_solve,
-        )
-    n_ok = int(prof.converged.sum())
-    log(f"solved in {prof.seconds:.1f} s: {n_ok} of {prof.converged.size} postures converged")
-    for line in convergence_lines(prof.converged, prof.heights, names):
-        log(line)
-    dest = output_dir(args)
-    table = prof.table()
-    summ = prof.summary()
-    by_h = dict(zip(np.round(prof.heights, 10), zip(summ["mean"], summ["std"])))
-    table["normalized_mean"] = [by_h[round(h, 10)][0] for h in table["height"]]
-    table["normalized_std"] = [by_h[round(h, 10)][1] for h in table["height"]]
-    dest.mkdir(parents=True, exist_ok=True)
-    table.to_csv(dest / "profile.csv", index=False)
-    png = prof.plot(
-        dest / "profile.png",
-        f"{len(names)} humans, {preset} setup, effort '{setup.effort}', load {setup.load} {prof.load_mass:g} kg",
+    return on_solve
+
+
+def run(args: argparse.Namespace) -> int:
+    import time
+
+    import numpy as np
+    from rich.console import Console
+
+    from ..errors import ConfigError
+    from ._common import output_dir
+
+    if args.render_table:
+        from ..tasks.ergonomics_report import write_comparison
+
+        Console().print(f"wrote {write_comparison(args.render_table)}")
+        return 0
+    config, heights, load_mass = _read_config(args)
+    if args.continuation is not None and args.continuation < 0:
+        raise ConfigError(f"--continuation must be >= 0 passes, got {args.continuation}")
+    import jax
+
+    if config.run.precision == "float64":
+        jax.config.update("jax_enable_x64", True)
+    # imported after the precision is set
+    from ..config import ERGONOMICS_CHOICES
+    from ..ergonomics_study import (
+        convergence_lines,
+        profile_humans,
+        profile_payload,
+        profile_setup,
+        solve_profile,
+        write_profile,
     )
 
-    def clean(a):
-        return [[None if not np.isfinite(v) else float(v) for v in row] for row in np.atleast_2d(a)]
+    overrides = {k: getattr(args, k) for k in (*ERGONOMICS_CHOICES, "gravity")}
+    how = profile_setup(config, args.preset, overrides, args.continuation, args.continuation_offsets)
+    from ..progress import long_step
 
-    payload = {
-        "config": config.source,
-        "humans": list(names),
-        "humans_note": note,
-        "heights_m": prof.heights.tolist(),
-        "load_mass_kg": prof.load_mass,
-        "l5s1_torque_Nm": clean(prof.l5s1),
-        "setup": {"preset": preset, **setup.as_dict()},
-        "l5s1_abs_mean_Nm": clean(prof.absolute()["mean"])[0],
-        "l5s1_abs_std_Nm": clean(prof.absolute()["std"])[0],
-        "normalized": clean(prof.normalized()),
-        "normalized_mean": clean(summ["mean"])[0],
-        "normalized_std": clean(summ["std"])[0],
-        "converged": prof.converged.tolist(),
-        "violation": prof.violation.tolist(),
-        "seconds_solve": prof.seconds,
-        "seconds_total": time.perf_counter() - t0,
-        "solver": dataclasses.asdict(s),
-        "continuation_passes": passes,
-        "continuation_offsets": list(offsets),
-        "polish_passes": prof.polish_passes,
-    }
-    (dest / "profile.json").write_text(json.dumps(payload, indent=1))
-    k = int(np.nanargmax(summ["mean"])) if np.isfinite(summ["mean"]).any() else None
-    if k is not None:
-        console.print(
-            f"largest normalized |L5-S1| (mean over humans) at {prof.heights[k]:g} m; smallest at {prof.heights[int(np.nanargmin(summ['mean']))]:g} m"
+    console = Console()
+    t0 = time.perf_counter()
+
+    def log(msg: str) -> None:
+        console.print(f"[dim]{time.perf_counter() - t0:7.1f} s[/dim]  {msg}")
+
+    humans, names, note = profile_humans(config, args.reference_dir)
+    log(f"humans: {note}")
+    setup, s = how.setup, config.solver
+    shown_mass = 0.0 if setup.load == "none" else load_mass
+    search = "one local solve" if setup.search == "local" else f"{s.restarts} restarts + continuation + polish"
+    log(
+        f"solving {len(names)} humans x {len(heights)} heights ({search}) in batched calls; preset {how.preset}, "
+        f"effort {setup.effort}, load {setup.load} {shown_mass:g} kg, hands {setup.hands}, grasp {setup.grasp}, "
+        f"heights from the {setup.height_reference}, {setup.joint_limits} joint limits, g = {setup.gravity:g} m/s^2"
+    )
+    key = (
+        f"ergonomics:{config.hash()}:{len(names)}x{len(heights)}:{setup.as_dict()}:{how.continuation_passes}:"
+        f"{how.continuation_offsets}"
+    )
+    with long_step("compiling and solving", log, key=key):
+        prof = solve_profile(
+            config, humans, names, heights, load_mass, how, reference_dir=args.reference_dir, on_solve=_progress(log)
         )
-    console.print(f"wrote {png}, {dest / 'profile.csv'}, {dest / 'profile.json'}")
+    log(f"solved in {prof.seconds:.1f} s: {int(prof.converged.sum())} of {prof.converged.size} postures converged")
+    for line in convergence_lines(prof.converged, prof.heights, names):
+        log(line)
+    payload = profile_payload(prof, config, how, note, time.perf_counter() - t0)
+    title = f"{len(names)} humans, {how.preset} setup, effort '{setup.effort}', load {setup.load} {prof.load_mass:g} kg"
+    png, csv, js = write_profile(prof, payload, output_dir(args), title)
+    summ = prof.summary()
+    if np.isfinite(summ["mean"]).any():
+        k, j = int(np.nanargmax(summ["mean"])), int(np.nanargmin(summ["mean"]))
+        console.print(
+            f"largest normalized |L5-S1| (mean over humans) at {prof.heights[k]:g} m; smallest at {prof.heights[j]:g} m"
+        )
+    console.print(f"wrote {png}, {csv}, {js}")
     return 0

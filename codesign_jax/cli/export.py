@@ -66,7 +66,7 @@ def export_candidate(results, candidate: int, fmt: str, out) -> str:
 
 def _export(results, candidate: int, fmt: str, out) -> str:
     from ..errors import CodesignError
-    from ..sweep.evaluators import design_space
+    from ..problem.builders import design_space
     from ..sweep.results import candidate_design, results_config
 
     config = results_config(results)

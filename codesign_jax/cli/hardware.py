@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..choices import EFFORT_MODELS
+from ..paper import PROBLEMS
 from ._common import add_output, add_reference_dir, finite_float, positive_int
 
 
@@ -29,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the posture restarts (default 0)")
     p.add_argument(
         "--problem",
-        choices=("blue", "green"),
+        choices=tuple(PROBLEMS),
         default="green",
         help="the paper's blue problem (0.8, 1.0, 1.2 m; its answer design B) or green problem (0.8-1.5 m; design C)",
     )
@@ -41,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--effort",
-        choices=("torque", "strength", "discomfort"),
+        choices=tuple(EFFORT_MODELS),
         default="torque",
         help="the human's effort model (docs/ergonomics.md; default torque, the paper's)",
     )
@@ -74,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from ..errors import ConfigError
-    from ..paper import compare_designs, markdown, screen_lines
+    from ..paper import compare_designs
+    from ..paper_pages import markdown, screen_lines
     from ..reference import require_reference_dir
 
     console = Console(stderr=True)
@@ -94,10 +97,10 @@ def run(args: argparse.Namespace) -> int:
             )
         result = json.loads(path.read_text())
     else:
-        from ..bench._common import device_name
+        from ..devices import device_name
 
         root = require_reference_dir(args.reference_dir, why="the paper's hardware problem (design C, subject 04)")
-        label = {"blue": "B", "green": "C"}[args.problem]
+        label = PROBLEMS[args.problem][1]
         for part in (f"robot/model_{label}.urdf", "human/humanSubject04_48dof.urdf"):
             if not (root / part).is_file():
                 raise ConfigError(f"reference folder {root}: {part} not found")

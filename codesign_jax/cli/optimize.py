@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..choices import SEARCH_METHODS
 from ._common import add_reference_dir, positive_int
 
 EPILOG = """\
@@ -38,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--method",
         default="genetic",
-        metavar="{genetic,gradient,hybrid}",
+        metavar="{" + ",".join(SEARCH_METHODS) + "}",
         help="genetic (default), gradient or hybrid (see below)",
     )
     p.add_argument("--population", type=positive_int, default=8, metavar="N", help="genetic population (default 8)")
@@ -56,159 +57,20 @@ def _count(k: int, one: str, many: str | None = None) -> str:
     return f"{k} {one if k == 1 else many or one + 's'}"
 
 
-def _num(v, fmt: str = ".4g", infeasible: str = "infeasible") -> str:
-    import math
-
-    return infeasible if v is None or not math.isfinite(float(v)) else format(float(v), fmt)
-
-
-def report(problem, out: dict) -> dict:
-    """JSON-ready summary of :func:`~codesign_jax.search.optimize_design`'s output.
-
-    Per-problem arrays are (heights, humans, load masses). ``checks`` compare the optimized
-    design with the original and design C on quantities the search did not constrain
-    (fitness, |L5-S1|); ``reasons`` says in one line per failed check why it failed.
-    """
-    import math
-
-    import numpy as np
-
-    from ..problem import aggregate
-
-    def clean(x):
-        x = np.asarray(x, float)
-        return (
-            [None if not math.isfinite(v) else v for v in x.reshape(-1).tolist()]
-            if x.ndim
-            else (None if not math.isfinite(float(x)) else float(x))
-        )
-
-    cfg = problem.config
-    designs, aggs = {}, {}
-    for label, s in out["scores"].items():
-        a = {k: np.asarray(v)[0] for k, v in aggregate(s, problem.aggregation).items()}
-        aggs[label] = a
-        designs[label] = {
-            "multipliers": dict(zip(problem.space.names, np.asarray(s.design[0], float).tolist())),
-            "fitness": clean(a["fitness"]),
-            "cost": clean(a["cost"]),
-            "feasible": bool(a["feasible"]),
-            "robot_height_m": float(s.robot_height[0]),
-            "robot_mass_kg": float(s.robot_mass[0]),
-            "z_com0_m": float(s.z_com0[0]),
-            "l5s1_per_height": clean(a["l5s1_h"]),
-            "l5s1": np.where(s.converged[0], s.l5s1[0], np.nan).tolist(),
-            "converged": np.asarray(s.converged[0]).tolist(),
-            "posture_cost": np.asarray(s.cost[0]).tolist(),
-            "violation": np.asarray(s.violation[0]).tolist(),
-        }
-    opt, orig = aggs["optimized"], aggs["original"]
-    lo, lopt = orig["l5s1_h"], opt["l5s1_h"]
-    reach = np.isfinite(lo)
-    reasons, compared = [], {}
-
-    def n_m(v) -> str:
-        return "infeasible" if not np.isfinite(v) else f"{v:.3g} N m"
-
-    f_opt, f_orig = float(opt["fitness"]), float(orig["fitness"])
-    cost_ok = bool(f_opt <= f_orig)
-    compared["cost_not_above_original"] = (
-        f"the optimized design's fitness (the search's objective) {f_opt:.6g} {'<=' if cost_ok else '>'} "
-        f"the original's {f_orig:.6g}"
-    )
-    if not cost_ok:
-        reasons.append(f"fitness: optimized {f_opt:.6g} vs original {f_orig:.6g}")
-    below = {}
-    for k in np.flatnonzero(reach):
-        below[k] = bool(lopt[k] < lo[k])
-        if not below[k]:
-            reasons.append(
-                f"{problem.heights[k]:g} m: optimized |L5-S1| {n_m(lopt[k])}, not below the original's {n_m(lo[k])}"
-            )
-    unreached = [f"{problem.heights[k]:g}" for k in np.flatnonzero(~reach)]
-    compared["l5s1_below_original_where_reachable"] = (
-        "the optimized |L5-S1| (not part of the search's objective) below the original's at each height the original "
-        f"reaches ({', '.join(f'{problem.heights[k]:g}' for k in np.flatnonzero(reach)) or 'none'} m)"
-        + (f"; the original does not reach {', '.join(unreached)} m" if unreached else "")
-    )
-    checks = {
-        "cost_not_above_original": cost_ok,
-        "l5s1_below_original_where_reachable": all(below.values()) if reach.any() else None,
-    }
-    if "design_C" in aggs:
-        f_c = float(aggs["design_C"]["fitness"])
-        c_ok = bool(f_opt <= f_c)
-        checks["cost_not_above_design_C"] = c_ok
-        compared["cost_not_above_design_C"] = (
-            f"the optimized design's fitness {f_opt:.6g} {'<=' if c_ok else '>'} design C's {f_c:.6g}"
-        )
-        if not c_ok:
-            reasons.append(f"fitness: optimized {f_opt:.6g} vs design C {f_c:.6g}")
-    return {
-        "config": cfg.source,
-        "name": cfg.run.name,
-        "method": out["method"],
-        "kept": out["kept"],
-        "heights_m": list(problem.heights),
-        "humans": list(problem.human_labels),
-        "load_masses_kg": list(cfg.task.load_masses),
-        "aggregation_humans": cfg.task.aggregation_humans,
-        "weights": dict(zip(("W1", "W2", "W3"), cfg.task.weights)),
-        "axes": ["heights", "humans", "load_masses"],
-        "designs": designs,
-        "checks": checks,
-        "compared": compared,
-        "reasons": reasons,
-        "genetic": out.get("genetic"),
-        "gradient": out.get("gradient"),
-        "seconds": out["seconds"],
-        "config_dict": cfg.to_dict(),
-    }
-
-
-def summary_rows(rep: dict) -> tuple[list[str], list[list[str]]]:
-    """(column labels, rows) of the summary table: one column per scored design."""
-    cols = [c for c in ("original", "optimized", "design_C") if c in rep["designs"]]
-    d = rep["designs"]
-    rows = [[name] + [f"{d[c]['multipliers'][name]:.3f}" for c in cols] for name in d["original"]["multipliers"]]
-    rows.append(["robot height (m)"] + [f"{d[c]['robot_height_m']:.3f}" for c in cols])
-    rows.append(["robot mass (kg)"] + [f"{d[c]['robot_mass_kg']:.2f}" for c in cols])
-    rows.append(["z_com0 (m)"] + [f"{d[c]['z_com0_m']:.3f}" for c in cols])
-    for k, h in enumerate(rep["heights_m"]):
-        rows.append([f"|L5-S1| at {h:g} m (N m)"] + [_num(d[c]["l5s1_per_height"][k], ".3g") for c in cols])
-    rows.append(["cost"] + [_num(d[c]["cost"], ".6g") for c in cols])
-    return cols, rows
-
-
-def verdict_lines(rep: dict) -> list[str]:
-    """Each check of a report: what it compares, pass / FAIL (not judged where nothing was comparable), and the
-    failed comparisons under it."""
-    lines = []
-    for k, v in rep["checks"].items():
-        state = "not judged" if v is None else "pass" if v else "FAIL"
-        lines.append(f"{k.replace('_', ' ')}: {state}: {rep['compared'][k]}")
-        if v is False:
-            key = "fitness" if k.startswith("cost") else " m: "
-            target = "design C" if k.endswith("design_C") else "original"
-            lines += [f"  {r}" for r in rep["reasons"] if key in r and (key != "fitness" or target in r)]
-    return lines
-
-
 def run(args: argparse.Namespace) -> int:
-    import csv
-    import json
     import time
     from pathlib import Path
 
     from rich.console import Console
     from rich.table import Table
 
+    from ..choices import SEARCH_METHODS as METHODS
     from ..config import load_config
     from ..errors import ConfigError
 
-    config = load_config(args.config)
-    if args.method not in ("gradient", "genetic", "hybrid"):
-        raise ConfigError(f"--method: unknown method '{args.method}' (known: gradient, genetic, hybrid)")
+    config = load_config(args.config, kinds=("lifting",))
+    if args.method not in METHODS:
+        raise ConfigError(f"--method: unknown method '{args.method}' (known: {', '.join(METHODS)})")
     import jax
 
     if config.run.precision == "float64":
@@ -218,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
     from ..problem import build_problem
     from ..reference import HOW_TO, activate, candidates, find_reference_dir, require_reference_dir
     from ..search import optimize_design
+    from ..search_report import report, summary_rows, verdict_lines, write_report
 
     console = Console()
     t0 = time.perf_counter()
@@ -255,14 +118,8 @@ def run(args: argparse.Namespace) -> int:
     )
     rep = report(problem, out)
     rep["seconds"]["total"] = time.perf_counter() - t0
-    dest = Path(args.out) if args.out else config.output_dir
-    dest.mkdir(parents=True, exist_ok=True)
-    (dest / "optimize.json").write_text(json.dumps(rep, indent=1))
+    paths = write_report(rep, Path(args.out) if args.out else config.output_dir)
     cols, rows = summary_rows(rep)
-    with open(dest / "optimize.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["quantity", *cols])
-        w.writerows(rows)
     t = Table(title=f"codesign optimize {config.run.name} ({args.method}; kept: {out['kept']})")
     t.add_column("")
     for c in cols:
@@ -272,10 +129,5 @@ def run(args: argparse.Namespace) -> int:
     console.print(t)
     for line in verdict_lines(rep):
         console.print(line, markup=False)
-    from ..search_report import plot_report
-
-    png = plot_report(rep, dest / "optimize.png")
-    console.print(
-        f"total {rep['seconds']['total']:.1f} s; wrote {dest / 'optimize.json'}, {dest / 'optimize.csv'} and {png}"
-    )
+    console.print(f"total {rep['seconds']['total']:.1f} s; wrote {', '.join(map(str, paths[:-1]))} and {paths[-1]}")
     return 0

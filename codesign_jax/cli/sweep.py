@@ -83,8 +83,9 @@ def run(args: argparse.Namespace) -> int:
     from ..config import load_config
     from ..errors import ConfigError
     from ..reference import activate, require_reference_dir
+    from ..sweep import registered_kinds
 
-    config = load_config(args.config)
+    config = load_config(args.config, kinds=registered_kinds())
     if (args.process_index is None) != (args.process_count is None):
         raise ConfigError("give both --process-index and --process-count, or neither")
     # The reference folder is found before any compilation; the human builder finds it again by itself.

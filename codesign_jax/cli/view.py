@@ -46,11 +46,22 @@ def run(args: argparse.Namespace) -> int:
     except DesignError as e:
         raise ConfigError(f"{args.results}: {e}") from None
     activate(args.reference_dir)
-    humans = humans_from_config(results.config, args.reference_dir)
+    if results.config.run.precision == "float64":  # the sweep's numbers, in its precision
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+    config, humans = humans_from_config(results.config, args.reference_dir)
     print("humans: " + "; ".join(h.label for h in humans), flush=True)
     if not results.has_heights:
-        print(f"load heights: the paper's {list(results.heights)} m (the sweep has none)", flush=True)
-    app = ViewerApp(args.results, host=args.host, port=args.port, top_n=args.top, humans=humans)
+        print(f"load heights: the paper's {list(config.task.heights)} m (the sweep has none)", flush=True)
+    app = ViewerApp(
+        args.results,
+        host=args.host,
+        port=args.port,
+        top_n=args.top,
+        humans=humans,
+        reference_dir=args.reference_dir,
+    )
     app.start()
     print("press Ctrl+C to stop", flush=True)
     try:

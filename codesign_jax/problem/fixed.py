@@ -15,6 +15,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..model import Model
 from .core import Problem, Scores, design_keys, score_traced, warm_starts
+from .programs import PROGRAMS
 
 
 def as_space_model(problem: Problem, model: Model) -> Model:
@@ -51,16 +52,16 @@ def score_model(problem: Problem, model: Model, starts=None, salt: int = 0, *, r
     pi = pi[None]
     st = warm_starts(problem) if starts is None else np.asarray(starts, float)
     restarts = problem.restarts if restarts is None else max(int(restarts), 1)
-    key = ("model", restarts)
-    if key not in problem._programs:
 
+    def build():
         def run(robot, designs, salts, starts):
             keys = design_keys(problem, designs, salts)
             robots = jax.tree_util.tree_map(lambda v: v[None], robot)
             return score_traced(problem, designs, keys, starts, restarts, robots=robots)
 
-        problem._programs[key] = jax.jit(run)
-    res = problem._programs[key](
+        return jax.jit(run)
+
+    res = PROGRAMS.get(problem, ("model", restarts), build)(
         robot, jnp.asarray(pi, problem.dtype), jnp.asarray([salt], jnp.int32), jnp.asarray(st[None], problem.dtype)
     )
     return Scores(*(np.asarray(v) for v in res))

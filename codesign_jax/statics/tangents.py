@@ -31,7 +31,7 @@ from ..dynamics import gravity_from_kinematics
 from ..kinematics import Kinematics, frame_jacobians
 from ..model import Model
 from .scene import Scene
-from .torques import _kkt_apply, _kkt_primal, default_tolerances
+from .torques import default_tolerances, kkt_apply, kkt_primal
 
 
 class Primal(NamedTuple):
@@ -62,7 +62,7 @@ def fast_primal(
     lay = scene.layout
     reg = default_tolerances(g.dtype)[0] if reg is None else reg
     u = tuple(int(i) for i in lay.unactuated)
-    f, lam, _ratio, fact = _kkt_primal(g, Q, u, float(reg), int(refine), bool(inverse))
+    f, lam, _ratio, fact = kkt_primal(g, Q, u, float(reg), int(refine), bool(inverse))
     tau = g[lay.actuated] - Q[:, lay.actuated].T @ f
     lam_full = jnp.zeros_like(g) if lam is None else jnp.zeros_like(g).at[lay.unactuated].set(lam)
     V = jnp.stack([g, Q.T @ f, lam_full], 1)
@@ -143,9 +143,9 @@ def torque_tangents(
     u, a = lay.unactuated, lay.actuated
     r1 = dQV[:, 0] + Q @ dg - dQV[:, 1] - Q @ dQtf - dQV[:, 2]
     if len(u):
-        df, _ = _kkt_apply(primal.fact, Q[:, u], r1, dg[u] - dQtf[u])
+        df, _ = kkt_apply(primal.fact, Q[:, u], r1, dg[u] - dQtf[u])
     else:
-        df, _ = _kkt_apply(primal.fact, None, r1, None)
+        df, _ = kkt_apply(primal.fact, None, r1, None)
     return dg[a] - dQtf[a] - Q[:, a].T @ df
 
 

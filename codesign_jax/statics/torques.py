@@ -185,7 +185,7 @@ def fast_torques(
     return TorqueSolution(tau, f, _residual(g, Q, ai, tau, f), rank_ratio, rank_ratio < rank_tol)
 
 
-class _KKTFactors(NamedTuple):
+class KKTFactors(NamedTuple):
     """The fast path's KKT system, factorized once per evaluation.
 
     ``Hinv`` and ``Sinv`` are the explicit inverses of the shifted ``H = Q Q^T``
@@ -222,24 +222,24 @@ def _factor_block(A, reg, inverse):
     return L, scale, jnp.diagonal(L) ** 2, _chol_inverse(L) if inverse else None
 
 
-def _kkt_factor(g, Q, u, reg, inverse) -> _KKTFactors:
+def _kkt_factor(g, Q, u, reg, inverse) -> KKTFactors:
     """Factorizations of the fast path's KKT system (with explicit inverses unless ``inverse`` is False)."""
     ui = np.asarray(u, dtype=np.int32)
     H = Q @ Q.T
     L, h_scale, h_piv, Hinv = _factor_block(H, reg, inverse)
     if not len(u):
-        return _KKTFactors(H, L, h_scale, h_piv, Hinv, None, None, None, None, None)
+        return KKTFactors(H, L, h_scale, h_piv, Hinv, None, None, None, None, None)
     Qu = Q[:, ui]
     Y = Hinv @ Qu if Hinv is not None else cho_solve((L, True), Qu)  # H^-1 Q_u (m, n_u)
     Ls, s_scale, s_piv, Sinv = _factor_block(Qu.T @ Y, reg, inverse)
-    return _KKTFactors(H, L, h_scale, h_piv, Hinv, Y, Ls, s_scale, s_piv, Sinv)
+    return KKTFactors(H, L, h_scale, h_piv, Hinv, Y, Ls, s_scale, s_piv, Sinv)
 
 
 def _solve_with(inv, L, r):
     return inv @ r if inv is not None else cho_solve((L, True), r)
 
 
-def _kkt_apply(fact: _KKTFactors, Qu, r1, r2):
+def kkt_apply(fact: KKTFactors, Qu, r1, r2):
     """Solve the regularized ``[[H + eps, Q_u], [Q_u^T, -delta]] [f; lam] = [r1; r2]`` (Schur complement)."""
     z = _solve_with(fact.Hinv, fact.L, r1)
     if fact.Y is None:
@@ -248,20 +248,21 @@ def _kkt_apply(fact: _KKTFactors, Qu, r1, r2):
     return z - fact.Y @ lam, lam
 
 
-def _kkt_primal(g, Q, u, reg, refine, inverse):
+def kkt_primal(g, Q, u, reg, refine, inverse):
+    """The fast path's KKT solution: ``(f, lam, refinement ratio, KKTFactors)`` (the factors serve its tangents)."""
     ui = np.asarray(u, dtype=np.int32)
     fact = _kkt_factor(g, Q, u, reg, inverse)
     H, Y = fact.H, fact.Y
     Qu = Q[:, ui] if len(u) else None
     b1 = Q @ g
     gu = g[ui] if len(u) else None
-    f, lam = _kkt_apply(fact, Qu, b1, gu)
+    f, lam = kkt_apply(fact, Qu, b1, gu)
     for _ in range(refine):
         if Y is None:
-            df, _ = _kkt_apply(fact, Qu, b1 - H @ f, None)
+            df, _ = kkt_apply(fact, Qu, b1 - H @ f, None)
             f = f + df
         else:
-            df, dlam = _kkt_apply(fact, Qu, b1 - H @ f - Qu @ lam, gu - Qu.T @ f)
+            df, dlam = kkt_apply(fact, Qu, b1 - H @ f - Qu @ lam, gu - Qu.T @ f)
             f, lam = f + df, lam + dlam
     m = Q.shape[0]
     ratio = jnp.min(fact.h_pivots) / fact.h_scale if m else jnp.ones((), g.dtype)
@@ -294,23 +295,23 @@ def _kkt_wrench_jvp(u, reg, refine, inverse):
 
     @jax.custom_jvp
     def core(g, Q):
-        f, _lam, ratio, _fact = _kkt_primal(g, Q, u, reg, refine, inverse)
+        f, _lam, ratio, _fact = kkt_primal(g, Q, u, reg, refine, inverse)
         return f, ratio
 
     @core.defjvp
     def core_jvp(primals, tangents):
         g, Q = primals
         dg, dQ = tangents
-        f, lam, ratio, fact = _kkt_primal(g, Q, u, reg, refine, inverse)
+        f, lam, ratio, fact = kkt_primal(g, Q, u, reg, refine, inverse)
         dH_f = dQ @ (Q.T @ f) + Q @ (dQ.T @ f)
         r1 = dQ @ g + Q @ dg - dH_f
         if len(u):
             Qu, dQu = Q[:, ui], dQ[:, ui]
             r1 = r1 - dQu @ lam
             r2 = dg[ui] - dQu.T @ f
-            df, _ = _kkt_apply(fact, Qu, r1, r2)
+            df, _ = kkt_apply(fact, Qu, r1, r2)
         else:
-            df, _ = _kkt_apply(fact, None, r1, None)
+            df, _ = kkt_apply(fact, None, r1, None)
         return (f, ratio), (df, jnp.zeros_like(ratio))
 
     _JVP_CACHE[key] = core

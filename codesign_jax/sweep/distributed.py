@@ -78,11 +78,6 @@ def _client():
     return getattr(distributed.global_state, "client", None)
 
 
-def is_initialized() -> bool:
-    """Whether this process joined a distributed runtime (``jax.distributed.initialize``)."""
-    return _client() is not None
-
-
 def barrier(name: str, timeout_s: float | None = None) -> None:
     """Wait until every process reaches the barrier ``name`` (no-op in a single process).
 

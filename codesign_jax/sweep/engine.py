@@ -242,7 +242,7 @@ _RUNNERS: dict[tuple, tuple[Evaluator, _Runner]] = {}
 _EVALUATORS: dict[str, Evaluator] = {}
 
 
-def _runner(evaluator: Evaluator, batch: int, devices: Sequence[Any]) -> _Runner:
+def cached_runner(evaluator: Evaluator, batch: int, devices: Sequence[Any]) -> _Runner:
     """A compiled runner, reused across sweeps in one process (tests, notebooks, resumed runs)."""
     key = (id(evaluator.fn), evaluator.dtype, batch, tuple(devices))
     hit = _RUNNERS.get(key)
@@ -253,7 +253,8 @@ def _runner(evaluator: Evaluator, batch: int, devices: Sequence[Any]) -> _Runner
     return runner
 
 
-def _evaluator(config: SweepConfig) -> Evaluator:
+def cached_evaluator(config: SweepConfig) -> Evaluator:
+    """The evaluator of ``config`` (:func:`make_evaluator`), built once per configuration in one process."""
     # Factories are pure functions of the result-relevant config, so the hash is a sound key.
     key = f"{config.task.kind}:{config.hash()}"
     if key not in _EVALUATORS:
@@ -275,6 +276,140 @@ def _table(evaluator: Evaluator, ids: np.ndarray, designs: np.ndarray, metrics: 
         for j, col in enumerate(evaluator.columns(name, arr.shape[1:])):
             cols[col] = pa.array(flat[:, j])
     return pa.table(cols)
+
+
+@dataclasses.dataclass
+class _Sweep:
+    """One ``run_sweep`` call's settings and what it found in the folder, shared by its steps."""
+
+    config: SweepConfig
+    n: int  # candidates asked for (grown to those the folder already holds)
+    progress: bool
+    process_index: int
+    process_count: int
+    t_start: float
+    notes: list[str] = dataclasses.field(default_factory=list)
+
+    @property
+    def out(self) -> Path:
+        return self.config.output_dir
+
+    def say(self, msg: str) -> None:
+        if self.progress:
+            print(f"sweep {self.config.run.name}: {msg}", file=sys.stderr, flush=True)
+
+    def note(self, msg: str) -> None:
+        """Kept in the summary, and shown at once."""
+        self.notes.append(msg)
+        self.say(msg)
+
+    def summary(self, num_chunks, computed, reused, merged, compile_s, evaluate_s, rate, columns) -> SweepSummary:
+        total_s = time.perf_counter() - self.t_start
+        return SweepSummary(
+            self.out, self.n, num_chunks, computed, reused, merged, compile_s, evaluate_s, total_s, rate,
+            tuple(columns), tuple(self.notes),
+        )  # fmt: skip
+
+
+def _check_counts(**values) -> None:
+    for flag, value in values.items():
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
+            raise ResultsError(f"{flag.replace('_', '-')} must be a positive integer, got {value!r}")
+
+
+def _plan(sw: _Sweep, folder) -> tuple[Any, int, list[Planned]]:
+    """(the finished merged table or None, its rows, the chunk plan): every checksum-valid chunk and the
+    rows of a finished ``candidates.parquet`` kept, the missing rows cut into chunks of the chunk size;
+    invalid chunk files no planned chunk replaces are removed."""
+    out, cs = sw.out, sw.config.run.chunk_size
+    found: list[str] = []
+    prior = finished_table(out, folder.table_hash, found)
+    n_prior = 0 if prior is None else prior.num_rows
+    kept, problems, _ = scan_chunks(out, folder.hashes, sw.config.rows_hash())
+    for msg in found + [f"{p}: computed again" for p in problems]:
+        sw.note(msg)
+    n_done = max([n_prior, *(c.stop for c in kept)])
+    if n_done > sw.n:
+        sw.note(
+            f"{out} already holds candidates 0..{n_done - 1}: kept ({sw.n} asked for; a results folder is only "
+            "extended, --overwrite replaces it)"
+        )
+        sw.n = n_done
+    plan = plan_chunks(kept, sw.n, cs, n_prior)
+    stems = {p.stem for p in plan}
+    for p in problems:  # invalid files no chunk of the plan will replace
+        stem = p.split("/", 1)[1].split(":", 1)[0]
+        if stem not in stems:
+            for path in (out / "chunks" / f"{stem}.parquet", out / "chunks" / f"{stem}.json"):
+                path.unlink(missing_ok=True)
+    if kept and any(c.count != cs for c in kept):
+        sizes = sorted({c.count for c in kept})
+        sw.note(
+            f"kept {len(kept)} finished chunk(s) of {'/'.join(map(str, sizes))} candidates; "
+            f"the remaining rows are cut into chunks of {cs}"
+        )
+    return prior, n_prior, plan
+
+
+def _write_from_table(sw: _Sweep, todo: list[Planned], prior) -> list[Planned]:
+    """Write the chunks of ``todo`` that the finished merged table covers from it (not computed again);
+    returns the chunks left to compute."""
+    seeded = [p for p in todo if p.source == "table"]
+    for p in seeded:
+        write_chunk(sw.out, p.start, prior.slice(p.start, p.count), sw.config)
+    if seeded:
+        sw.say(f"{len(seeded)} chunk(s) written from the finished {CANDIDATES}, not computed again")
+    return [p for p in todo if p.source == "compute"]
+
+
+def _build_evaluator(sw: _Sweep, evaluator: Evaluator | None) -> Evaluator:
+    """The given evaluator, or the configured kind's (built once per process; it may take a minute)."""
+    config = sw.config
+    t0 = time.perf_counter()
+    if evaluator is None:
+        with long_step(
+            f"building the {config.task.kind} evaluator", sw.say, key=f"sweep-build:{config.rows_hash()}",
+            enabled=sw.progress, quiet_under=2.0,
+        ):  # fmt: skip
+            evaluator = cached_evaluator(config)
+    build_s = time.perf_counter() - t0
+    if build_s > 0.5:
+        sw.say(f"built the {config.task.kind} evaluator in {build_s:.1f} s")
+    return evaluator
+
+
+def _base_metadata(sw: _Sweep, evaluator: Evaluator, num_chunks: int) -> dict[str, Any]:
+    config = sw.config
+    return {
+        "format": FORMAT,
+        "name": config.run.name,
+        "source": config.source,
+        "config_hash": config.hash(),
+        "rows_hash": config.rows_hash(),
+        "config": config.to_dict(),
+        "design_names": list(evaluator.design_names),
+        "metric_names": list(evaluator.metric_names),
+        "evaluator": {"kind": config.task.kind, "description": evaluator.description},
+        "n_candidates": sw.n,
+        "chunk_size": config.run.chunk_size,
+        "num_chunks": num_chunks,
+    }
+
+
+def _complete_metadata(sw: _Sweep, base: dict, columns, devices, batch, timings: dict) -> dict[str, Any]:
+    return {
+        **base,
+        "status": "complete",
+        "columns": list(columns),
+        "versions": _versions(),
+        "git_commit": _git_commit(),
+        "devices": [str(d) for d in devices],
+        "batch": batch,
+        "device_kind": getattr(devices[0], "device_kind", devices[0].platform),
+        "process_count": sw.process_count,
+        "timings": timings,
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
 
 
 def run_sweep(
@@ -318,26 +453,13 @@ def run_sweep(
     import jax
 
     t_start = time.perf_counter()
-    for flag, value in (("max_candidates", max_candidates), ("chunk_size", chunk_size)):
-        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
-            raise ResultsError(f"{flag.replace('_', '-')} must be a positive integer, got {value!r}")
+    _check_counts(max_candidates=max_candidates, chunk_size=chunk_size)
     n = config.sampler.n if max_candidates is None else min(config.sampler.n, int(max_candidates))
-    cs = int(chunk_size or config.run.chunk_size)
-    config = config.replace_run(chunk_size=cs)
-    chash = config.hash()
-    out = config.output_dir
+    config = config.replace_run(chunk_size=int(chunk_size or config.run.chunk_size))
     pi = jax.process_index() if process_index is None else process_index
     pc = jax.process_count() if process_count is None else process_count
-
-    def say(msg: str) -> None:
-        if progress:
-            print(f"sweep {config.run.name}: {msg}", file=sys.stderr, flush=True)
-
-    notes: list[str] = []
-
-    def note(msg: str) -> None:  # kept in the summary, and shown at once
-        notes.append(msg)
-        say(msg)
+    sw = _Sweep(config, n, progress, pi, pc, t_start)
+    out = sw.out
 
     # One distributed job: the others read the folder only once process 0 has prepared it.
     distributed, prepared = pc > 1 and process_count is None, f"codesign sweep {config.run.name} prepared"
@@ -347,133 +469,57 @@ def run_sweep(
         barrier(prepared, timeout_s=3600.0)
     folder = prepare_folder(out, config, overwrite)
     for msg in folder.notes:
-        note(msg)
-    # Finished work is kept: rows of an earlier merged table and every checksum-valid chunk.
-    found: list[str] = []
-    prior = finished_table(out, folder.table_hash, found)
-    n_prior = 0 if prior is None else prior.num_rows
-    kept, problems, _ = scan_chunks(out, folder.hashes, config.rows_hash())
-    for msg in found + [f"{p}: computed again" for p in problems]:
-        note(msg)
-    n_done = max([n_prior, *(c.stop for c in kept)])
-    if n_done > n:
-        note(
-            f"{out} already holds candidates 0..{n_done - 1}: kept ({n} asked for; a results folder is only "
-            "extended, --overwrite replaces it)"
-        )
-        n = n_done
-    plan = plan_chunks(kept, n, cs, n_prior)
-    stems = {p.stem for p in plan}
-    for p in problems:  # invalid files no chunk of the plan will replace
-        stem = p.split("/", 1)[1].split(":", 1)[0]
-        if stem not in stems:
-            for path in (out / "chunks" / f"{stem}.parquet", out / "chunks" / f"{stem}.json"):
-                path.unlink(missing_ok=True)
-    if kept and any(c.count != cs for c in kept):
-        sizes = sorted({c.count for c in kept})
-        note(
-            f"kept {len(kept)} finished chunk(s) of {'/'.join(map(str, sizes))} candidates; "
-            f"the remaining rows are cut into chunks of {cs}"
-        )
+        sw.note(msg)
+    prior, n_prior, plan = _plan(sw, folder)
+    n = sw.n
     mine = [plan[k] for k in process_chunk_range(len(plan), pi, pc)]
     meta_now = read_metadata(out) if prior is not None else {}
     if prior is not None and n_prior == n and (meta_now.get("status"), meta_now.get("n_candidates")) == ("complete", n):
         # Everything asked for is in the merged table already: nothing to compute or rewrite.
-        note(f"{out / CANDIDATES} is complete ({n} candidates): nothing to compute")
-        return SweepSummary(
-            out, n, len(plan), 0, len(mine), True, 0.0, 0.0, time.perf_counter() - t_start, 0.0,
-            tuple(prior.column_names), tuple(notes),
-        )  # fmt: skip
+        sw.note(f"{out / CANDIDATES} is complete ({n} candidates): nothing to compute")
+        return sw.summary(len(plan), 0, len(mine), True, 0.0, 0.0, 0.0, prior.column_names)
     # The evaluator is built only when there is work: building it may take a minute (posture problems).
-    t0 = time.perf_counter()
-    if evaluator is None:
-        with long_step(
-            f"building the {config.task.kind} evaluator", say, key=f"sweep-build:{config.rows_hash()}",
-            enabled=progress, quiet_under=2.0,
-        ):  # fmt: skip
-            evaluator = _evaluator(config)
-    build_s = time.perf_counter() - t0
-    if build_s > 0.5:
-        say(f"built the {config.task.kind} evaluator in {build_s:.1f} s")
+    evaluator = _build_evaluator(sw, evaluator)
     devices = _usable_devices(evaluator, list(devices or jax.local_devices()))
-    base_meta = {
-        "format": FORMAT,
-        "name": config.run.name,
-        "source": config.source,
-        "config_hash": chash,
-        "rows_hash": config.rows_hash(),
-        "config": config.to_dict(),
-        "design_names": list(evaluator.design_names),
-        "metric_names": list(evaluator.metric_names),
-        "evaluator": {"kind": config.task.kind, "description": evaluator.description},
-        "n_candidates": n,
-        "chunk_size": cs,
-        "num_chunks": len(plan),
-    }
-    batch_used = None
+    base_meta = _base_metadata(sw, evaluator, len(plan))
     if pi == 0 or not (out / METADATA).exists():
         write_metadata(out, {**base_meta, "status": "running"})
     if distributed and pi == 0:
         barrier(prepared, timeout_s=3600.0)
 
-    valid = lambda p: chunk_is_valid(out, p, folder.hashes, config.rows_hash())  # noqa: E731
-    todo = [p for p in mine if p.source != "kept" and not valid(p)]
-    # Chunks that the merged table covers are written from it, not computed again.
-    seeded = [p for p in todo if p.source == "table"]
-    for p in seeded:
-        write_chunk(out, p.start, prior.slice(p.start, p.count), config)
-    todo = [p for p in todo if p.source == "compute"]
-    sampler = Sampler(config.design, config.sampler)
+    def valid(p: Planned) -> bool:
+        return chunk_is_valid(out, p, folder.hashes, config.rows_hash())
+
+    todo = _write_from_table(sw, [p for p in mine if p.source != "kept" and not valid(p)], prior)
     compile_s = evaluate_s = 0.0
     columns: tuple[str, ...] = ()
-    if seeded:
-        say(f"{len(seeded)} chunk(s) written from the finished {CANDIDATES}, not computed again")
+    batch_used = None
     if todo:
+        sampler = Sampler(config.design, config.sampler)
         compile_s, evaluate_s, columns, batch_used = _evaluate(
-            out, config, n, evaluator, devices, sampler, mine, todo, progress, say
+            out, config, n, evaluator, devices, sampler, mine, todo, progress, sw.say
         )
     if distributed:  # wait for the others' chunks
         barrier(f"codesign sweep {config.run.name} done")
-    complete = all(valid(p) for p in plan)
-    merged = False
-    if complete and (pi == 0 or process_count is not None):
-        merge_chunks(out, plan, n)
-        merged = True
+    merged = all(valid(p) for p in plan) and (pi == 0 or process_count is not None)
     computed = sum(p.count for p in todo)
     rate = computed / evaluate_s if evaluate_s > 0 else 0.0
-    total_s = time.perf_counter() - t_start
     if merged:
         import pyarrow.parquet as pq
 
+        timings = {
+            "compile_s": compile_s,
+            "evaluate_s": evaluate_s,
+            "total_s": time.perf_counter() - t_start,
+            "computed_candidates": computed,
+            "computed_chunks": len(todo),
+            "reused_chunks": len(mine) - len(todo),
+            "candidates_per_s": rate,
+        }
+        merge_chunks(out, plan, n)
         columns = tuple(pq.read_schema(out / CANDIDATES).names)
-        write_metadata(
-            out,
-            {
-                **base_meta,
-                "status": "complete",
-                "columns": list(columns),
-                "versions": _versions(),
-                "git_commit": _git_commit(),
-                "devices": [str(d) for d in devices],
-                "batch": batch_used,
-                "device_kind": getattr(devices[0], "device_kind", devices[0].platform),
-                "process_count": pc,
-                "timings": {
-                    "compile_s": compile_s,
-                    "evaluate_s": evaluate_s,
-                    "total_s": total_s,
-                    "computed_candidates": computed,
-                    "computed_chunks": len(todo),
-                    "reused_chunks": len(mine) - len(todo),
-                    "candidates_per_s": rate,
-                },
-                "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
-            },
-        )
-    return SweepSummary(
-        out, n, len(plan), len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, total_s, rate, columns,
-        tuple(notes),
-    )  # fmt: skip
+        write_metadata(out, _complete_metadata(sw, base_meta, columns, devices, batch_used, timings))
+    return sw.summary(len(plan), len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, rate, columns)
 
 
 def _evaluate(out, config, n, evaluator, devices, sampler, mine: list[Planned], todo: list[Planned], progress, say):
@@ -490,7 +536,7 @@ def _evaluate(out, config, n, evaluator, devices, sampler, mine: list[Planned], 
         f"compiling the evaluation of a batch of {batch} on {where}", say, key=f"sweep-compile:{shapes}",
         enabled=progress,
     ):  # fmt: skip
-        runner = _runner(evaluator, batch, devices)
+        runner = cached_runner(evaluator, batch, devices)
     compile_s = time.perf_counter() - t0
     n_todo = sum(p.count for p in todo)
     say(f"compiled in {compile_s:.1f} s; evaluating {n_todo} candidates in {len(todo)} chunk(s)")

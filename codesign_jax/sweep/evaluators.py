@@ -12,27 +12,23 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from ..config import SweepConfig
 from ..errors import ConfigError
-
-# Re-exported: the configuration's models live in the problem layer.
-from ..problem.builders import build_humans as build_humans
-from ..problem.builders import design_space as design_space
-from ..problem.builders import human_specs as human_specs
+from ..problem.builders import design_space
+from ..robot_metrics import com_height_zero, robot_mass, standing_height, standing_torques, zero_kinematics
 
 # Registers the 'lifting' evaluator.
 from . import lifting as lifting
-from .registry import _REGISTRY
 from .registry import Evaluator as Evaluator
 from .registry import EvaluatorFactory as EvaluatorFactory
+from .registry import evaluator_factories
 from .registry import register_evaluator as register_evaluator
 
 
 def registered_kinds() -> tuple[str, ...]:
     """Task kinds with an evaluator (the built-in ones and those registered since)."""
-    return tuple(sorted(_REGISTRY))
+    return tuple(sorted(evaluator_factories()))
 
 
 def make_evaluator(config: SweepConfig) -> Evaluator:
@@ -42,13 +38,14 @@ def make_evaluator(config: SweepConfig) -> Evaluator:
         ConfigError: no evaluator is registered for the kind.
     """
     kind = config.task.kind
-    if kind not in _REGISTRY:
+    factories = evaluator_factories()
+    if kind not in factories:
         raise ConfigError(
-            f"task.kind: no evaluator is registered for task kind '{kind}' (registered: {', '.join(sorted(_REGISTRY))}); "
+            f"task.kind: no evaluator is registered for task kind '{kind}' (registered: {', '.join(sorted(factories))}); "
             f"register one with "
             f"codesign_jax.sweep.register_evaluator('{kind}', factory)"
         )
-    ev = _REGISTRY[kind](config)
+    ev = factories[kind](config)
     if tuple(ev.design_names) != tuple(config.design.names):
         raise ConfigError(
             f"evaluator of task kind '{kind}' expects design parameters {ev.design_names}, the configuration has {config.design.names}"
@@ -60,53 +57,6 @@ def make_evaluator(config: SweepConfig) -> Evaluator:
 SCREEN_METRICS = ("robot_mass", "robot_height", "z_com0", "arm_reach", "gravity_torque_norm", "gravity_torque_max")
 
 
-def _safe_sqrt(x: jax.Array) -> jax.Array:
-    # sqrt at 0 has an infinite derivative; the where keeps gradients finite.
-    pos = x > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1.0)), 0.0)
-
-
-def standing_torques(model, kin, soles: tuple[str, str] = ("l_sole", "r_sole")) -> jax.Array:
-    """Minimum-norm joint torques (D,) holding the posture of ``kin`` with both soles fixed to the ground.
-
-    Solves ``min ||tau||`` over ``tau, f`` with ``B tau + J^T f = g`` (``J`` the
-    stacked 6-D sole Jacobians, ``B = [0; I]``): ``f = f0 + N z`` spans the sole
-    wrenches that balance the base rows ``J_u^T f = g_u``, and ``z`` minimizes
-    ``||g_a - J_a^T f||`` by least squares.
-    """
-    from ..dynamics import gravity_from_kinematics
-    from ..kinematics import frame_jacobians
-
-    g = gravity_from_kinematics(model, kin)
-    J = frame_jacobians(model, kin, list(soles)).reshape(-1, g.shape[0])  # (12, nv)
-    Ju_T, Ja_T = J[:, :6].T, J[:, 6:].T
-    g_u, g_a = g[:6], g[6:]
-    U, S, Vt = jnp.linalg.svd(Ju_T, full_matrices=True)  # Ju_T (6, 12) has full row rank 6
-    f0 = Vt[:6].T @ ((U.T @ g_u) / S)
-    N = Vt[6:].T
-    r0 = g_a - Ja_T @ f0
-    A = Ja_T @ N
-    z = jnp.linalg.lstsq(A, r0)[0]
-    return r0 - A @ z
-
-
-def _highest_and_sole(model, kin, sole: str):
-    """Highest point of all visual shapes and the sole height, world z (m)."""
-    from ..spatial import matmul3, matvec3
-
-    topo, prm = model.topology, model.params
-    idx = np.asarray([i for i, s in enumerate(topo.visual_shapes) if s != "none"])
-    kinds = np.asarray(topo.visual_shapes)[idx]
-    Rv = matmul3(kin.R[idx], prm.visual_rot[idx])
-    centre = kin.p[idx] + matvec3(kin.R[idx], prm.visual_pos[idx])
-    size = prm.visual_size[idx]
-    box = jnp.sum(jnp.abs(Rv[:, 2, :]) * size / 2.0, axis=-1)
-    az = Rv[:, 2, 2]  # z component of the cylinder axis (visual z)
-    cyl = jnp.abs(az) * size[:, 1] / 2.0 + size[:, 0] * _safe_sqrt(1.0 - az**2)
-    extent = jnp.where(jnp.asarray(kinds == "box"), box, jnp.where(jnp.asarray(kinds == "cylinder"), cyl, size[:, 0]))
-    return jnp.max(centre[:, 2] + extent), kin.p[topo.link_index(sole), 2]
-
-
 def screen_factory(config: SweepConfig) -> Evaluator:
     """The ``screen`` evaluator: robot properties at the zero posture, no inner optimization.
 
@@ -116,21 +66,18 @@ def screen_factory(config: SweepConfig) -> Evaluator:
     ``gravity_torque_norm`` / ``gravity_torque_max`` (N m, 2-norm / largest magnitude of
     the minimum-norm joint torques standing on both feet at the zero posture).
     """
-    from ..kinematics import center_of_mass, forward_kinematics
-
     space = design_space(config.design, config.run.precision)
     topo = space.model.topology
     shoulder, hand = topo.link_index("l_shoulder_1"), topo.link_index("l_hand_frame")
 
     def one(pi: jax.Array) -> dict[str, jax.Array]:
         model = space.apply_model(pi)
-        kin = forward_kinematics(model, model.neutral())
-        top, z_sole = _highest_and_sole(model, kin, "l_sole")
+        kin = zero_kinematics(model)
         tau = standing_torques(model, kin)
         return {
-            "robot_mass": model.total_mass(),
-            "robot_height": top - z_sole,
-            "z_com0": center_of_mass(model, kin)[2] - z_sole,
+            "robot_mass": robot_mass(model),
+            "robot_height": standing_height(model, kin=kin),
+            "z_com0": com_height_zero(model, kin=kin),
             "arm_reach": jnp.linalg.norm(kin.p[hand] - kin.p[shoulder]),
             "gravity_torque_norm": jnp.linalg.norm(tau),
             "gravity_torque_max": jnp.max(jnp.abs(tau)),

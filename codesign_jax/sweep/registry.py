@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping
+from types import MappingProxyType
 
 import jax
 
+from ..choices import TASK_KINDS
 from ..config import SweepConfig
 from ..errors import ConfigError
 
@@ -70,8 +72,15 @@ EvaluatorFactory = Callable[[SweepConfig], Evaluator]
 _REGISTRY: dict[str, EvaluatorFactory] = {}
 
 
+def evaluator_factories() -> Mapping[str, EvaluatorFactory]:
+    """The registered task kinds and their evaluator factories (a read-only view)."""
+    return MappingProxyType(_REGISTRY)
+
+
 def register_evaluator(kind: str, factory: EvaluatorFactory, *, replace: bool = False) -> None:
-    """Register ``factory(config) -> Evaluator`` for ``[task] kind = kind``."""
+    """Register ``factory(config) -> Evaluator`` for ``[task] kind = kind`` (a new kind joins
+    :data:`codesign_jax.choices.TASK_KINDS`, so configurations accept it)."""
     if kind in _REGISTRY and not replace and _REGISTRY[kind] is not factory:
         raise ConfigError(f"an evaluator is already registered for task kind '{kind}' (pass replace=True)")
     _REGISTRY[kind] = factory
+    TASK_KINDS.setdefault(kind, "sweep evaluator: registered with codesign_jax.sweep.register_evaluator")

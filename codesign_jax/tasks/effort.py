@@ -29,10 +29,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..choices import EFFORT_MODELS as EFFORT_REGISTRY
 from ..errors import CodesignError
 from ..model import Model
 
-EFFORT_MODELS = ("torque", "strength", "discomfort")
+#: The effort models' names (the registry :data:`codesign_jax.choices.EFFORT_MODELS`).
+EFFORT_MODELS = tuple(EFFORT_REGISTRY)
 #: The reference adult the strength table is for: body mass (kg) and stature (m).
 M_REF, H_REF = 75.0, 1.75
 

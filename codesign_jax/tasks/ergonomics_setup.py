@@ -31,7 +31,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -176,11 +175,3 @@ def with_hand_loads(humans: Model, frames: tuple[str, str], mass: float) -> Mode
             inertia=p.inertia.at[..., i, :, :].set(inertia),
         )
     return Model(topo, p)
-
-
-def reference_root(reference_dir) -> Path | None:
-    """The reference folder given or from the environment (None when neither)."""
-    from ..robots.human import ENV_VAR
-
-    root = reference_dir or os.environ.get(ENV_VAR)
-    return Path(root) if root else None

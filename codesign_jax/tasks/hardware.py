@@ -27,39 +27,10 @@ import numpy as np
 
 from ..design import DesignSpace
 from ..errors import CodesignError
-from ..kinematics import center_of_mass, forward_kinematics
 from ..model import Model
-from ..optim.least_squares import SolverSettings, best_of, solve
+from ..optim.least_squares import SolverSettings, solve
+from ..robot_metrics import com_height_zero, standing_height
 from .lifting import LiftingTask, LiftingWeights, PostureData, lifting_task, nominal_posture
-from .posture_solve import solve_posture_batch
-
-
-def com_height_zero(model: Model, sole: str = "l_sole") -> jax.Array:
-    """Robot CoM height above its sole at the zero joint configuration (m)."""
-    kin = forward_kinematics(model, model.neutral())
-    return center_of_mass(model, kin)[2] - kin.p[model.topology.link_index(sole), 2]
-
-
-def standing_height(model: Model, sole: str = "l_sole") -> jax.Array:
-    """Height of the highest visual point above the sole at the zero configuration (m)."""
-    kin = forward_kinematics(model, model.neutral())
-    p = model.params
-    centre = kin.p + jnp.einsum("lij,lj->li", kin.R, p.visual_pos)
-    Rv = jnp.einsum("lij,ljk->lik", kin.R, p.visual_rot)
-    s = p.visual_size
-    shapes = np.asarray(model.topology.visual_shapes)
-    half = jnp.where(
-        jnp.asarray(shapes == "box")[:, None],
-        s / 2,
-        jnp.where(
-            jnp.asarray(shapes == "cylinder")[:, None],
-            jnp.stack([s[:, 0], s[:, 0], s[:, 1] / 2], -1),
-            jnp.where(jnp.asarray(shapes == "sphere")[:, None], jnp.repeat(s[:, :1], 3, -1), 0.0),
-        ),
-    )
-    top = centre[:, 2] + jnp.sum(jnp.abs(Rv[:, 2, :]) * half, -1)
-    top = jnp.where(jnp.asarray(shapes != "none"), top, -jnp.inf)
-    return jnp.max(top) - kin.p[model.topology.link_index(sole), 2]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -123,7 +94,9 @@ class HardwareTask:
         def per_height(z, h, lim):
             # Columns [pi, z]: the robot's kinematics sees the design and its own posture,
             # the human's only its posture (LiftingTask.residual_jacobian).
-            build = lambda p: Model(topo, self.space.apply(p))  # noqa: E731
+            def build(p):
+                return Model(topo, self.space.apply(p))
+
             return self.posture.residual_jacobian(z, PostureData(None, human, load, h, lim), design=(pi, build))
 
         r, c, Jr, Jc = jax.vmap(per_height)(zs, hs, limits)  # (H, m), (H, m, n + P)
@@ -136,9 +109,12 @@ class HardwareTask:
             return out.reshape(H * m, n + H * P)
 
         w = self.posture.weights
+
         # The posture task's normalization (equal to ``w.scale`` under the torque effort), so the
         # CoM row weighs W3 against the posture rows whichever effort model scales the human's.
-        com_fn = lambda p: jnp.sqrt(w.com / self.posture.scale) / com_height_zero(self.robot(p))  # noqa: E731
+        def com_fn(p):
+            return jnp.sqrt(w.com / self.posture.scale) / com_height_zero(self.robot(p))
+
         com, com_grad = jax.value_and_grad(com_fn)(pi)
         J_com = jnp.concatenate([com_grad, jnp.zeros(H * P, x.dtype)])[None]
         r_all = jnp.concatenate([r.reshape(-1), com[None]])
@@ -186,39 +162,6 @@ def hardware_task(
     return HardwareTask(space, posture, heights, limits)
 
 
-def _solve_heights(task: HardwareTask, pi, human, load, keys, restarts, settings, starts=None):
-    """Every height's posture from ``restarts`` starts: (PostureSolution (H,), metrics (H,))."""
-    hs, limits = task.height_inputs(pi.dtype)
-    data = PostureData(task.robot(pi), human, load, hs, limits)
-    axes = PostureData(None, None, None, 0, None if limits is None else 0)
-    return solve_posture_batch(task.posture, data, axes, keys, restarts=restarts, settings=settings, starts=starts)
-
-
-def design_fitness(
-    task: HardwareTask,
-    pi,
-    human,
-    load,
-    key,
-    *,
-    restarts=2,
-    settings=SolverSettings(),
-    starts=None,
-    infeasible_penalty=1e6,
-):
-    """Traced fitness of a design: total cost, with ``infeasible_penalty`` x (1 + violation)
-    added per unconverged height so that a genetic search ranks infeasible designs last.
-
-    Returns (fitness, PostureSolution per height, metrics per height).
-    """
-    keys = jax.random.split(key, len(task.heights))
-    sol, metrics = _solve_heights(task, pi, human, load, keys, restarts, settings, starts)
-    w = task.posture.weights
-    com = w.com / com_height_zero(task.robot(pi)) ** 2
-    penalty = jnp.where(sol.converged, 0.0, infeasible_penalty * (1.0 + sol.violation))
-    return jnp.sum(sol.cost + penalty) + com, sol, metrics
-
-
 def _joint(task: HardwareTask, x0: jax.Array, human: Model, load: Model, settings: SolverSettings):
     lo, hi = task.bounds()
     res = solve(
@@ -242,9 +185,7 @@ def solve_joint(task: HardwareTask, x0, human: Model, load: Model, settings: Sol
 
 __all__ = [
     "HardwareTask",
-    "best_of",
     "com_height_zero",
-    "design_fitness",
     "hardware_task",
     "solve_joint",
     "standing_height",

@@ -388,21 +388,9 @@ def lifting_task(
       of the soles on the ground (the paper's toe frames at -0.065 m).
     * ``human_limits``: {joint name: (lower, upper)} rad replacing the model's limits.
     """
-    from ..errors import CodesignError
     from .effort import human_effort
 
-    if not l5s1_weight >= 0:
-        raise CodesignError(f"l5s1_weight must be >= 0, got {l5s1_weight}")
-    if l5s1_weight > 0 and human is None:
-        raise CodesignError("l5s1_weight needs a human in the task")
-    if hand_mode not in HAND_MODES:
-        raise CodesignError(f"hand_mode must be one of {', '.join(HAND_MODES)}, got '{hand_mode}'")
-    if hand_mode != "grasp" and (robot is not None or human is None):
-        raise CodesignError(f"hand_mode '{hand_mode}' is for a human-only task")
-    if hand_mode == "position" and (hand_points is None or np.shape(hand_points) != (2, 3)):
-        raise CodesignError("hand_mode 'position' needs hand_points: two (x, y, z offset) points (m)")
-    if gravity is not None and not (np.isfinite(gravity) and gravity > 0):
-        raise CodesignError(f"gravity must be a positive number (m/s^2), got {gravity}")
+    _check_task_options(robot, human, l5s1_weight, hand_mode, hand_points, gravity)
     feet_h = human_feet or HUMAN_FEET
     scene = lifting_scene(
         robot, human, load if hand_mode == "grasp" else None, hand_dim=hand_dim, human_hands=tuple(human_hands)
@@ -421,14 +409,7 @@ def lifting_task(
         quat0.append(tuple(float(v) for v in yaw_quaternion(yaw)))
         lo, hi = posture_bounds(model, joint_limits)
         if name == "human" and human_limits:
-            names = model.topology.dof_names
-            for joint, (a, b) in human_limits.items():
-                if joint not in names:
-                    raise CodesignError(f"joint limits given for '{joint}', which is not a joint of the human model")
-                if not a <= b:
-                    raise CodesignError(f"joint '{joint}': lower limit {a} above upper limit {b}")
-                if joint_limits:
-                    lo[6 + names.index(joint)], hi[6 + names.index(joint)] = a, b
+            _replace_limits(lo, hi, model.topology.dof_names, human_limits, joint_limits)
         lows.append(lo)
         highs.append(hi)
     return LiftingTask(
@@ -450,6 +431,36 @@ def lifting_task(
         hand_points=None if hand_points is None else {"human": tuple(tuple(map(float, p)) for p in hand_points)},
         foot_heights=None if human_foot_height is None else {"human": float(human_foot_height), "robot": 0.0},
     )
+
+
+def _check_task_options(robot, human, l5s1_weight, hand_mode, hand_points, gravity) -> None:
+    from ..errors import CodesignError
+
+    if not l5s1_weight >= 0:
+        raise CodesignError(f"l5s1_weight must be >= 0, got {l5s1_weight}")
+    if l5s1_weight > 0 and human is None:
+        raise CodesignError("l5s1_weight needs a human in the task")
+    if hand_mode not in HAND_MODES:
+        raise CodesignError(f"hand_mode must be one of {', '.join(HAND_MODES)}, got '{hand_mode}'")
+    if hand_mode != "grasp" and (robot is not None or human is None):
+        raise CodesignError(f"hand_mode '{hand_mode}' is for a human-only task")
+    if hand_mode == "position" and (hand_points is None or np.shape(hand_points) != (2, 3)):
+        raise CodesignError("hand_mode 'position' needs hand_points: two (x, y, z offset) points (m)")
+    if gravity is not None and not (np.isfinite(gravity) and gravity > 0):
+        raise CodesignError(f"gravity must be a positive number (m/s^2), got {gravity}")
+
+
+def _replace_limits(lo, hi, dof_names, limits: dict, apply: bool) -> None:
+    """Write ``limits`` ({joint: (lower, upper)} rad) into a posture's bounds (in place, when ``apply``)."""
+    from ..errors import CodesignError
+
+    for joint, (a, b) in limits.items():
+        if joint not in dof_names:
+            raise CodesignError(f"joint limits given for '{joint}', which is not a joint of the human model")
+        if not a <= b:
+            raise CodesignError(f"joint '{joint}': lower limit {a} above upper limit {b}")
+        if apply:
+            lo[6 + dof_names.index(joint)], hi[6 + dof_names.index(joint)] = a, b
 
 
 def _effort_model(effort, human, build):

@@ -55,7 +55,8 @@ class ViewerApp:
             default: the lifting posture solver when available, else neutral postures.
         top_n: how many candidates the picker lists after filtering.
         design_space: the design space of the table's design columns (default: the stickbot's).
-        humans: the human selector's entries (default: from the sweep configuration).
+        humans: the human selector's entries (default: the sweep's, :func:`humans_from_config`).
+        reference_dir: where the sweep's reference subjects are read from (default: the usual search).
 
     Raises:
         ResultsError: the folder does not exist or is not a results folder.
@@ -72,6 +73,7 @@ class ViewerApp:
         top_n: int = 50,
         design_space: DesignSpace | None = None,
         humans: list[HumanChoice] | None = None,
+        reference_dir=None,
     ) -> None:
         from ..robots import stickbot_design_space
 
@@ -85,15 +87,17 @@ class ViewerApp:
         self.results = Results(results_dir, self.design_space.names, self.design_space.default)
         self.root = self.results.root
         self.host, self.port, self.top_n = host, int(port), int(top_n)
-        self.humans = humans or humans_from_config(self.results.config)
+        # The lifting problem of the sweep, as the posture solver builds it (humans, heights).
+        self.config, sweep_humans = humans_from_config(self.results.config, reference_dir)
+        self.humans = humans or sweep_humans
         self.provider, self.provider_name = (
             (provider, getattr(provider, "__name__", type(provider).__name__))
             if provider
-            else default_provider(self.design_space, self.humans, self.results.heights, effort=self.results.effort)
+            else default_provider(self.config, self.humans, reference_dir)
         )
         if hasattr(self.provider, "on_ready"):  # a background provider: redraw when a solve ends
             self.provider.on_ready = self.refresh
-        self.heights = self.results.heights
+        self.heights = self.config.task.heights
         self.height, self.human_index = self.heights[0], 0
         self.rows, self.ranks = self.results.ranked(np.arange(len(self.results)), self.top_n)
         self.row: int = int(self.rows[0])
@@ -106,7 +110,7 @@ class ViewerApp:
         self._lock = threading.RLock()
         self._apply = jax.jit(self.design_space.apply_model)
         self._original: Model | None = None
-        self._stop_play = threading.Event()
+        self.stopping = threading.Event()  # set by stop(): the playback thread ends
 
     # ---- lifecycle -------------------------------------------------------------------
     @property
@@ -143,7 +147,7 @@ class ViewerApp:
 
     def stop(self) -> None:
         """Stop the playback thread and the server."""
-        self._stop_play.set()
+        self.stopping.set()
         if hasattr(self.provider, "close"):
             self.provider.close()
         if self.server is not None:

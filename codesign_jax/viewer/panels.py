@@ -204,7 +204,7 @@ class Panels:
 
     def _player(self) -> None:
         """Advance the frame slider in (roughly) real time while Play is checked."""
-        while not self.app._stop_play.is_set():
+        while not self.app.stopping.is_set():
             r = self.app.rollout
             if self.play.value and self.show_walk.value and r is not None and r.num_frames > 1:
                 dt = float(np.median(np.diff(r.t))) if r.num_frames > 1 else 0.01

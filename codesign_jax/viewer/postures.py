@@ -27,9 +27,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..config import SweepConfig
 from ..design import DesignSpace
 from ..errors import ModelError
 from ..model import Model
+from ..robot_metrics import standing_statics
 from ..robots.box import box_load
 
 Provider = Callable[[np.ndarray, float, int], dict[str, Any]]
@@ -67,60 +69,62 @@ class HumanChoice:
     build: Callable[[], Model]
 
 
-def humans_from_config(config: dict[str, Any], reference_dir=None) -> list[HumanChoice]:
-    """The humans of a sweep configuration, built the way the sweep built them.
+def viewer_config(config: SweepConfig) -> SweepConfig:
+    """The lifting problem the viewer solves for a sweep's candidates: the sweep's own configuration
+    (task kind ``lifting``), with the paper's load heights where the sweep has none and the paper's
+    subject 04 where it has no humans (a robot-only screen)."""
+    from ..paper import HEIGHTS, SUBJECT
 
-    Reference subjects (``humans.subjects``) are read from the reference folder, found the way
-    every command finds it (``reference_dir``, ``$CODESIGN_REFERENCE_DIR``, the default places);
-    where it is not found, they are generated from their height and mass and the label says so.
-    ``humans.generated`` are generated; generated populations, whose members depend on the
-    sweep's sampler, are left out. A sweep without humans (a robot-only screen) gets the paper's
+    humans, task = config.humans, config.task
+    if humans.count == 0:
+        humans = dataclasses.replace(humans, subjects=(SUBJECT,))
+    task = dataclasses.replace(task, kind="lifting", heights=task.heights or HEIGHTS)
+    return dataclasses.replace(config, humans=humans, task=task)
+
+
+def humans_from_config(config: SweepConfig, reference_dir=None) -> tuple[SweepConfig, list[HumanChoice]]:
+    """The viewer's lifting configuration (:func:`viewer_config`) with its humans as they can be built
+    here, and the human selector's entries: the sweep's humans, built the way the sweep built them.
+
+    Reference subjects (``humans.subjects``) are read from the reference folder, found the way every
+    command finds it (``reference_dir``, ``$CODESIGN_REFERENCE_DIR``, the default places); where it is
+    not found, they are generated from their height and mass and the label says so
+    (:func:`codesign_jax.problem.builders.resolve_humans`). A sweep without humans gets the paper's
     subject 04, labelled as not the sweep's.
     """
-    from ..reference import find_reference_dir, part_dir
-    from ..robots.human import REFERENCE_SUBJECTS, generate_human, reference_human
+    from ..problem.builders import build_human, human_specs, resolve_humans
+    from ..robots.human import REFERENCE_SUBJECTS
 
-    humans = config.get("humans", {}) if isinstance(config, dict) else {}
-    humans = humans if isinstance(humans, dict) else {}
-
-    def valid(key: str) -> list[int]:
-        return [
-            int(s)
-            for s in humans.get(key, []) or []
-            if isinstance(s, (int, np.integer)) and int(s) in REFERENCE_SUBJECTS
-        ]
-
-    subjects, generated = valid("subjects"), valid("generated")
-    none_given = not subjects and not generated
-    if none_given:
-        subjects = [4]
-    root = find_reference_dir(reference_dir, need="human")
-    folder = part_dir(root, "human") if root is not None else None
+    none_given = config.humans.count == 0
+    config = viewer_config(config)
+    configured = config.humans
+    humans, _ = resolve_humans(configured, reference_dir)
+    config = dataclasses.replace(config, humans=humans)
     suffix = ", the paper's: the sweep has no humans" if none_given else ""
+    # Subjects generated because their reference files were not found (not configured as generated).
+    from_subjects = set(configured.subjects) - set(humans.subjects) - set(configured.generated)
     out = []
-    for s in subjects:
-        sub = REFERENCE_SUBJECTS[s]
-        if folder is not None and (folder / f"humanSubject{s:02d}_48dof.urdf").is_file():
-            build = functools.partial(reference_human, s, reference_dir=root)
-            out.append(HumanChoice(f"subject {s:02d} (reference{suffix})", build))
+    for label, spec in human_specs(humans):
+        # Display models (JAX's default precision); the posture solver scores the problem's own.
+        build = functools.partial(build_human, spec, reference_dir)
+        if "subject" in spec:
+            text = f"subject {spec['subject']:02d} (reference{suffix})"
+        elif label.startswith("gs") and int(label[2:]) in from_subjects:
+            s = int(label[2:])
+            sub = REFERENCE_SUBJECTS[s]
+            text = f"subject {s:02d}'s size, generated ({sub.height_m:.2f} m, {sub.mass_kg:.1f} kg; no reference folder{suffix})"
         else:
-            build = functools.partial(generate_human, sub.height_m, sub.mass_kg)
-            label = f"subject {s:02d}'s size, generated ({sub.height_m:.2f} m, {sub.mass_kg:.1f} kg; no reference folder{suffix})"
-            out.append(HumanChoice(label, build))
-    for s in generated:
-        sub = REFERENCE_SUBJECTS[s]
-        build = functools.partial(generate_human, sub.height_m, sub.mass_kg)
-        out.append(HumanChoice(f"gs{s:02d} (generated, {sub.height_m:.2f} m, {sub.mass_kg:.1f} kg)", build))
-    return out
+            text = f"{label} (generated, {spec['height']:.2f} m, {spec['mass']:.1f} kg)"
+        out.append(HumanChoice(text, build))
+    return config, out
 
 
 # ---- feet-only statics (fallback torques) ------------------------------------------------
 def feet_statics(model: Model, q: np.ndarray, soles: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
     """Minimum-norm joint torques of an agent standing on its soles (no other contact).
 
-    Solves ``min ||tau||`` subject to ``B tau + J^T f = g`` with 6D sole wrenches
-    ``f``: base rows ``J_u^T f = g_u``, ``tau = g_a - J_a^T f`` (DESIGN.md, the
-    fast static formula), as a small least-squares KKT system.
+    :func:`codesign_jax.robot_metrics.standing_statics` of the agent's gravity vector and
+    6D sole Jacobians at ``q`` (the screen sweep's standing torques at the zero posture).
 
     Returns:
         tau (num_dofs,) in N m, and the ground wrenches (len(soles), 6)
@@ -133,16 +137,11 @@ def feet_statics(model: Model, q: np.ndarray, soles: Sequence[str]) -> tuple[np.
             f"model '{model.topology.name}': feet statics needs the sole frames {sole_frames(model.topology) or 'l_sole/r_sole or LeftSole/RightSole'}, got {tuple(soles)}"
         )
     _, _, g, Jc = agent_terms(model, q)
-    nb = model.topology.base_nv
-    Ju, Ja = Jc[:, :nb], Jc[:, nb:]  # (6k, 6), (6k, D)
-    gu, ga = g[:nb], g[nb:]
-    A = Ja.T  # tau = ga - A f
-    m = A.shape[1]
-    K = np.block([[A.T @ A, Ju], [Ju.T, np.zeros((nb, nb))]])
-    rhs = np.concatenate([A.T @ ga, gu])
-    sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
-    f = sol[:m]
-    return ga - A @ f, f.reshape(len(soles), 6)
+    tau, f = _standing_statics(jnp.asarray(g, model.params.mass.dtype), jnp.asarray(Jc, model.params.mass.dtype))
+    return np.asarray(tau, float), np.asarray(f, float)
+
+
+_standing_statics = jax.jit(standing_statics)
 
 
 # ---- the neutral provider --------------------------------------------------------------------

@@ -3,25 +3,25 @@
 A results folder holds ``candidates.parquet`` (one row per candidate: the
 design parameters, named by the design space's ``names``, and metric columns,
 possibly ``pareto_rank``) and ``metadata.json`` (the sweep configuration under
-``"config"``). The viewer reads and writes files only inside that folder;
-:func:`safe_path` is the one gate every path goes through.
+``"config"``, read by :func:`codesign_jax.config.parse_config` like any configuration).
+The viewer reads and writes files only inside that folder; :func:`safe_path` is the
+one gate every path goes through.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import CodesignError
+from ..config import SweepConfig, parse_config
+from ..errors import CodesignError, ConfigError
 
 CANDIDATES = "candidates.parquet"
 METADATA = "metadata.json"
-DEFAULT_HEIGHTS = (0.8, 1.0, 1.2, 1.5)  # m, the paper's load heights (design C)
 #: Columns that are bookkeeping, never objectives.
 NON_OBJECTIVE = ("pareto_rank", "candidate", "candidate_id", "index", "chunk", "row")
 
@@ -47,15 +47,6 @@ def safe_path(root: Path, *parts: str) -> Path:
             f"refusing path '{'/'.join(parts)}': it resolves to {path}, outside the results folder {root}"
         )
     return path
-
-
-def _nested(meta: Mapping[str, Any], *keys: str, default=None):
-    node: Any = meta
-    for k in keys:
-        if not isinstance(node, Mapping) or k not in node:
-            return default
-        node = node[k]
-    return node
 
 
 class Results:
@@ -91,6 +82,12 @@ class Results:
             raise ResultsError(f"{meta_path}: cannot read the metadata JSON ({e})") from None
         if not isinstance(self.metadata, dict):
             raise ResultsError(f"{meta_path}: the metadata must be a JSON object")
+        if not isinstance(self.metadata.get("config"), Mapping):
+            raise ResultsError(f"{meta_path}: no sweep configuration under 'config'")
+        try:
+            self.config: SweepConfig = parse_config(self.metadata["config"], source=f"{meta_path} config")
+        except ConfigError as e:
+            raise ResultsError(f"{meta_path}: the sweep configuration does not read: {e}") from None
         import pyarrow.parquet as pq
 
         try:
@@ -106,7 +103,7 @@ class Results:
                 f"{table_path}: none of the design columns {list(self.design_names)} is in the table (columns: {list(self.table.columns)})"
             )
         self.missing_design = tuple(n for n in self.design_names if n not in self.table.columns)
-        fixed = dict(_nested(self.metadata, "config", "design", "fixed", default={}) or {})
+        fixed = dict(self.config.design.fixed)
         cols = []
         for n, d in zip(self.design_names, np.asarray(design_default, float)):
             cols.append(
@@ -122,37 +119,13 @@ class Results:
 
     # ---- configuration -------------------------------------------------------------
     @property
-    def config(self) -> dict[str, Any]:
-        cfg = self.metadata.get("config", self.metadata)
-        return cfg if isinstance(cfg, dict) else {}
-
-    @property
     def name(self) -> str:
-        return str(_nested(self.config, "run", "name", default=self.root.name))
-
-    @property
-    def effort(self) -> str:
-        """The sweep's human effort model (``task.effort``; ``torque`` when the metadata names none)."""
-        return str(_nested(self.config, "task", "effort", default="torque") or "torque")
-
-    @property
-    def _sweep_heights(self) -> tuple[float, ...]:
-        h = _nested(self.config, "task", "heights")
-        try:
-            values = tuple(float(x) for x in h) if h else ()
-        except (TypeError, ValueError):
-            values = ()
-        return tuple(v for v in values if math.isfinite(v) and v > 0)
+        return self.config.run.name
 
     @property
     def has_heights(self) -> bool:
         """Whether the sweep names load heights (a robot-only screen does not)."""
-        return bool(self._sweep_heights)
-
-    @property
-    def heights(self) -> tuple[float, ...]:
-        """Load heights of the sweep (m); the paper's when the metadata names none (see :attr:`has_heights`)."""
-        return self._sweep_heights or DEFAULT_HEIGHTS
+        return bool(self.config.task.heights)
 
     @property
     def metric_columns(self) -> tuple[str, ...]:
@@ -168,9 +141,8 @@ class Results:
 
     def _objectives(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """Objective columns (from the config when it names them, else the float metrics) and the maximized ones."""
-        named = _nested(self.config, "task", "objectives") or ()
-        maximize = tuple(str(m) for m in (_nested(self.config, "task", "maximize") or ()))
-        objectives = tuple(str(o) for o in named if str(o) in self.table.columns)
+        maximize = self.config.task.maximize
+        objectives = tuple(o for o in self.config.task.objectives if o in self.table.columns)
         if not objectives:
             objectives = tuple(c for c in self.metric_columns if self.table[c].dtype.kind == "f")
         return objectives, tuple(m for m in maximize if m in objectives)

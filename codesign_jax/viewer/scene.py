@@ -57,7 +57,10 @@ def agent_terms(model: Model, q: np.ndarray):
     each agent once (compile time dominates the first scene).
     """
     kin, com, g, J = _terms(model, np.asarray(q, dtype=model.params.mass.dtype), sole_frames(model.topology))
-    as_np = lambda x: None if x is None else np.asarray(x, dtype=float)  # noqa: E731
+
+    def as_np(x):
+        return None if x is None else np.asarray(x, dtype=float)
+
     return Kinematics(*(as_np(x) for x in kin)), as_np(com), as_np(g), as_np(J)
 
 

@@ -1,7 +1,8 @@
-"""Posture provider backed by the lifting posture solver, through :func:`codesign_jax.problem.score`."""
+"""Posture provider backed by the lifting posture solver: the sweep's own problem, through :func:`codesign_jax.problem.score`."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
@@ -10,69 +11,59 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..design import DesignSpace
+from ..config import SweepConfig
+from ..model import index_model
 from .postures import HUMAN, ROBOT, HumanChoice, NeutralPostures
 
 CACHE_SIZE = 64  # solved scenes kept, so toggling display options never re-solves
+#: Scores of a posture problem shown in the posture panel (those of :class:`~codesign_jax.problem.Scores`).
+SHOWN_SCORES = ("cost", "converged", "violation", "l5s1", "robot_torque_norm", "human_torque_norm")
 
 
 class SolvedPostures(NeutralPostures):
     """Solved lifting postures of robot and human holding the load at the chosen height.
 
-    Designs are scored by :func:`codesign_jax.problem.score` from the problem's warm starts
-    (the path of sweep rows), so a candidate shows the postures and numbers its row has when
-    the solver settings match. One problem holds every human and the given heights; its
-    first solve compiles the solver (minutes on a 2-core CPU), later candidates, heights
-    and humans reuse it (a height not in ``heights`` gets a problem of its own). Torques and
-    foot wrenches are the coupled statics of the solved scene (robot, human and load together).
+    The problem is the sweep's, built by :func:`codesign_jax.problem.build_problem` from its
+    configuration (:func:`~codesign_jax.viewer.postures.humans_from_config`: the sweep's humans,
+    heights, load masses, weights, effort model, restarts, seed and solver settings), and a
+    candidate is scored by :func:`codesign_jax.problem.score` from the problem's warm starts,
+    the path of a sweep row: the panel shows the numbers of the candidate's row. Its first
+    solve compiles the solver (minutes on a 2-core CPU); later candidates, heights and humans
+    reuse it (a height not in the configuration gets a problem of its own). Torques and foot
+    wrenches are the coupled statics of the solved scene (robot, human and load together).
 
     Args:
-        design_space: the design space of the candidates.
-        humans: the human selector's entries.
-        heights: load heights (m) of the problem (the results' heights).
-        restarts: solver restarts per problem (the best converged one is kept).
-        seed: random seed of the restarts.
-        settings: posture solver settings.
-        effort: the human's effort model (the sweep's ``task.effort``).
+        config: the viewer's lifting configuration (:func:`~codesign_jax.viewer.postures.humans_from_config`).
+        humans: the human selector's entries, one per human of ``config``.
+        reference_dir: where the reference subjects are read from (default: the usual search).
     """
 
     solved = True
 
-    def __init__(
-        self,
-        design_space: DesignSpace,
-        humans: Sequence[HumanChoice],
-        heights: Sequence[float] = (),
-        restarts: int = 4,
-        seed: int = 0,
-        settings=None,
-        effort: str = "torque",
-    ) -> None:
-        super().__init__(design_space, humans)
-        self.effort = effort
-        self.heights = tuple(float(h) for h in heights)
-        self.restarts, self.seed = int(restarts), int(seed)
-        self.settings = settings
+    def __init__(self, config: SweepConfig, humans: Sequence[HumanChoice], reference_dir=None) -> None:
+        from ..problem.builders import design_space
+
+        super().__init__(design_space(config.design, config.run.precision), humans)
+        self.config = config
+        self.reference_dir = reference_dir
+        self.heights = tuple(float(h) for h in config.task.heights)
         self._problems: dict[tuple, Any] = {}
         self._cache: OrderedDict[tuple, dict[str, Any]] = OrderedDict()
 
-    def _problem(self, height: float):
-        from ..optim.least_squares import SolverSettings
-        from ..problem import make_problem
+    @property
+    def effort(self) -> str:
+        return self.config.task.effort
+
+    def problem(self, height: float):
+        """(problem, jitted configurations-and-statics of a solution) of the problem holding ``height``."""
+        from ..problem import build_problem
 
         heights = self.heights if height in self.heights else (height,)
         if heights not in self._problems:
-            humans = [(c.label, self.human_model(i)) for i, c in enumerate(self.humans)]
-            problem = make_problem(
-                self.design_space,
-                humans,
-                heights=heights,
-                load_masses=(float(np.sum(np.asarray(self.box.params.mass))),),
-                settings=self.settings or SolverSettings(),
-                restarts=self.restarts,
-                seed=self.seed,
-                effort=self.effort,
-            )
+            config = self.config
+            if heights != self.heights:
+                config = dataclasses.replace(config, task=dataclasses.replace(config.task, heights=heights))
+            problem = build_problem(config, reference_dir=self.reference_dir)
             posture = problem.task.posture
             # Configurations and coupled statics of a solution, jitted once per problem (eager is far slower).
             post = jax.jit(lambda z, data: (posture.configurations(z, data.height), posture.statics(z, data)))
@@ -84,7 +75,7 @@ class SolvedPostures(NeutralPostures):
         holding ``height``."""
         from ..problem import score_designs
 
-        problem, _ = self._problem(float(height))
+        problem, _ = self.problem(float(height))
         return problem, score_designs(problem, {"design": (np.asarray(design, float), [])})["design"]
 
     def __call__(self, design: np.ndarray, height: float, human_index: int) -> dict[str, Any]:
@@ -94,21 +85,23 @@ class SolvedPostures(NeutralPostures):
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key]
-        problem, post = self._problem(float(height))
+        problem, post = self.problem(float(height))
         _, s = self.scores(design, height)
         i, n = problem.heights.index(float(height)), int(human_index)
-        pick = lambda v: np.asarray(v)[0, i, n, 0]  # noqa: E731
-        robot, human = self.robot_model(design), self.human_model(human_index)
-        dtype = robot.params.mass.dtype
-        load = jax.tree_util.tree_map(lambda x: x[0], problem.loads)
-        data = PostureData(robot, human, load, jnp.asarray(height, dtype))
-        qs, res = post(jnp.asarray(pick(s.z), dtype), data)
+
+        def pick(v):  # this height and human, the first load mass
+            return np.asarray(v)[0, i, n, 0]
+
+        robot = self.robot_model(design)
+        human, load = index_model(problem.humans, n), index_model(problem.loads, 0)
+        data = PostureData(robot, human, load, jnp.asarray(height, problem.dtype))
+        qs, res = post(jnp.asarray(pick(s.z), problem.dtype), data)
         out: dict[str, Any] = {
             "robot": np.asarray(qs["robot"]),
             "human": np.asarray(qs["human"]),
             "box": np.asarray(qs["load"]),
         }
-        out["models"] = {"robot": robot, "human": human, "box": self.box}
+        out["models"] = {"robot": robot, "human": human, "box": load}
         out["torques"] = {a: np.asarray(res.torques(a)) for a in ("robot", "human")}
         out["foot_wrenches"] = {
             spec.name: {
@@ -117,15 +110,14 @@ class SolvedPostures(NeutralPostures):
             }
             for spec in (ROBOT, HUMAN)
         }
-        names = ("cost", "converged", "violation", "l5s1", "robot_torque_norm", "human_torque_norm")
-        out["scores"] = {k: pick(getattr(s, k)).item() for k in names}
+        out["scores"] = {k: pick(getattr(s, k)).item() for k in SHOWN_SCORES}
         converged = bool(pick(s.converged))
         cost, violation = float(pick(s.cost)), float(pick(s.violation))
         out["solved"] = converged
         out["label"] = (
             f"solved (cost {cost:.4g}, constraint violation {violation:.2g}, static residual {float(res.residual):.2g})"
             if converged
-            else f"NOT converged: constraint violation {violation:.3g} (best of {self.restarts} restarts)"
+            else f"NOT converged: constraint violation {violation:.3g} (best of {problem.restarts} restarts)"
         )
         self._cache[key] = out
         if len(self._cache) > CACHE_SIZE:
@@ -133,14 +125,12 @@ class SolvedPostures(NeutralPostures):
         return out
 
 
-def default_provider(
-    design_space: DesignSpace, humans: Sequence[HumanChoice], heights: Sequence[float] = (), effort: str = "torque"
-) -> tuple[Any, str]:
-    """The default posture provider and its name: the lifting posture solver
-    (:class:`SolvedPostures`, the human under ``effort``) run in the background, showing
+def default_provider(config: SweepConfig, humans: Sequence[HumanChoice], reference_dir=None) -> tuple[Any, str]:
+    """The default posture provider and its name: the lifting posture solver of the viewer's
+    configuration (:class:`SolvedPostures`) run in the background, showing
     :class:`NeutralPostures` until each solve ends."""
-    fallback = NeutralPostures(design_space, humans)
-    solver = SolvedPostures(design_space, humans, heights, effort=effort)
+    solver = SolvedPostures(config, humans, reference_dir)
+    fallback = NeutralPostures(solver.design_space, humans)
     return Background(solver, fallback), "lifting posture solver"
 
 

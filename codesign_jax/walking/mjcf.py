@@ -348,7 +348,10 @@ def layout(
         and g not in foot_geoms
         and mujoco.mj_id2name(mj, mujoco.mjtObj.mjOBJ_BODY, mj.geom_bodyid[g]) not in feet
     ]
-    ints = lambda xs: tuple(int(x) for x in xs)  # noqa: E731
+
+    def ints(xs) -> tuple[int, ...]:
+        return tuple(int(x) for x in xs)
+
     return Layout(
         qpos_joint=ints(mj.jnt_qposadr[jid]),
         qvel_joint=ints(mj.jnt_dofadr[jid]),

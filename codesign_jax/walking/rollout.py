@@ -199,11 +199,15 @@ def _rollout(
 
 
 @functools.lru_cache(maxsize=16)
-def _simulator(cfg: WalkConfig, lay: mjcf.Layout, n_ticks: int, record: bool):
+def simulator(cfg: WalkConfig, lay: mjcf.Layout, n_ticks: int, record: bool):
+    """The jitted batched rollout ``(model, ref, mx, design_index, L, T) -> results`` of ``n_ticks`` ticks
+    (one program per configuration, layout and length, cached)."""
     one = functools.partial(_rollout, cfg=cfg, lay=lay, n_ticks=n_ticks, record=record)
 
     def run(model, ref, mx, design_index, L, T):
-        take = lambda tree: jax.tree_util.tree_map(lambda x: x[design_index], tree)  # noqa: E731
+        def take(tree):
+            return jax.tree_util.tree_map(lambda x: x[design_index], tree)
+
         return jax.vmap(one)(take(model), take(ref), take(mx), L, T)
 
     return jax.jit(run)
@@ -273,7 +277,7 @@ def simulate(
             f"design_index, step_length and step_duration must be 1-D of one length, got {idx.shape}, {L.shape}, {T.shape}"
         )
     duration = float(cfg.gait.duration(T.max())) if duration is None else duration
-    fn = _simulator(cfg, batch.layout, n_ticks_for(cfg, duration), record)
+    fn = simulator(cfg, batch.layout, n_ticks_for(cfg, duration), record)
     dtype = batch.ref.com_height.dtype
 
     def call(i, length, period):

@@ -1,0 +1,50 @@
+"""The tests' smallest lifting configuration, as TOML text: one template for every test that needs one."""
+
+from __future__ import annotations
+
+
+def lifting_toml(
+    *,
+    name: str = "tiny",
+    precision: str = "float64",
+    seed: int | None = None,
+    parameters: tuple[str, ...] = ("upper_arm", "thigh"),
+    default_bounds: tuple[float, float] | None = None,
+    n: int = 4,
+    heights: tuple[float, ...] = (1.0,),
+    outer_iterations: int = 4,
+    inner_iterations: int = 5,
+    restarts: int = 1,
+    tol: str = "1e-4",
+) -> str:
+    """A lifting sweep of ``n`` uniform candidates over ``parameters``, one generated human (subject 04's
+    size), the 5 kg box at ``heights``, short posture solves (``tol`` as written in TOML). ``{out}`` is left in for the output folder
+    (``text.format(out=...)``); so are any ``{...}`` given as values (``name="{name}"``)."""
+    run = [f'name = "{name}"', 'output = "{out}"', f'precision = "{precision}"']
+    if seed is not None:
+        run.append(f"seed = {seed}")
+    design = ["parameters = [" + ", ".join(f'"{p}"' for p in parameters) + "]"]
+    if default_bounds is not None:
+        design.append(f"default_bounds = [{default_bounds[0]}, {default_bounds[1]}]")
+    lines = [
+        "",
+        "[run]",
+        *run,
+        "[design]",
+        *design,
+        "[sampler]",
+        'kind = "uniform"',
+        f"n = {n}",
+        "[humans]",
+        "generated = [4]",
+        "[task]",
+        'kind = "lifting"',
+        "heights = [" + ", ".join(f"{h}" for h in heights) + "]",
+        "[solver]",
+        f"outer_iterations = {outer_iterations}",
+        f"inner_iterations = {inner_iterations}",
+        f"restarts = {restarts}",
+        f"tol = {tol}",
+        "",
+    ]
+    return "\n".join(lines)
