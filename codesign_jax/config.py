@@ -113,7 +113,8 @@ class TaskConfig:
     aggregation_humans: str
     aggregation_heights: str
     weights: tuple[float, float, float]  # W1 (robot torque), W2 (human torque), W3 (1 / z_com0)
-    #: The human's effort model of the lifting posture (codesign_jax.tasks.effort): one of EFFORT_MODELS.
+    #: The human's effort model (codesign_jax.tasks.effort) of the lifting postures and of the ergonomics
+    #: profile: one of EFFORT_MODELS.
     effort: str = "torque"
     #: The ergonomic requirement: a bound on the human's |L5-S1| (N m) per height (inf where free); None: none.
     l5s1_limits: tuple[float, ...] | None = None
@@ -416,10 +417,10 @@ def _task(r: TableReader, ctx: ReaderContext) -> TaskConfig:
     r.finish()  # unknown keys first: a misspelt 'heights' is reported as such
     if kind != "screen" and not heights:
         ctx.fail(r.key("heights"), f"task kind '{kind}' needs load heights")
-    if effort != "torque" and kind != "lifting":
+    if effort != "torque" and kind not in ("lifting", "ergonomics"):
         ctx.fail(
             r.key("effort"),
-            f"task.effort is for task kind 'lifting' (the ergonomics profile: [ergonomics] effort), got kind '{kind}'",
+            f"task.effort is the human's effort model of task kinds 'lifting' and 'ergonomics', got kind '{kind}'",
         )
     if limits is not None and kind != "lifting":
         ctx.fail(r.key("l5s1_limits"), f"task.l5s1_limits is for task kind 'lifting', got kind '{kind}'")
@@ -463,9 +464,11 @@ def _solver(r: TableReader, ctx: ReaderContext) -> SolverConfig:
 
 def _ergonomics(r: TableReader, ctx: ReaderContext) -> ErgonomicsConfig:
     preset = ctx.choice(r.key("preset"), r.get("preset", "str", "default"), ERGONOMICS_PRESETS)
+    if "effort" in r.data:
+        ctx.fail(r.key("effort"), "the human's effort model is [task] effort (one key for the profile and the sweeps)")
     settings = []
     for key, choices in ERGONOMICS_CHOICES.items():
-        if key in r.data:
+        if key != "effort" and key in r.data:
             settings.append((key, ctx.choice(r.key(key), r.get(key, "str"), choices)))
     for key in ("gravity", "hand_separation"):
         if key in r.data:

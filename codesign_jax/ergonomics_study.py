@@ -39,8 +39,8 @@ def profile_setup(
     continuation: int | None = None,
     offsets: tuple[int, ...] | None = None,
 ) -> ProfileSetup:
-    """The setup of ``preset`` (default ``[ergonomics] preset``), then the configuration's ``[ergonomics]``
-    keys, then ``overrides`` (keys of :data:`~codesign_jax.config.ERGONOMICS_CHOICES` and ``gravity``; None
+    """The setup of ``preset`` (default ``[ergonomics] preset``), then the configuration's ``[task] effort``
+    and ``[ergonomics]`` keys, then ``overrides`` (keys of :data:`~codesign_jax.config.ERGONOMICS_CHOICES` and ``gravity``; None
     values ignored); continuation passes and offsets default to the profile's.
 
     Raises:
@@ -52,7 +52,7 @@ def profile_setup(
     if continuation is not None and continuation < 0:
         raise ConfigError(f"--continuation must be >= 0 passes, got {continuation}")
     preset = preset or config.ergonomics.preset
-    given = dict(config.ergonomics.settings)
+    given = {"effort": config.task.effort, **dict(config.ergonomics.settings)}
     given.update({k: v for k, v in (overrides or {}).items() if v is not None})
     unknown = set(given) - set(ERGONOMICS_CHOICES) - {"gravity", "hand_separation"}
     if unknown:

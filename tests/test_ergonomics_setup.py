@@ -62,13 +62,27 @@ def test_precedence_and_bad_settings_are_named():
         setup_from("paper", load="bar")
     with pytest.raises(CodesignError, match="unknown ergonomics preset"):
         setup_from("papers")
-    cfg = loads_config(
+    text = (
         '[run]\nname = "x"\n[design]\nparameters = []\n[sampler]\nkind = "grid"\n[humans]\nsubjects = [4]\n[task]\nkind = "ergonomics"\n'
-        'heights = [1.0]\n[ergonomics]\npreset = "paper"\neffort = "strength"\ngravity = 9.81\n',
-        "x.toml",
+        'heights = [1.0]\neffort = "strength"\n[ergonomics]\npreset = "paper"\ngravity = 9.81\n'
     )
-    assert cfg.ergonomics.preset == "paper" and dict(cfg.ergonomics.settings) == {"effort": "strength", "gravity": 9.81}
-    assert cfg.to_dict()["ergonomics"]["effort"] == "strength"
+    cfg = loads_config(text, "x.toml")
+    assert cfg.ergonomics.preset == "paper" and dict(cfg.ergonomics.settings) == {"gravity": 9.81}
+    assert cfg.task.effort == "strength" and cfg.to_dict()["task"]["effort"] == "strength"
+    from codesign_jax.ergonomics_study import profile_setup
+
+    how = profile_setup(cfg)  # the one effort key: [task] effort, then [ergonomics] keys, then flags
+    assert (how.setup.effort, how.setup.gravity, how.setup.load, how.preset) == ("strength", 9.81, "none", "paper")
+    assert profile_setup(cfg, overrides={"effort": "discomfort"}).setup.effort == "discomfort"
+    with pytest.raises(
+        ConfigError, match=r"ergonomics.effort: the human's effort model is \[task\] effort \(one key .*\) \(line 14\)"
+    ):
+        loads_config(
+            text.replace('effort = "strength"\n', "").replace(
+                'preset = "paper"', 'preset = "paper"\neffort = "strength"'
+            ),
+            "x.toml",
+        )
     with pytest.raises(ConfigError, match="ergonomics.hands: must be one of height, separation"):
         loads_config(
             '[run]\nname = "x"\n[design]\nparameters = []\n[sampler]\nkind = "grid"\n[ergonomics]\nhands = "free"\n',

@@ -16,8 +16,8 @@ examples:
   codesign ergonomics --preset paper --reference-dir ../shared/reference   # the paper's setup
   codesign ergonomics --render-table results/ergonomics        # table of committed profiles
 
-Setup (docs/ergonomics.md): --preset default|paper, then [ergonomics] keys of the
-configuration, then the flags below override one another in that order.
+Setup (docs/ergonomics.md): --preset default|paper, then [task] effort and the
+[ergonomics] keys of the configuration, then the flags below override one another in that order.
 
 Humans: the configuration's reference subjects when their files are found
 (--reference-dir or $CODESIGN_REFERENCE_DIR); otherwise generated humans of the
