@@ -170,19 +170,28 @@ def acceptance(rows: dict[str, dict], heights, limits=None, paper: str = "C") ->
 
 
 def paper_config(
-    heights=HEIGHTS, *, limits=None, restarts: int = 4, seed: int = 0, effort: str = "torque", name: str = "paper"
+    heights=HEIGHTS,
+    *,
+    limits=None,
+    restarts: int = 4,
+    seed: int = 0,
+    effort: str = "torque",
+    name: str = "paper",
+    humans: dict | None = None,
+    solver: dict | None = None,
 ):
     """The paper's problem as a configuration: the 8 length multipliers of the default robot within the
     default bounds, reference subject 04, the 5 kg box at ``heights``, the published weights, the
     posture solver's default settings with ``restarts`` starts, float64.
 
     ``limits``: the L5-S1 requirement's bounds per height (N m, inf where free; None: the paper
-    formulation); ``effort``: the human's effort model.
+    formulation); ``effort``: the human's effort model; ``humans``: another ``[humans]`` table;
+    ``solver``: ``[solver]`` keys over the defaults (e.g. ``{"broyden": True}``).
     """
     from .config import parse_config
     from .optim.least_squares import SolverSettings
 
-    solver = SolverSettings()
+    defaults = SolverSettings()
     task = {
         "kind": "lifting",
         "heights": list(heights),
@@ -196,13 +205,14 @@ def paper_config(
         {
             "run": {"name": name, "seed": int(seed), "precision": "float64"},
             "sampler": {"kind": "grid", "points": 1},
-            "humans": {"subjects": [SUBJECT]},
+            "humans": {"subjects": [SUBJECT]} if humans is None else humans,
             "task": task,
             "solver": {
-                "outer_iterations": solver.outer_iterations,
-                "inner_iterations": solver.inner_iterations,
+                "outer_iterations": defaults.outer_iterations,
+                "inner_iterations": defaults.inner_iterations,
                 "restarts": int(restarts),
-                "tol": solver.tol,
+                "tol": defaults.tol,
+                **(solver or {}),
             },
         }
     )

@@ -378,15 +378,15 @@ def _solver_variant(ref, quick: bool, first, conv0, cost0, jacobian_every: int) 
 
 
 def part_genetic(out: Path, clock: Clock, quick: bool, ref) -> dict:
-    import jax
 
     from . import _common
     from . import optim as O
 
     with _common.precision("float64"):  # the posture solver's tolerances are float64 ones
-        humans, names, source, _ = O.humans_for(Path(ref))
+        _, names, source, _ = O.humans_for(Path(ref))
+        humans = O.humans_table(Path(ref))
         if quick:
-            humans = jax.tree_util.tree_map(lambda x: x[:1], humans)
+            humans = {k: v[:1] for k, v in humans.items()}
         # CODESIGN_BENCH_GA_POPULATION: a smaller population (the CPU's figure at 64, say)
         population = 2 if quick else int(os.environ.get("CODESIGN_BENCH_GA_POPULATION", O.GA_TARGET["population"]))
         payload = {
@@ -409,6 +409,7 @@ def part_genetic(out: Path, clock: Clock, quick: bool, ref) -> dict:
             chunk=256,
             warm_passes=1,
             save=save,
+            reference_dir=Path(ref),
         )
         done = (rec["population"], rec["generations_run"]) == tuple(O.GA_TARGET.values())
         rec["target_run"] = done  # 1024 x 100 measured only when run in full; never extrapolated here

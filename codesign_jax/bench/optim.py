@@ -95,6 +95,17 @@ def _clock() -> _CompileClock:
     return _CLOCK
 
 
+def humans_table(ref: Path, subjects=None) -> dict:
+    """The configuration's ``[humans]`` of :func:`humans_for`'s humans (``subjects``, default all eight):
+    the reference subjects where every reference file is found, else generated humans of their size."""
+    from ..robots.human import REFERENCE_SUBJECTS
+
+    subjects = list(REFERENCE_SUBJECTS if subjects is None else subjects)
+    human_dir = ref / "human" if (ref / "human").is_dir() else ref
+    found = all((human_dir / f"humanSubject{i:02d}_48dof.urdf").is_file() for i in REFERENCE_SUBJECTS)
+    return {"subjects" if found else "generated": subjects}
+
+
 def humans_for(ref: Path):
     """(stacked humans, names, source, subject-04 model): reference subjects or generated equivalents."""
     from ..model import index_model
@@ -160,13 +171,15 @@ def bench_profile(humans, names, heights, **pipeline) -> tuple[dict, object]:
 # ---- (b) hardware problem ----------------------------------------------------------------
 
 
-def bench_hardware(human, heights) -> dict:
-    from ..problem import aggregate, make_problem
+def bench_hardware(ref: Path, heights) -> dict:
+    """(b): the joint design + postures solve of the paper's problem (subject 04, or a generated human of
+    its size where the reference files are missing) from the original design, timed."""
+    from ..paper import paper_config, paper_problem
+    from ..problem import aggregate
     from ..problem.joint import optimize_hardware
-    from ..robots import stickbot, stickbot_design_space
 
-    space = stickbot_design_space(stickbot(dtype=np.float64))
-    problem = make_problem(space, [("human", human)], heights=heights)
+    problem = paper_problem(paper_config(heights, humans=humans_table(ref, [SUBJECT])), ref)
+    space = problem.space
     rec: dict = {}
     with _clock().measure(rec):
         res = optimize_hardware(problem)
@@ -192,7 +205,7 @@ def bench_hardware(human, heights) -> dict:
 
 
 def bench_genetic(
-    humans,
+    humans: dict,
     population: int,
     generations: int,
     budget_s: float | None = None,
@@ -201,39 +214,31 @@ def bench_genetic(
     *,
     deadline: float | None = None,
     save=None,
+    reference_dir=None,
 ) -> dict:
     """(c): the genetic search timed; generations cut to fit ``budget_s`` (generations only) or
     ``deadline`` (a ``time.perf_counter()`` instant for the whole call, compile included).
 
+    ``humans``: the configuration's ``[humans]`` table (:func:`humans_table`), read from ``reference_dir``.
     ``save(record)``, when given, receives the record after the compile and warm-up and after
     every generation, so that a run killed at a time limit keeps what it measured."""
-    from ..model import index_model
     from ..optim.genetic import GeneticSettings, genetic_search
-    from ..optim.least_squares import SolverSettings
-    from ..problem import make_problem, nominal_postures
+    from ..paper import paper_config, paper_problem
+    from ..problem import nominal_postures
     from ..problem.core import scoring_program
-    from ..robots import stickbot, stickbot_design_space
     from ..search import fitness_program
-
-    space = stickbot_design_space(stickbot(dtype=np.float64))
-    n_h = humans.batch_shape[0]
     from .sweep import LIFTING_SOLVER  # warm-started as in the lifting sweeps
 
-    settings = SolverSettings(
-        outer_iterations=LIFTING_SOLVER["outer"],
-        inner_iterations=LIFTING_SOLVER["inner"],
-        broyden=LIFTING_SOLVER["broyden"],
-    )
+    solver = {
+        "outer_iterations": LIFTING_SOLVER["outer"],
+        "inner_iterations": LIFTING_SOLVER["inner"],
+        "broyden": LIFTING_SOLVER["broyden"],
+    }
     # The search's own scoring path (codesign_jax.problem.score): the population's designs x heights x
     # humans x the 5 kg load, one flat batch of posture problems per chunk of `chunk` designs.
-    problem = make_problem(
-        space,
-        [(f"h{i}", index_model(humans, i)) for i in range(n_h)],
-        heights=HARDWARE_HEIGHTS,
-        settings=settings,
-        restarts=1,
-        dtype=np.float64,
-    )
+    problem = paper_problem(paper_config(HARDWARE_HEIGHTS, restarts=1, humans=humans, solver=solver), reference_dir)
+    space, settings = problem.space, problem.settings
+    n_h = problem.shape[1]
     size = min(chunk, population)
     run = scoring_program(problem, 1, True)
     fitness_of = fitness_program(problem)
@@ -412,7 +417,7 @@ def _main(args, run_parts: set[str]) -> dict:
 
     if "hardware" in run_parts:
         print("(b) hardware problem", flush=True)
-        payload["hardware"] = hw = bench_hardware(subject, HARDWARE_HEIGHTS)
+        payload["hardware"] = hw = bench_hardware(_common.reference_dir(args), HARDWARE_HEIGHTS)
         print(f"  {hw['total_s']:.1f} s (compile {hw['compile_s']:.1f} s)", flush=True)
         out = save()
 
@@ -423,7 +428,9 @@ def _main(args, run_parts: set[str]) -> dict:
         print(f"(c) genetic search P={ga_p} x G={ga_g} x {len(names)} humans x 4 heights", flush=True)
         # CODESIGN_BENCH_GA_BUDGET_S: a shorter run on a time limit
         budget = float(os.environ.get("CODESIGN_BENCH_GA_BUDGET_S", GA_BUDGET_S[kind]))
-        genetic = bench_genetic(humans, ga_p, ga_g, budget, chunk=256, warm_passes=2 if kind == "gpu" else 1)
+        ref = _common.reference_dir(args)
+        warm = 2 if kind == "gpu" else 1
+        genetic = bench_genetic(humans_table(ref), ga_p, ga_g, budget, chunk=256, warm_passes=warm, reference_dir=ref)
         done = (genetic["population"], genetic["generations_run"]) == tuple(GA_TARGET.values())
         # the CPU's figure is extrapolated (labelled); an accelerator's never is: unmeasured stays so
         genetic["extrapolated_to_target"] = None if done or kind != "cpu" else extrapolate_ga(genetic, **GA_TARGET)
