@@ -255,3 +255,42 @@ def test_the_private_name_checker_finds_private_uses(tmp_path):
         "pkg.sub.b: uses A()._x",
         "pkg.sub.b: uses p._cache",
     ]
+
+
+# ---- one builder, one definition ---------------------------------------------------------------
+def _calls_and_definitions(mods: dict[str, tuple[Path, bool]]):
+    """({function name: modules calling it}, {function name: modules defining it}) over the package."""
+    calls: dict[str, set[str]] = {}
+    defs: dict[str, set[str]] = {}
+    for name, (path, _) in mods.items():
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Call):
+                fn = getattr(node.func, "attr", getattr(node.func, "id", None))
+                if fn:
+                    calls.setdefault(fn, set()).add(name)
+            elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                defs.setdefault(node.name, set()).add(name)
+    return calls, defs
+
+
+#: Callers of make_problem besides build_problem, in files changed elsewhere at the same time (only shrinks):
+#: paper_problem's requirement fallback, until build_problem passes task.l5s1_limits.
+KNOWN_MAKE_PROBLEM_CALLERS = {"codesign_jax.paper"}
+
+
+def test_one_builder_and_one_definition_of_each_robot_metric_and_verdict():
+    calls, defs = _calls_and_definitions(modules())
+    assert calls["make_problem"] - KNOWN_MAKE_PROBLEM_CALLERS == {"codesign_jax.problem.core"}
+    assert calls["build_problem"] >= {"codesign_jax.viewer.solved", "codesign_jax.paper", "codesign_jax.sweep.lifting"}
+    owners = {
+        "robot_mass": "codesign_jax.robot_metrics",
+        "standing_height": "codesign_jax.robot_metrics",
+        "com_height_zero": "codesign_jax.robot_metrics",
+        "standing_statics": "codesign_jax.robot_metrics",
+        "standing_torques": "codesign_jax.robot_metrics",
+        "l5s1_below": "codesign_jax.problem.verdicts",
+    }
+    for fn, owner in owners.items():
+        assert defs[fn] == {owner}, f"{fn} defined in {sorted(defs[fn])}"
+    # Nothing else computes a standing height or a fitness of its own.
+    assert "design_fitness" not in defs and "_highest_and_sole" not in defs
