@@ -72,6 +72,9 @@ def record(problem, scores) -> dict[str, Any]:
     one load mass): per height converged, violation, paper cost, |L5-S1|, torque norms."""
     from .problem import aggregate
 
+    H = len(problem.heights)
+    assert np.shape(scores.l5s1) == (1, H, 1, 1), f"one design, one human, one load mass: {np.shape(scores.l5s1)}"
+
     def at(v) -> np.ndarray:  # (H,) of the single design, human and load
         return np.asarray(v)[0, :, 0, 0]
 

@@ -76,6 +76,7 @@ def design_entry(problem: Problem, scores, agg: dict) -> dict[str, Any]:
     """A scored design's entry of the report: its multipliers, fitness and cost, robot properties and,
     per problem (heights, humans, load masses), |L5-S1|, convergence, posture cost and violation."""
     s = scores
+    assert np.shape(s.converged) == (1, *problem.shape), f"one design's (1, H, N, L): {np.shape(s.converged)}"
     return {
         "multipliers": dict(zip(problem.space.names, np.asarray(s.design[0], float).tolist())),
         "fitness": _clean(agg["fitness"]),

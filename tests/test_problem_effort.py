@@ -47,7 +47,10 @@ def test_effort_key_parsed_validated_and_hashed_only_when_not_default():
     assert parse_config(strength.to_dict()) == strength
     with pytest.raises(ConfigError, match="task.effort.*torque, strength, discomfort"):
         _config("comfort")
-    with pytest.raises(ConfigError, match="task.effort is for task kind 'lifting'"):
+    with pytest.raises(
+        ConfigError,
+        match="task.effort is the human's effort model of task kinds 'lifting' and 'ergonomics', got kind 'screen'",
+    ):
         _config("strength", kind="screen")
 
 

@@ -64,7 +64,9 @@ def score_model(problem: Problem, model: Model, starts=None, salt: int = 0, *, r
     res = PROGRAMS.get(problem, ("model", restarts), build)(
         robot, jnp.asarray(pi, problem.dtype), jnp.asarray([salt], jnp.int32), jnp.asarray(st[None], problem.dtype)
     )
-    return Scores(*(np.asarray(v) for v in res))
+    out = Scores(*(np.asarray(v) for v in res))
+    assert out.cost.shape == (1, *problem.shape) and out.z_com0.shape == (1,), (out.cost.shape, out.z_com0.shape)
+    return out
 
 
 __all__ = ["as_space_model", "score_model"]

@@ -76,7 +76,11 @@ class SolvedPostures(NeutralPostures):
         from ..problem import score_designs
 
         problem, _ = self.problem(float(height))
-        return problem, score_designs(problem, {"design": (np.asarray(design, float), [])})["design"]
+        design = np.asarray(design, float)
+        assert design.shape == (problem.space.size,), f"a design vector ({problem.space.size},), got {design.shape}"
+        s = score_designs(problem, {"design": (design, [])})["design"]
+        assert np.shape(s.z)[:4] == (1, *problem.shape), np.shape(s.z)
+        return problem, s
 
     def __call__(self, design: np.ndarray, height: float, human_index: int) -> dict[str, Any]:
         from ..tasks.lifting import PostureData
