@@ -25,6 +25,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .optim.least_squares import SolverSettings
+from .precision import precise_jit
 from .problem import Problem, Scores, aggregate, score_designs, warm_starts
 
 METHODS = ("gradient", "genetic", "hybrid")
@@ -33,10 +34,9 @@ METHODS = ("gradient", "genetic", "hybrid")
 def fitness_program(problem: Problem) -> Callable:
     """Jitted ``Scores -> fitness (B,)`` of :func:`~codesign_jax.problem.aggregate` under the
     problem's aggregation (cached on the problem)."""
-    import jax
 
     if "fitness_of" not in problem._programs:
-        problem._programs["fitness_of"] = jax.jit(lambda s: aggregate(s, problem.aggregation)["fitness"])
+        problem._programs["fitness_of"] = precise_jit(lambda s: aggregate(s, problem.aggregation)["fitness"])
     return problem._programs["fitness_of"]
 
 

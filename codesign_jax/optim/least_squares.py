@@ -59,6 +59,19 @@ class SolverSettings:
         jacobian_every: with ``broyden``, the exact Jacobian is evaluated at every
             ``jacobian_every``-th multiplier update only; the updates between carry the
             secant-corrected Jacobian on. 1: at every update.
+        damping_floor: floor of the Levenberg-Marquardt scaling, relative to the mean
+            diagonal of the Gram matrix: the damping is ``mu (diag + floor mean(diag))``.
+            Marquardt's pure diagonal scaling lets combinations of variables that the
+            residuals barely see take steps of any size; the floor bounds the condition
+            number of the step's system by about ``1 + 1 / (mu floor)``.
+        max_step: trust radius, the largest ``|step|`` of any variable in one step (its
+            units: rad or m); a longer step is shortened along its direction. inf: none.
+        damping_min: smallest damping ``mu`` (it shrinks 0.3x per accepted step).
+        block: batched solves (:func:`codesign_jax.batching.blocked_vmap`) run this many
+            problems at a time, every block the same size, so that a problem's answer has the
+            same bits whatever else shares its batch. None = automatic:
+            :data:`CPU_SOLVE_BLOCK` on the CPU, :data:`ACCELERATOR_SOLVE_BLOCK` elsewhere. The
+            answers are reproducible bit for bit for one backend and one block size.
     """
 
     outer_iterations: int = 12
@@ -71,6 +84,10 @@ class SolverSettings:
     broyden: bool = False
     jacobian_chunk: int | None = None
     jacobian_every: int = 1
+    damping_floor: float = 1e-9
+    max_step: float = float("inf")
+    damping_min: float = 1e-12
+    block: int | None = None
 
     @classmethod
     def from_config(cls, solver) -> SolverSettings:
@@ -96,6 +113,18 @@ class SolverSettings:
             raise CodesignError(f"jacobian_every must be >= 1, got {self.jacobian_every}")
         if self.jacobian_chunk is not None and self.jacobian_chunk < 0:
             raise CodesignError(f"jacobian_chunk must be >= 0 or None, got {self.jacobian_chunk}")
+        if self.block is not None and self.block < 1:
+            raise CodesignError(f"block must be >= 1 or None, got {self.block}")
+        if not (self.damping_floor >= 0 and self.max_step > 0 and 0 < self.damping_min <= self.damping0):
+            raise CodesignError(
+                "solver damping settings must satisfy damping_floor >= 0, max_step > 0, 0 < damping_min <= damping0"
+            )
+
+    def solve_block(self) -> int:
+        """Problems per block of a batched solve, resolving None for the default backend."""
+        if self.block is not None:
+            return self.block
+        return CPU_SOLVE_BLOCK if jax.default_backend() == "cpu" else ACCELERATOR_SOLVE_BLOCK
 
     def chunk(self) -> int:
         """The Jacobian chunk in effect (0 = unchunked), resolving None for the default backend."""
@@ -108,6 +137,10 @@ class SolverSettings:
 # the human posture Jacobian (P = 232): 1/2/4/8/16/32 per chunk took 121/98/106/80/74/122 ms,
 # all at once 230 ms.
 CPU_JACOBIAN_CHUNK = 16
+# Problems per block of a batched solve: on the CPU the size of the Jacobian chunks (a block's
+# Jacobians are then one chunk); on an accelerator large enough to fill it.
+CPU_SOLVE_BLOCK = 16
+ACCELERATOR_SOLVE_BLOCK = 8192
 
 
 def chunked_under_vmap(fn: Callable[[Array, Any], Any], chunk: int) -> Callable[[Array, Any], Any]:
@@ -254,6 +287,10 @@ def solve(
     n_outer, n_inner = (None, None) if iterations is None else iterations
 
     dtype = x0.dtype
+    # Relative size of rounding noise in gradients and steps (sqrt of the machine epsilon:
+    # 1.5e-8 in float64, 3.5e-4 in float32) and in the merit (a few epsilons).
+    noise = float(jnp.finfo(dtype).eps) ** 0.5
+    merit_noise = 16 * float(jnp.finfo(dtype).eps)
     lower = jnp.asarray(lower, dtype)
     upper = jnp.asarray(upper, dtype)
     x0 = jnp.clip(x0, lower, upper)
@@ -287,13 +324,18 @@ def solve(
         # J = [Jr; sqrt(rho) Jc]: J^T F and J^T J from the blocks (Gram matrices kept in
         # the state; rho changes only between multiplier updates).
         g = Jr.T @ r + rho * (Jc.T @ (c + lam / rho))
-        at_low = (x <= lower) & (g > 0)
-        at_high = (x >= upper) & (g < 0)
+        # A variable at a bound is freed only when its gradient moves it inwards by more than
+        # rounding: the sign of a gradient entry of rounding size (zero in exact arithmetic)
+        # must not decide which variables move, or rounding alone picks the path.
+        pull = noise * jnp.max(jnp.abs(g))
+        at_low = (x <= lower) & (g > -pull)
+        at_high = (x >= upper) & (g < pull)
         free = ~(at_low | at_high)
         H = (st.Hr + rho * st.Hc) * (free[:, None] & free[None, :])
         diag = jnp.diagonal(H)
-        # Marquardt scaling plus a small absolute floor keeps H + D positive definite.
-        D = st.mu * (diag + 1e-9 * (1.0 + jnp.max(diag)))
+        # Marquardt scaling plus a floor relative to the mean diagonal: keeps H + D positive
+        # definite and bounds its condition number (settings.damping_floor).
+        D = st.mu * (diag + settings.damping_floor * (jnp.mean(diag) + 1e-9))
         A = H + jnp.diag(D + (~free).astype(dtype))
         # A is symmetric positive definite (the damping floor; frozen variables get a unit
         # diagonal): Cholesky costs about two thirds of a pivoted LU on the batched CPU path.
@@ -301,6 +343,11 @@ def solve(
         # which is zeroed below (the step is then rejected and the damping grows).
         step = -cho_solve(cho_factor(A), (g * free)[:, None])[:, 0]
         step = jnp.where(free & jnp.isfinite(step), step, 0.0)
+        if settings.max_step < float("inf"):
+            # Trust radius: a long step is shortened along its direction, so the iterate moves
+            # through the posture space in bounded steps rather than jumping across it.
+            longest = jnp.max(jnp.abs(step))
+            step = step * jnp.minimum(1.0, settings.max_step / jnp.where(longest > 0, longest, 1.0))
         x_new = jnp.clip(x + step, lower, upper)
         if settings.broyden:
             r_new, c_new = both(x_new, args)
@@ -312,7 +359,9 @@ def solve(
             # (J + u s^T)^T (J + u s^T) = J^T J + (J^T u) s^T + s (J^T u)^T + (u.u) s s^T.
             s_ = x_new - x
             ss = jnp.sum(s_ * s_)
-            upd = finite & (ss > 0)
+            # No secant update from a step shorter than the residuals' rounding can resolve:
+            # its residual differences are rounding, which the update would divide by |s|.
+            upd = finite & (jnp.sqrt(ss) > noise * (1.0 + jnp.max(jnp.abs(x))))
             inv_ss = 1.0 / jnp.where(ss > 0, ss, 1.0)
 
             def secant(J, Hm, new, old):
@@ -331,7 +380,10 @@ def solve(
             Hr, Hc = st.Hr, st.Hc
             f_new = merit(r_new, c_new, lam, rho)
             finite = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(Jr_new)) & jnp.all(jnp.isfinite(Jc_new))
-        ok = finite & (f_new < st.f)
+        # Accepted only for a decrease larger than the merit's rounding: a step that changes
+        # the merit by rounding alone (along a flat direction) is rejected the same way
+        # whatever the rounding, so it cannot fork the path.
+        ok = finite & (f_new < st.f - merit_noise * jnp.abs(st.f))
         keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
         return _LMState(
             x=keep(x_new, x),
@@ -341,7 +393,7 @@ def solve(
             Jc=keep(Jc_new, Jc),
             Hr=keep(Hr_new, Hr),
             Hc=keep(Hc_new, Hc),
-            mu=jnp.clip(jnp.where(ok, st.mu * 0.3, st.mu * 5.0), 1e-12, 1e12),
+            mu=jnp.clip(jnp.where(ok, st.mu * 0.3, st.mu * 5.0), settings.damping_min, 1e12),
             f=keep(f_new, st.f),
         )
 

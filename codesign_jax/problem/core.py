@@ -25,10 +25,11 @@ from ..design import DesignSpace
 from ..errors import ConfigError
 from ..model import Model, index_model, stack_models
 from ..optim.least_squares import SolverSettings
+from ..precision import precise_jit
 from ..robots.box import box_load
 from ..statics.batch import with_load_mass
 from ..tasks.hardware import HardwareTask, com_height_zero, hardware_task, standing_height
-from ..tasks.keys import candidate_key
+from ..tasks.keys import candidate_key, fold_words, model_words, value_words
 from ..tasks.lifting import LiftingWeights, PostureData, nominal_posture
 from ..tasks.posture_solve import solve_posture_batch
 from .aggregate import Aggregation
@@ -287,8 +288,9 @@ def score_traced(
 
     One flat batch of B x H x N x L posture problems, each from ``restarts`` starts
     (default ``problem.restarts``): the given start (or the nominal posture) and
-    perturbations of it, design ``b``'s problems using the ``H N L`` keys split from
-    ``keys[b]`` (height-major), so a row depends on its own design only.
+    perturbations of it, each problem's restarts keyed by ``keys[b]`` folded with the bytes of
+    its height, human and load mass (:mod:`codesign_jax.tasks.keys`), so a problem's answer
+    depends on its own design, human, height and load only.
     """
     task = problem.task
     B = designs.shape[0]
@@ -306,7 +308,13 @@ def score_traced(
         None if limits is None else limits[of_h],
     )
     axes = PostureData(0, 0, 0, 0, None if limits is None else 0)
-    flat_keys = jax.vmap(lambda k: jax.random.split(k, P))(keys).reshape(B * P, -1)
+    # Each problem's restarts are keyed by its identity: its design's key folded with the
+    # exact bytes of its height, human and load mass, never by its index in the batch.
+    words = np.concatenate(
+        [value_words(problem.heights)[of_h], model_words(problem.humans)[of_n], value_words(problem.load_masses)[of_l]],
+        axis=1,
+    )
+    flat_keys = jax.vmap(fold_words)(keys[of_b], words)
     flat_starts = None if starts is None else jnp.asarray(starts, designs.dtype).reshape(B * P, -1)
     sol, met = solve_posture_batch(
         task.posture, data, axes, flat_keys, restarts=restarts, settings=problem.settings, starts=flat_starts
@@ -344,7 +352,7 @@ def scoring_program(problem: Problem, restarts: int, with_starts: bool):
             keys = design_keys(problem, designs, salts)
             return score_traced(problem, designs, keys, starts if with_starts else None, restarts)
 
-        problem._programs[key] = jax.jit(run)
+        problem._programs[key] = precise_jit(run)
     return problem._programs[key]
 
 
@@ -362,7 +370,7 @@ def nominal_postures(problem: Problem, design) -> np.ndarray:
             z = jax.vmap(lambda d: nominal_posture(task.posture, d), in_axes=(PostureData(None, 0, 0, 0),))(data)
             return z.reshape(H, N, L, -1)
 
-        problem._programs["nominal"] = jax.jit(run)
+        problem._programs["nominal"] = precise_jit(run)
     return np.asarray(problem._programs["nominal"](jnp.asarray(design, problem.dtype)))
 
 
@@ -415,7 +423,7 @@ def warm_starts(problem: Problem) -> np.ndarray:
     if "warm_z" not in problem._programs:
         restarts = max(WARM_RESTARTS, problem.restarts)
         root = jax.random.PRNGKey(problem.seed)[None]
-        fn = jax.jit(lambda d, k: score_traced(problem, d, k, None, restarts).z)
+        fn = precise_jit(lambda d, k: score_traced(problem, d, k, None, restarts).z)
         z = fn(jnp.asarray(problem.original, problem.dtype)[None], root)
         problem._programs["warm_z"] = np.asarray(z[0])
     return problem._programs["warm_z"]

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..model import Model
+from ..precision import precise_jit
 from .core import Problem, Scores, design_keys, score_traced, warm_starts
 
 
@@ -59,7 +60,7 @@ def score_model(problem: Problem, model: Model, starts=None, salt: int = 0, *, r
             robots = jax.tree_util.tree_map(lambda v: v[None], robot)
             return score_traced(problem, designs, keys, starts, restarts, robots=robots)
 
-        problem._programs[key] = jax.jit(run)
+        problem._programs[key] = precise_jit(run)
     res = problem._programs[key](
         robot, jnp.asarray(pi, problem.dtype), jnp.asarray([salt], jnp.int32), jnp.asarray(st[None], problem.dtype)
     )

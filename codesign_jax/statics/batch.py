@@ -19,6 +19,7 @@ import numpy as np
 
 from ..design import DesignSpace
 from ..model import Model
+from ..precision import precise_jit
 from .evaluate import METHODS, evaluate
 from .result import StaticsResult
 from .scene import Scene, SceneError
@@ -231,4 +232,4 @@ def _grid_function(scene, space, names, method, mapped, options, no_gravity):
         out = jax.vmap(point)(grid_idx[0], grid_idx[2], grid_idx[3], flat_q)
         return jax.tree_util.tree_map(lambda x: x.reshape(sizes + x.shape[1:]), out)
 
-    return jax.jit(core)
+    return precise_jit(core)

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..batching import fixed_batches
 from ..config import SweepConfig
+from ..precision import precise_jit
 from .evaluators import Evaluator, make_evaluator
 from .results import CANDIDATES, CHUNKS, FORMAT, METADATA, ResultsError, read_metadata
 from .samplers import Sampler
@@ -293,7 +294,7 @@ class _Runner:
         import jax
 
         spec = jax.ShapeDtypeStruct((size, len(self.evaluator.design_names)), self.dtype, sharding=self.sharding)
-        return jax.jit(self.evaluator.fn).lower(spec).compile()
+        return precise_jit(self.evaluator.fn).lower(spec).compile()
 
     def submit(self, designs: np.ndarray) -> list:
         """Start evaluating designs (m, n) asynchronously, in batches; padding repeats the last row."""

@@ -21,9 +21,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..batching import blocked_vmap
 from ..errors import CodesignError
 from ..model import Model, index_model
 from ..optim.least_squares import SolverSettings
+from ..precision import precise_jit
 from ..robots.box import box_load
 from ..statics.batch import with_load_mass
 from .ergonomics_setup import (
@@ -36,6 +38,7 @@ from .ergonomics_setup import (
     paper_start,
     with_hand_loads,
 )
+from .keys import fold_words, model_words, value_words
 from .lifting import LiftingTask, LiftingWeights, PostureData, lifting_task
 from .posture_solve import posture_starts, residual_metrics, solve_posture_from
 
@@ -260,8 +263,8 @@ def ergonomics_profile(
             re-solved from in a continuation pass; offsets beyond the grid are left out.
         polish_settings: settings of the final re-solves of every problem from its kept
             posture (fresh multipliers and penalty; kept when better); None = no polish.
-        polish_passes: most polish passes; they stop early once no problem's cost drops
-            by more than ``POLISH_RTOL`` (relative) in a pass.
+        polish_passes: most polish passes; a problem is polished again only while its last
+            pass lowered its cost by more than ``POLISH_RTOL`` (relative).
         setup: the problem's choices (:mod:`.ergonomics_setup`; ``hand_separation`` is
             replaced by the argument above). ``search = "local"`` solves each problem once
             from the setup's start with ``local_settings`` (restarts, continuation and polish
@@ -290,7 +293,16 @@ def ergonomics_profile(
     if setup.search == "local":
         restarts, settings, continuation_passes, polish_settings = 1, local_settings, 0, None
     n_h = len(heights)
-    keys = jax.random.split(jax.random.PRNGKey(seed), n * n_h)
+    # Restarts keyed by each problem's identity (its human's and height's bytes), not its index.
+    words = np.concatenate(
+        [
+            np.repeat(model_words(humans), n_h, axis=0),
+            np.tile(value_words(heights), (n, 1)),
+            value_words([load_mass] * (n * n_h)),
+        ],
+        axis=1,
+    )
+    keys = jax.vmap(fold_words, in_axes=(None, 0))(jax.random.PRNGKey(seed), words)
     solver = _ProfileSolver(task, bar, jnp.asarray(heights, dtype), n, start)
 
     t0 = time.perf_counter()
@@ -311,15 +323,16 @@ def ergonomics_profile(
             z = best.z.reshape(n, n_h, -1)
             src = np.clip(np.arange(n_h) - o, 0, n_h - 1)
             best = _keep_better(best, solver.solve(humans, z[:, src].reshape(n * n_h, -1), continuation_settings))
-    # Polish passes until none lowers any cost by more than POLISH_RTOL.
+    # Polish passes: each problem is polished again while its previous pass lowered its cost by
+    # more than POLISH_RTOL (per problem, so that its answer does not depend on the others).
     passes = 0
-    while polish_settings is not None and passes < polish_passes:
+    active = np.ones(best.cost.shape, bool)
+    while polish_settings is not None and passes < polish_passes and active.any():
         polished = _keep_better(best, solver.solve(humans, best.z, polish_settings))
         passes += 1
-        improved = np.any(polished.cost < best.cost * (1 - POLISH_RTOL))  # inf = not (yet) converged
-        best = polished
-        if not improved:
-            break
+        improved = polished.cost < best.cost * (1 - POLISH_RTOL)  # inf = not (yet) converged
+        best = _Answers(*(np.where(active.reshape(-1, *([1] * (a.ndim - 1))), b, a) for a, b in zip(best, polished)))
+        active &= improved
     seconds = time.perf_counter() - t0
     conv = np.isfinite(best.cost).reshape(n, n_h)  # every kept solve converged under its own settings
     l5 = np.where(conv, best.l5s1.reshape(n, n_h), np.nan)
@@ -384,7 +397,7 @@ class _ProfileSolver:
     def starts(self, humans: Model, keys: jax.Array, restarts: int) -> jax.Array:
         """(restarts, P, n) random starts around each problem's nominal posture."""
         one = lambda d, k: posture_starts(self.task, d, k, restarts, start=self.start)  # noqa: E731
-        fn = jax.jit(lambda hm, ks: jax.vmap(one, in_axes=(self.DATA_AXES, 0))(self.data(hm), ks))
+        fn = precise_jit(lambda hm, ks: jax.vmap(one, in_axes=(self.DATA_AXES, 0))(self.data(hm), ks))
         return jnp.swapaxes(fn(humans, keys), 0, 1)
 
     def solve(self, humans: Model, z0: jax.Array, settings: SolverSettings) -> _Answers:
@@ -399,10 +412,7 @@ class _ProfileSolver:
                 cost = jnp.where(r.converged, task.scale * r.cost, jnp.inf)
                 return r.x, cost, r.violation, m["l5s1_torque"], m["human_torque_norm"]
 
-            self._compiled[static] = jax.jit(
-                lambda hm, z, outer, inner: jax.vmap(one, in_axes=(self.DATA_AXES, 0, None, None))(
-                    self.data(hm), z, outer, inner
-                )
-            )
+            solve_all = blocked_vmap(one, settings.solve_block(), (self.DATA_AXES, 0, None, None))
+            self._compiled[static] = precise_jit(lambda hm, z, outer, inner: solve_all(self.data(hm), z, outer, inner))
         out = self._compiled[static](humans, z0, settings.outer_iterations, settings.inner_iterations)
         return _Answers(*(np.asarray(a) for a in out))

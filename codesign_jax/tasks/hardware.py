@@ -30,6 +30,7 @@ from ..errors import CodesignError
 from ..kinematics import center_of_mass, forward_kinematics
 from ..model import Model
 from ..optim.least_squares import SolverSettings, best_of, solve
+from ..precision import precise_jit
 from .lifting import LiftingTask, LiftingWeights, PostureData, lifting_task, nominal_posture
 from .posture_solve import solve_posture_batch
 
@@ -228,7 +229,7 @@ def _joint(task: HardwareTask, x0: jax.Array, human: Model, load: Model, setting
 
 
 #: Module level, the task and settings static: solving the same task again never recompiles.
-_joint_jit = jax.jit(_joint, static_argnames=("task", "settings"))
+_joint_jit = precise_jit(_joint, static_argnames=("task", "settings"))
 
 
 def solve_joint(task: HardwareTask, x0, human: Model, load: Model, settings: SolverSettings = SolverSettings()):

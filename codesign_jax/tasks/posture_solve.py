@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..batching import blocked_vmap
 from ..optim.least_squares import SolveResult, SolverSettings, best_of, solve
 from ..statics import StaticsResult
 from ..statics.result import L5S1_JOINT
@@ -157,16 +158,17 @@ def solve_posture_batch(
     flat = PostureData(
         *(f if ax is None or f is None else jax.tree_util.tree_map(lambda x: x[of], f) for f, ax in zip(data, axes))
     )
-    R = jax.vmap(lambda d, z: solve_posture_from(task, d, z, settings), in_axes=(axes, 0))(
+    R = blocked_vmap(lambda d, z: solve_posture_from(task, d, z, settings), settings.solve_block(), (axes, 0))(
         flat, z0.reshape(B * restarts, -1)
     )
     R = jax.tree_util.tree_map(lambda a: a.reshape((B, restarts) + a.shape[1:]), R)
     best = best_of(R, 1)
+    block = settings.solve_block()
     if task.weighs_every_agent:
-        metrics = jax.vmap(lambda d, r: residual_metrics(task, r, d), in_axes=(axes, 0))(data, best.residual)
+        metrics = blocked_vmap(lambda d, r: residual_metrics(task, r, d), block, (axes, 0))(data, best.residual)
     else:
         torques = lambda d, z: _torque_metrics(task, _agent_torques(task, task.statics(z, d)))  # noqa: E731
-        metrics = jax.vmap(torques, in_axes=(axes, 0))(data, best.x)
+        metrics = blocked_vmap(torques, block, (axes, 0))(data, best.x)
     return _solution(task, best, jnp.sum(R.converged, axis=1)), metrics
 
 

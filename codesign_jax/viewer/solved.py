@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..design import DesignSpace
+from ..precision import precise_jit
 from .postures import HUMAN, ROBOT, HumanChoice, NeutralPostures
 
 CACHE_SIZE = 64  # solved scenes kept, so toggling display options never re-solves
@@ -75,7 +76,7 @@ class SolvedPostures(NeutralPostures):
             )
             posture = problem.task.posture
             # Configurations and coupled statics of a solution, jitted once per problem (eager is far slower).
-            post = jax.jit(lambda z, data: (posture.configurations(z, data.height), posture.statics(z, data)))
+            post = precise_jit(lambda z, data: (posture.configurations(z, data.height), posture.statics(z, data)))
             self._problems[heights] = (problem, post)
         return self._problems[heights]
 
