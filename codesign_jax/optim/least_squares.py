@@ -137,9 +137,12 @@ class SolverSettings:
 # the human posture Jacobian (P = 232): 1/2/4/8/16/32 per chunk took 121/98/106/80/74/122 ms,
 # all at once 230 ms.
 CPU_JACOBIAN_CHUNK = 16
-# Problems per block of a batched solve: on the CPU the size of the Jacobian chunks (a block's
-# Jacobians are then one chunk); on an accelerator large enough to fill it.
-CPU_SOLVE_BLOCK = 16
+# Problems per block of a batched solve. On the CPU one problem at a time: within a vectorized
+# block of several, XLA's CPU kernels gave a problem's Jacobian other rounding (7e-16) at other
+# positions in the block, which the solver amplified into other answers; one at a time was also
+# faster (the 2-core CPU: 16 lifting designs x 8 problems, 2.5 s against 3.5 s in blocks of 16).
+# On an accelerator large enough to fill it.
+CPU_SOLVE_BLOCK = 1
 ACCELERATOR_SOLVE_BLOCK = 8192
 
 

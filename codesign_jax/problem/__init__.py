@@ -14,6 +14,7 @@ from .core import make_problem as make_problem
 from .core import merge_rows as merge_rows
 from .core import nominal_postures as nominal_postures
 from .core import posture_task as posture_task
+from .core import reference_scores as reference_scores
 from .core import score as score
 from .core import score_designs as score_designs
 from .core import score_traced as score_traced

@@ -81,6 +81,7 @@ class Problem:
     lower: np.ndarray = None  # (d,) bounds of the varying parameters
     upper: np.ndarray = None
     config: Any = None  # the SweepConfig it was built from, if any
+    reference_dir: Any = None  # where its reference humans were read from (build_problem's argument)
     _programs: dict = dataclasses.field(default_factory=dict, repr=False)
 
     @property
@@ -223,6 +224,7 @@ def build_problem(config, reference_dir=None) -> Problem:
         problem,
         lower=np.asarray([b[0] for b in d.bounds]),
         upper=np.asarray([b[1] for b in d.bounds]),
+        reference_dir=reference_dir,
         _programs={},
     )
 
@@ -416,17 +418,33 @@ def score(problem: Problem, designs, starts=None, salts=None, *, restarts=None, 
 WARM_RESTARTS = 4
 
 
+def reference_scores(problem: Problem) -> Scores:
+    """The original design's scores (a batch of one), the reference every consumer starts from.
+
+    Solved once per problem from the nominal postures with at least :data:`WARM_RESTARTS`
+    restarts (keyed by the seed alone), in float64: a float32 problem built from a
+    configuration (:func:`build_problem`) solves its float64 twin from the same configuration
+    when 64-bit JAX is on, so that every precision, device and process starts its solves from
+    the same postures and checks its answers against the same reference; otherwise (x64 off,
+    or a problem from :func:`make_problem`) in the problem's own precision.
+    """
+    if "reference" not in problem._programs:
+        if problem.dtype != np.float64 and problem.config is not None and jax.config.jax_enable_x64:
+            twin = build_problem(problem.config.replace_run(precision="float64"), reference_dir=problem.reference_dir)
+            problem._programs["reference"] = reference_scores(twin)
+        else:
+            restarts = max(WARM_RESTARTS, problem.restarts)
+            root = jax.random.PRNGKey(problem.seed)[None]
+            fn = precise_jit(lambda d, k: score_traced(problem, d, k, None, restarts))
+            res = fn(jnp.asarray(problem.original, problem.dtype)[None], root)
+            problem._programs["reference"] = Scores(*(np.asarray(v) for v in res))
+    return problem._programs["reference"]
+
+
 def warm_starts(problem: Problem) -> np.ndarray:
-    """(H, N, L, n_z) the original design's solved postures, the warm starts every consumer
-    scores designs from (computed once per problem, with at least :data:`WARM_RESTARTS`
-    restarts from the nominal postures, restarts keyed by the seed alone)."""
-    if "warm_z" not in problem._programs:
-        restarts = max(WARM_RESTARTS, problem.restarts)
-        root = jax.random.PRNGKey(problem.seed)[None]
-        fn = precise_jit(lambda d, k: score_traced(problem, d, k, None, restarts).z)
-        z = fn(jnp.asarray(problem.original, problem.dtype)[None], root)
-        problem._programs["warm_z"] = np.asarray(z[0])
-    return problem._programs["warm_z"]
+    """(H, N, L, n_z) the original design's solved postures (:func:`reference_scores`, in the
+    problem's precision): the warm starts every consumer scores designs from."""
+    return np.asarray(reference_scores(problem).z[0], problem.dtype)
 
 
 def merge_rows(scores: Scores, rows) -> Scores:
@@ -474,6 +492,7 @@ __all__ = [
     "warm_starts",
     "nominal_postures",
     "posture_task",
+    "reference_scores",
     "score",
     "score_traced",
     "scoring_program",
