@@ -163,6 +163,13 @@ def test_optimize_tiny_genetic_writes_its_report(tmp_path):
     rep = json.loads((out / "optimize.json").read_text())
     table = pd.read_csv(out / "optimize.csv")
     assert rep["method"] == "genetic" and rep["kept"] == "genetic_best" and rep["humans"] == ["gs04"]
+    # Design C is scored wherever the reference folder is found, the default places included.
+    from codesign_jax import reference
+
+    with_c = reference.find_reference_dir(None, "robot") is not None
+    assert ("design_C" in rep["designs"]) == with_c
+    assert set(rep["compared"]) == set(rep["checks"])  # every verdict says what it compares
+    assert (out / "optimize.png").stat().st_size > 1000  # the quick start's figure
     orig, opt = rep["designs"]["original"], rep["designs"]["optimized"]
     assert orig["multipliers"] == {n: 1.0 for n in orig["multipliers"]}
     # only the varying parameters moved, within their bounds
@@ -189,7 +196,7 @@ def test_optimize_tiny_genetic_writes_its_report(tmp_path):
     kin = forward_kinematics(model, model.neutral())
     z = float(center_of_mass(model, kin)[2] - kin.p[model.topology.link_index("l_sole"), 2])
     assert opt["z_com0_m"] == pytest.approx(z, rel=1e-9)
-    assert list(table.columns) == ["quantity", "original", "optimized"]
+    assert list(table.columns) == ["quantity", "original", "optimized"] + (["design_C"] if with_c else [])
     assert "|L5-S1| at 1 m (N m)" in set(table["quantity"])
 
 
@@ -207,6 +214,10 @@ def test_ergonomics_one_human_two_heights(tmp_path, capsys):
     out = tmp_path / "ergo"
     args = ["ergonomics", str(path), "--heights", "0.8:1.2:0.4", "--load-mass", "2", "--out", str(out)]
     assert cli.main([*args, "--continuation", "1", "--continuation-offsets", "1,-1"]) == 0
+    printed = " ".join(capsys.readouterr().out.split())  # rich wraps long lines when piped
+    # 1 restart + 2 continuation solves + at most POLISH_PASSES (1) polish, each with an estimate after the first
+    assert "solve 1 of at most 4 (restarts) done after" in printed and "the first includes the compile" in printed
+    assert "solve 3 of at most 4 (continuation)" in printed and "left" in printed.split("solve 2 of")[1]
     table = pd.read_csv(out / "profile.csv")
     rep = json.loads((out / "profile.json").read_text())
     assert rep["continuation_passes"] == 1 and rep["polish_passes"] >= 1
@@ -253,19 +264,19 @@ def test_ergonomics_says_when_it_generates_humans(tmp_path, monkeypatch):
 
 
 def test_sweep_accepts_a_folder_holding_only_an_optimize_report(tmp_path):
-    from codesign_jax.sweep.engine import _prepare_folder
     from codesign_jax.sweep.results import ResultsError
+    from codesign_jax.sweep.store import prepare_folder
 
     cfg = load_config(_write(tmp_path, TINY))
     out = cfg.output_dir
     out.mkdir(parents=True)
     (out / "optimize.json").write_text("{}")
     (out / "optimize.csv").write_text("")
-    _prepare_folder(out, cfg, overwrite=False)  # `codesign optimize` first, `codesign sweep` next
+    prepare_folder(out, cfg, overwrite=False)  # `codesign optimize` first, `codesign sweep` next
     (out / "notes.txt").write_text("x")
     (out / "chunks").rmdir()
     with pytest.raises(ResultsError, match="not a results folder"):
-        _prepare_folder(out, cfg, overwrite=False)
+        prepare_folder(out, cfg, overwrite=False)
 
 
 def test_compile_cache_choice(monkeypatch, tmp_path):
@@ -315,3 +326,15 @@ def test_demo_prints_robot_and_human_torques_at_a_solved_lift(monkeypatch, capsy
         for name, value in out[agent].items():
             assert f"  {name:24s} {value:9.3f} N m" in text
     assert cli.main(["demo", "--height", "-1"]) == 2
+
+
+def test_ergonomics_names_the_heights_that_did_not_converge():
+    from codesign_jax.cli.ergonomics import convergence_lines
+
+    conv = np.array([[True, True, False], [True, False, False]])
+    lines = convergence_lines(conv, np.array([0.8, 1.0, 2.6]), ("s01", "s02"))
+    assert lines == [
+        "  1 m: not converged for s02 (1 of 2)",
+        "  2.6 m: no posture converged for any of the 2 human(s): probably out of reach",
+    ]
+    assert convergence_lines(conv[:, :1], np.array([0.8]), ("s01", "s02")) == []

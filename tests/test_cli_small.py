@@ -137,3 +137,162 @@ def test_docs_name_only_files_that_exist():
             assert (ROOT / path).exists(), f"docs/{doc} names {path}, which does not exist"
         for folder in re.findall(r"codesign view (results/[A-Za-z0-9_.-]+)", text):
             assert (ROOT / folder / "candidates.parquet").exists(), f"docs/{doc}: {folder} is not committed"
+
+
+def test_optimize_verdicts_say_what_they_compare_and_why_they_failed():
+    from codesign_jax.cli.optimize import verdict_lines
+
+    rep = {
+        "checks": {"cost_not_above_original": True, "l5s1_below_original_where_reachable": False},
+        "compared": {
+            "cost_not_above_original": "the optimized design's fitness 2.6e+12 <= the original's 2.63e+12",
+            "l5s1_below_original_where_reachable": "the optimized |L5-S1| below the original's at (0.8, 1 m)",
+        },
+        "reasons": ["1 m: optimized |L5-S1| 0.0507 N m, not below the original's 0.00471 N m"],
+    }
+    assert verdict_lines(rep) == [
+        "cost not above original: pass: the optimized design's fitness 2.6e+12 <= the original's 2.63e+12",
+        "l5s1 below original where reachable: FAIL: the optimized |L5-S1| below the original's at (0.8, 1 m)",
+        "  1 m: optimized |L5-S1| 0.0507 N m, not below the original's 0.00471 N m",
+    ]
+
+
+def test_optimize_table_shows_the_digits_its_verdict_compares():
+    from codesign_jax.cli.optimize import summary_rows
+
+    design = {
+        "multipliers": {"chest": 1.0},
+        "robot_height_m": 1.2,
+        "robot_mass_kg": 58.0,
+        "z_com0_m": 0.57,
+        "cost": 1.0,
+    }
+    rep = {
+        "heights_m": [1.0],
+        "designs": {
+            "original": {**design, "l5s1_per_height": [0.00471]},
+            "optimized": {**design, "l5s1_per_height": [0.0507]},
+        },
+    }
+    _, rows = summary_rows(rep)
+    assert ["|L5-S1| at 1 m (N m)", "0.00471", "0.0507"] in rows
+
+
+def test_hardware_screen_lines_name_each_check():
+    import json
+
+    from codesign_jax.paper import screen_lines
+
+    lines = screen_lines(json.loads((ROOT / "results" / "hardware" / "paper_problem.json").read_text()))
+    assert lines[0] == "paper: checks FAIL"
+    assert "  the optimized design's paper cost not above design C's: pass" in lines
+    assert any(
+        line.startswith(
+            "  the optimized |L5-S1| below the original's at every height the original reaches (0.8, 1, 1.2 m): FAIL"
+        )
+        for line in lines
+    )
+    assert "    1 m: |L5-S1| 0.103 N m vs original 0.0598 N m" in lines
+    assert "  (the original design cannot reach 1.5 m: not compared there)" in lines
+
+
+@pytest.mark.parametrize(
+    "column, label",
+    [
+        ("human_l5s1_torque", "human |L5-S1| torque, aggregated (N m)"),
+        ("z_com0", "CoM height at zero joints (m)"),
+        ("gravity_torque_norm", "standing gravity torque, 2-norm (N m)"),
+        ("l5s1_torque__h0.8__gs04", "L5-S1 torque at 0.8 m, gs04 (N m)"),
+        ("thigh", "thigh length multiplier (-)"),
+        ("chest_density", "chest density multiplier (-)"),
+        ("my_metric", "my metric"),
+    ],
+)
+def test_columns_read_with_their_units(column, label):
+    from codesign_jax.columns import column_label
+
+    assert column_label(column) == label
+
+
+def test_pareto_prints_units_and_explains_the_hypervolume(tmp_path, capsys):
+    from codesign_jax.columns import hypervolume_unit
+
+    assert hypervolume_unit(["gravity_torque_norm", "z_com0"]) == "N m x m"
+    assert main(["pareto", str(ROOT / "results" / "screen_small"), "--out", str(tmp_path), "--show", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "standing gravity torque, 2-norm (N m)" in out and "CoM height at zero joints (m), maximized" in out
+    assert "the volume of objective space the front dominates" in out and "larger is better" in out
+    assert (tmp_path / "front.png").stat().st_size > 1000
+
+
+def test_optimize_report_figure(tmp_path):
+    from codesign_jax.search_report import plot_report
+
+    d = {"l5s1_per_height": [0.05, None], "cost": 2.6e12}
+    rep = {
+        "name": "q", "method": "genetic", "kept": "genetic_best", "heights_m": [0.8, 1.5],
+        "weights": {"W1": 1e5, "W2": 1e10, "W3": 1.0},
+        "designs": {"original": {**d, "cost": None}, "optimized": d},
+    }  # fmt: skip
+    assert plot_report(rep, tmp_path / "o.png").stat().st_size > 1000
+
+
+def test_every_command_is_in_the_readme_and_the_cli_docs():
+    readme, cli_doc = (ROOT / "README.md").read_text(), (ROOT / "docs" / "cli.md").read_text()
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    for name in sub.choices:
+        assert f"| `codesign {name}" in readme, name
+        assert f"| `codesign {name}" in cli_doc, name
+
+
+def test_top_level_help_starts_with_the_quick_commands(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    session = out.split("Typical session")[1]
+    assert session.index("sweeps/quickstart.toml") < session.index("sweeps/screen_small.toml")
+    assert "optimize sweeps/ergocub.toml" not in out
+
+
+def test_usage_errors_are_one_line_and_a_pointer_to_help(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["ergonomics", "--heights", "1.4:0.6:0.1"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "usage:" not in err
+    assert err.splitlines() == [
+        "codesign ergonomics: error: argument --heights: --heights '1.4:0.6:0.1': start 1.4 is above stop 0.6; "
+        "write the range from low to high, e.g. 0.6:1.4:0.1",
+        "(run 'codesign ergonomics --help' for the options)",
+    ]
+
+
+@pytest.mark.parametrize(
+    "command, flag, default", [("collab", "--speeds", "0.1,0.2"), ("walk", "--step-duration", "1.0")]
+)
+def test_collab_and_walk_help_state_the_defaults(command, flag, default, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert f"(default: {default})" in out.split(flag, 2)[2][:300]
+
+
+def test_optimize_help_lists_the_methods(capsys):
+    with pytest.raises(SystemExit):
+        main(["optimize", "--help"])
+    assert "--method {genetic,gradient,hybrid}" in capsys.readouterr().out
+
+
+def test_bench_line_without_pinocchio_says_why():
+    from codesign_jax.bench.dynamics import _vs_pinocchio
+
+    assert _vs_pinocchio(None).startswith("pinocchio not measured") and _vs_pinocchio(3.2) == "x3.20 pinocchio"
+
+
+def test_sweep_progress_counts_whole_candidates(tmp_path, capsys):
+    from codesign_jax.sweep import Evaluator, run_sweep
+
+    cfg = load_config(ROOT / "sweeps" / "screen_small.toml").replace_run(output=str(tmp_path))
+    ev = Evaluator(cfg.design.names, ("s",), lambda x: {"s": jnp.sum(x, -1)}, dtype="float64")
+    run_sweep(cfg, evaluator=ev, max_candidates=24, chunk_size=8, progress=True)
+    err = capsys.readouterr().err
+    assert "24/24" in err and ".0/24" not in err

@@ -8,6 +8,22 @@ from __future__ import annotations
 import argparse
 
 
+class DefaultsFormatter(argparse.HelpFormatter):
+    """Help that states every option's default (unless its text already does)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            "default" in text.lower()
+            or default in (None, False, argparse.SUPPRESS)
+            or action.option_strings == []
+            or isinstance(action, argparse._HelpAction)
+        ):
+            return text
+        return f"{text} (default: {default})"
+
+
 def positive_int(text: str) -> int:
     """argparse type: an integer >= 1 (argparse turns the error into exit status 2 with the message)."""
     try:
@@ -16,6 +32,19 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got '{text}'") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a positive integer (1 or more), got {value}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number (nan and inf are refused before any work, like every bad value)."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got '{text}'")
     return value
 
 
@@ -28,6 +57,47 @@ def add_reference_dir(p: argparse.ArgumentParser, what: str) -> None:
         help=f"folder of the reference models ({what}); default: $CODESIGN_REFERENCE_DIR, else ../shared/reference "
         "from the current directory, then from the repository root (docs/cli.md, 'Reference models')",
     )
+
+
+#: Where commands write when neither --out nor --update-results is given: a folder git ignores.
+SCRATCH_ROOT = "runs"
+
+
+def add_output(p: argparse.ArgumentParser, command: str, committed: str | None, what: str) -> None:
+    """``--out DIR`` (and ``--update-results`` where the command has committed results) of a command.
+
+    Without either flag the command writes to ``runs/<command>/`` (git-ignored), so that trying a
+    command never replaces a committed result; ``--update-results`` writes into ``committed``
+    (to regenerate it), ``--out`` anywhere. :func:`output_dir` resolves the choice.
+    """
+    scratch = f"{SCRATCH_ROOT}/{command}"
+    where = f"; --update-results writes {committed} instead" if committed else ""
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help=f"output folder of the {what} (default: {scratch}, which git ignores{where})",
+    )
+    if committed:
+        p.add_argument(
+            "--update-results",
+            action="store_true",
+            help=f"write into the committed {committed} (regenerates the repository's results; same as --out {committed})",
+        )
+    p.set_defaults(scratch_out=scratch, committed_out=committed)
+
+
+def output_dir(args: argparse.Namespace):
+    """The output folder chosen by :func:`add_output`'s flags: --out, else --update-results, else runs/<command>."""
+    from pathlib import Path
+
+    from ..errors import ConfigError
+
+    if getattr(args, "update_results", False):
+        if args.out is not None and Path(args.out) != Path(args.committed_out):
+            raise ConfigError(f"give --out {args.out} or --update-results ({args.committed_out}), not both")
+        return Path(args.committed_out)
+    return Path(args.out) if args.out is not None else Path(args.scratch_out)
 
 
 def parse_design(text: str, space, allow_c: bool = False, reference_dir=None, check_bounds: bool = True):
@@ -114,6 +184,30 @@ def check_bounds(lower: float, upper: float) -> None:
     check_number(upper, "--upper")
     if not lower < upper:
         raise ConfigError(f"--lower {lower:g} must be below --upper {upper:g}")
+
+
+def os_error_message(e: OSError, args: argparse.Namespace) -> str:
+    """One line for a file-system error of a command: which file, what went wrong, what to do."""
+    import errno
+
+    where = e.filename or "a file"
+    if getattr(e, "filename2", None):
+        where = f"{where} -> {e.filename2}"
+    elsewhere = (
+        "write elsewhere with --out DIR"
+        if hasattr(args, "out")
+        else "set run.output in the configuration to a writable folder"
+        if args.command in ("sweep", "optimize")
+        else "run it from a writable folder"
+    )
+    resume = " (finished chunks are kept: the same command resumes)" if args.command == "sweep" else ""
+    if e.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return f"{where}: {e.strerror} (read-only or not yours); make it writable or {elsewhere}{resume}"
+    if e.errno in (errno.ENOSPC, getattr(errno, "EDQUOT", -1)):
+        return f"{where}: {e.strerror}; free some space and run the same command again, or {elsewhere}{resume}"
+    if e.errno == errno.ENOENT:
+        return f"{where}: no such file or folder"
+    return f"{where}: {e.strerror or e}{resume}"
 
 
 def console():

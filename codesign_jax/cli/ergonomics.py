@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
+from ._common import finite_float
+
 EPILOG = """\
 examples:
   codesign ergonomics                                          # sweeps/ergonomics_profile.toml
@@ -21,7 +23,7 @@ Humans: the configuration's reference subjects when their files are found
 (--reference-dir or $CODESIGN_REFERENCE_DIR); otherwise generated humans of the
 same subjects' height and mass, and the output says so. Writes profile.png,
 profile.csv (one row per human x height: L5-S1 torque, normalized profile,
-mean and std across humans) and profile.json to <run.output>/ergonomics/ (or --out).
+mean and std across humans) and profile.json to runs/ergonomics/ (git-ignored) or --out.
 """
 
 DEFAULT_CONFIG = "sweeps/ergonomics_profile.toml"
@@ -83,7 +85,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--load-mass",
-        type=float,
+        type=finite_float,
         default=None,
         metavar="KG",
         help="mass held in the hands (default: task.load_masses[0])",
@@ -133,7 +135,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     for key, choices in ERGONOMICS_CHOICES.items():
         p.add_argument(f"--{key.replace('_', '-')}", choices=choices, default=None, help=helps[key])
     p.add_argument(
-        "--gravity", type=float, default=None, metavar="M/S2", help="gravity (default 9.81; 9.80665 standard)"
+        "--gravity", type=finite_float, default=None, metavar="M/S2", help="gravity (default 9.81; 9.80665 standard)"
     )
     p.add_argument(
         "--render-table",
@@ -141,8 +143,31 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="solve nothing: render DIR/comparison.md from DIR/<preset>/<effort>/profile.json",
     )
-    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/ergonomics)")
+    from ._common import add_output
+
+    add_output(p, "ergonomics", None, "profile (PNG, CSV, JSON)")
     p.set_defaults(func=run)
+
+
+def convergence_lines(converged, heights, names) -> list[str]:
+    """Which heights have postures that did not converge, and for whom ([] when every posture converged).
+
+    A height where no human converged is most likely out of reach (hands above the raised arms,
+    or below what the joint limits allow); the line says so.
+    """
+    import numpy as np
+
+    conv = np.asarray(converged, bool)  # (humans, heights)
+    lines = []
+    for k in np.flatnonzero(~conv.all(axis=0)):
+        who = [names[i] for i in np.flatnonzero(~conv[:, k])]
+        if len(who) == conv.shape[0]:
+            lines.append(
+                f"  {heights[k]:g} m: no posture converged for any of the {len(who)} human(s): probably out of reach"
+            )
+        else:
+            lines.append(f"  {heights[k]:g} m: not converged for {', '.join(who)} ({len(who)} of {conv.shape[0]})")
+    return lines
 
 
 def parse_offsets(text: str) -> tuple[int, ...]:
@@ -190,6 +215,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..config import ERGONOMICS_CHOICES, load_config
     from ..errors import ConfigError
+    from ._common import output_dir
 
     if args.render_table:
         from ..tasks.ergonomics_report import write_comparison
@@ -256,29 +282,49 @@ def run(args: argparse.Namespace) -> int:
     log(
         f"solving {len(names)} humans x {len(heights)} heights ({search}) in batched calls; preset {preset}, "
         f"effort {setup.effort}, load {setup.load} {load_mass:g} kg, hands {setup.hands}, grasp {setup.grasp}, "
-        f"heights from the {setup.height_reference}, {setup.joint_limits} joint limits, g = {setup.gravity:g} m/s^2 "
-        "(compile + solve, no intermediate progress)"
+        f"heights from the {setup.height_reference}, {setup.joint_limits} joint limits, g = {setup.gravity:g} m/s^2"
     )
-    prof = ergonomics_profile(
-        stack_models([m for _, m in built]),
-        heights,
-        names=names,
-        load_mass=load_mass,
-        restarts=s.restarts,
-        settings=settings,
-        seed=config.run.seed,
-        # continuation and polish from kept postures, with the same settings: one compiled solve serves all
-        continuation_passes=passes,
-        continuation_settings=settings,
-        continuation_offsets=offsets,
-        polish_settings=settings,
-        setup=setup,
-        hand_separation=setup.hand_separation,
-        reference_dir=args.reference_dir,
-    )
+    from ..progress import format_duration, long_step
+
+    t_solve = time.perf_counter()
+    first = [None]
+
+    def on_solve(stage: str, done: int, most: int) -> None:
+        # The first solve includes the compile: the rate of the later ones gives the estimate.
+        elapsed = time.perf_counter() - t_solve
+        if first[0] is None:
+            first[0] = elapsed
+            left = "the first includes the compile; the next gives the estimate"
+        else:
+            per = (elapsed - first[0]) / (done - 1)
+            left = f"at most about {format_duration(per * (most - done))} left"
+        log(f"solve {done} of at most {most} ({stage}) done after {format_duration(elapsed)}; {left}")
+
+    key = f"ergonomics:{config.hash()}:{len(names)}x{len(heights)}:{setup.as_dict()}:{passes}:{offsets}"
+    with long_step("compiling and solving", log, key=key):
+        prof = ergonomics_profile(
+            stack_models([m for _, m in built]),
+            heights,
+            names=names,
+            load_mass=load_mass,
+            restarts=s.restarts,
+            settings=settings,
+            seed=config.run.seed,
+            # continuation and polish from kept postures, with the same settings: one compiled solve serves all
+            continuation_passes=passes,
+            continuation_settings=settings,
+            continuation_offsets=offsets,
+            polish_settings=settings,
+            setup=setup,
+            hand_separation=setup.hand_separation,
+            reference_dir=args.reference_dir,
+            on_solve=on_solve,
+        )
     n_ok = int(prof.converged.sum())
     log(f"solved in {prof.seconds:.1f} s: {n_ok} of {prof.converged.size} postures converged")
-    dest = Path(args.out) if args.out else Path(config.run.output) / "ergonomics"
+    for line in convergence_lines(prof.converged, prof.heights, names):
+        log(line)
+    dest = output_dir(args)
     table = prof.table()
     summ = prof.summary()
     by_h = dict(zip(np.round(prof.heights, 10), zip(summ["mean"], summ["std"])))

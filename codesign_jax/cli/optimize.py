@@ -18,8 +18,9 @@ Methods: 'gradient' solves design + postures jointly from the original design;
 'genetic' searches the design bounds (fitness: the postures' cost, warm-started,
 aggregated over humans as task.aggregation.humans says and worst over load
 masses); 'hybrid' runs the genetic search, refines its best candidate by the
-gradient method and keeps the better. Writes <run.output>/<run.name>/optimize.json
-and optimize.csv (or into --out). The configuration keys are in docs/sweeps.md.
+gradient method and keeps the better. Writes <run.output>/<run.name>/optimize.json,
+optimize.csv and optimize.png (|L5-S1| per load height and the cost of each design;
+or into --out). The configuration keys are in docs/sweeps.md.
 """
 
 
@@ -34,7 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("config", metavar="CONFIG.toml", help="configuration with task.kind = 'lifting' (see sweeps/)")
-    p.add_argument("--method", default="genetic", help="genetic (default), gradient or hybrid")
+    p.add_argument(
+        "--method",
+        default="genetic",
+        metavar="{genetic,gradient,hybrid}",
+        help="genetic (default), gradient or hybrid (see below)",
+    )
     p.add_argument("--population", type=positive_int, default=8, metavar="N", help="genetic population (default 8)")
     p.add_argument("--generations", type=positive_int, default=3, metavar="N", help="genetic generations (default 3)")
     add_reference_dir(
@@ -43,6 +49,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default <run.output>/<run.name>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+
+
+def _count(k: int, one: str, many: str | None = None) -> str:
+    """'1 human', '3 humans'."""
+    return f"{k} {one if k == 1 else many or one + 's'}"
 
 
 def _num(v, fmt: str = ".4g", infeasible: str = "infeasible") -> str:
@@ -94,25 +105,45 @@ def report(problem, out: dict) -> dict:
     opt, orig = aggs["optimized"], aggs["original"]
     lo, lopt = orig["l5s1_h"], opt["l5s1_h"]
     reach = np.isfinite(lo)
-    reasons = []
-    cost_ok = bool(float(opt["fitness"]) <= float(orig["fitness"]))
+    reasons, compared = [], {}
+
+    def n_m(v) -> str:
+        return "infeasible" if not np.isfinite(v) else f"{v:.3g} N m"
+
+    f_opt, f_orig = float(opt["fitness"]), float(orig["fitness"])
+    cost_ok = bool(f_opt <= f_orig)
+    compared["cost_not_above_original"] = (
+        f"the optimized design's fitness (the search's objective) {f_opt:.6g} {'<=' if cost_ok else '>'} "
+        f"the original's {f_orig:.6g}"
+    )
     if not cost_ok:
-        reasons.append(f"fitness: optimized {float(opt['fitness']):.6g} vs original {float(orig['fitness']):.6g}")
+        reasons.append(f"fitness: optimized {f_opt:.6g} vs original {f_orig:.6g}")
+    below = {}
     for k in np.flatnonzero(reach):
-        if not lopt[k] < lo[k]:
-            got = "infeasible" if not np.isfinite(lopt[k]) else f"{lopt[k]:.3g} N m"
-            reasons.append(f"{problem.heights[k]:g} m: |L5-S1| {got} vs original {lo[k]:.3g} N m")
+        below[k] = bool(lopt[k] < lo[k])
+        if not below[k]:
+            reasons.append(
+                f"{problem.heights[k]:g} m: optimized |L5-S1| {n_m(lopt[k])}, not below the original's {n_m(lo[k])}"
+            )
+    unreached = [f"{problem.heights[k]:g}" for k in np.flatnonzero(~reach)]
+    compared["l5s1_below_original_where_reachable"] = (
+        "the optimized |L5-S1| (not part of the search's objective) below the original's at each height the original "
+        f"reaches ({', '.join(f'{problem.heights[k]:g}' for k in np.flatnonzero(reach)) or 'none'} m)"
+        + (f"; the original does not reach {', '.join(unreached)} m" if unreached else "")
+    )
     checks = {
         "cost_not_above_original": cost_ok,
-        "l5s1_below_original_where_reachable": bool(np.all(lopt[reach] < lo[reach])) if reach.any() else None,
+        "l5s1_below_original_where_reachable": all(below.values()) if reach.any() else None,
     }
     if "design_C" in aggs:
-        c_ok = bool(float(opt["fitness"]) <= float(aggs["design_C"]["fitness"]))
+        f_c = float(aggs["design_C"]["fitness"])
+        c_ok = bool(f_opt <= f_c)
         checks["cost_not_above_design_C"] = c_ok
+        compared["cost_not_above_design_C"] = (
+            f"the optimized design's fitness {f_opt:.6g} {'<=' if c_ok else '>'} design C's {f_c:.6g}"
+        )
         if not c_ok:
-            reasons.append(
-                f"fitness: optimized {float(opt['fitness']):.6g} vs design C {float(aggs['design_C']['fitness']):.6g}"
-            )
+            reasons.append(f"fitness: optimized {f_opt:.6g} vs design C {f_c:.6g}")
     return {
         "config": cfg.source,
         "name": cfg.run.name,
@@ -126,6 +157,7 @@ def report(problem, out: dict) -> dict:
         "axes": ["heights", "humans", "load_masses"],
         "designs": designs,
         "checks": checks,
+        "compared": compared,
         "reasons": reasons,
         "genetic": out.get("genetic"),
         "gradient": out.get("gradient"),
@@ -143,9 +175,23 @@ def summary_rows(rep: dict) -> tuple[list[str], list[list[str]]]:
     rows.append(["robot mass (kg)"] + [f"{d[c]['robot_mass_kg']:.2f}" for c in cols])
     rows.append(["z_com0 (m)"] + [f"{d[c]['z_com0_m']:.3f}" for c in cols])
     for k, h in enumerate(rep["heights_m"]):
-        rows.append([f"|L5-S1| at {h:g} m (N m)"] + [_num(d[c]["l5s1_per_height"][k], ".2f") for c in cols])
+        rows.append([f"|L5-S1| at {h:g} m (N m)"] + [_num(d[c]["l5s1_per_height"][k], ".3g") for c in cols])
     rows.append(["cost"] + [_num(d[c]["cost"], ".6g") for c in cols])
     return cols, rows
+
+
+def verdict_lines(rep: dict) -> list[str]:
+    """Each check of a report: what it compares, pass / FAIL (not judged where nothing was comparable), and the
+    failed comparisons under it."""
+    lines = []
+    for k, v in rep["checks"].items():
+        state = "not judged" if v is None else "pass" if v else "FAIL"
+        lines.append(f"{k.replace('_', ' ')}: {state}: {rep['compared'][k]}")
+        if v is False:
+            key = "fitness" if k.startswith("cost") else " m: "
+            target = "design C" if k.endswith("design_C") else "original"
+            lines += [f"  {r}" for r in rep["reasons"] if key in r and (key != "fitness" or target in r)]
+    return lines
 
 
 def run(args: argparse.Namespace) -> int:
@@ -170,7 +216,7 @@ def run(args: argparse.Namespace) -> int:
     import os
 
     from ..problem import build_problem
-    from ..reference import ENV_VAR, activate, find_reference_dir, require_reference_dir
+    from ..reference import HOW_TO, activate, candidates, find_reference_dir, require_reference_dir
     from ..search import optimize_design
 
     console = Console()
@@ -179,21 +225,24 @@ def run(args: argparse.Namespace) -> int:
     def log(msg: str) -> None:
         console.print(f"[dim]{time.perf_counter() - t0:7.1f} s[/dim]  {msg}")
 
-    # The reference folder, found once before any compilation. Design C is extra work, scored only when
-    # the folder is named (flag or environment); reference subjects are found in the default places too.
-    explicit = args.reference_dir is not None or bool(os.environ.get(ENV_VAR))
+    # The reference folder, found once before any compilation and the same way for every use: the
+    # reference subjects and design C (--reference-dir, $CODESIGN_REFERENCE_DIR, the default places).
     activate(args.reference_dir)
     if config.humans.subjects:
         require_reference_dir(args.reference_dir, need="human", why=f"humans.subjects = {list(config.humans.subjects)}")
-    args.reference_dir = find_reference_dir(args.reference_dir, need="robot") if explicit else None
-    if args.reference_dir is None:
-        log(f"design C is not scored (give --reference-dir or set ${ENV_VAR} to compare with it)")
+    found = find_reference_dir(args.reference_dir, need="robot")
+    if found is None:
+        tried = ", ".join(str(p) for _, p in candidates(args.reference_dir) if p is not None)
+        log(f"design C is not scored: no reference folder with robot/model_C.urdf (tried {tried}; {HOW_TO})")
+    else:
+        log(f"design C: scored beside the optimized design (robot/model_C.urdf in {os.path.relpath(found)})")
+    args.reference_dir = found
 
     problem = build_problem(config, reference_dir=args.reference_dir)
     H, N, L = problem.shape
     log(
-        f"{config.run.name}: {len(problem.vary)} design parameters, {H} heights x {N} humans "
-        f"({', '.join(problem.human_labels)}) x {L} load masses, method {args.method}"
+        f"{config.run.name}: {len(problem.vary)} design parameters, {_count(H, 'height')} x {_count(N, 'human')} "
+        f"({', '.join(problem.human_labels)}) x {_count(L, 'load mass', 'load masses')}, method {args.method}"
     )
     out = optimize_design(
         problem,
@@ -221,9 +270,12 @@ def run(args: argparse.Namespace) -> int:
     for r in rows:
         t.add_row(*r)
     console.print(t)
-    for k, v in rep["checks"].items():
-        console.print(f"{k.replace('_', ' ')}: {v}", markup=False)
-    for r in rep["reasons"]:
-        console.print(f"  {r}", markup=False)
-    console.print(f"total {rep['seconds']['total']:.1f} s; wrote {dest / 'optimize.json'} and {dest / 'optimize.csv'}")
+    for line in verdict_lines(rep):
+        console.print(line, markup=False)
+    from ..search_report import plot_report
+
+    png = plot_report(rep, dest / "optimize.png")
+    console.print(
+        f"total {rep['seconds']['total']:.1f} s; wrote {dest / 'optimize.json'}, {dest / 'optimize.csv'} and {png}"
+    )
     return 0
