@@ -32,6 +32,7 @@ def lifting_demo(height: float = 1.0, seed: int = 0) -> dict:
     import jax
     import jax.numpy as jnp
 
+    from ..precision import precise_jit
     from ..robots import stickbot
     from ..robots.box import box_load
     from ..robots.human import generate_human
@@ -42,7 +43,7 @@ def lifting_demo(height: float = 1.0, seed: int = 0) -> dict:
     task = lifting_task(robot, human, box)
     data = PostureData(robot, human, box, jnp.asarray(height, robot.params.mass.dtype))
 
-    @jax.jit
+    @precise_jit
     def solve(data, key):
         sol = solve_postures(task, data, key)
         return sol, task.statics(sol.z, data), task.configurations(sol.z, data.height)

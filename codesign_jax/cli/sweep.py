@@ -93,7 +93,9 @@ def run(args: argparse.Namespace) -> int:
         require_reference_dir(args.reference_dir, need="human", why=f"humans.subjects = {list(config.humans.subjects)}")
     import jax
 
-    if config.run.precision == "float64":
+    if config.run.precision == "float64" or config.task.kind == "lifting":
+        # A float32 lifting sweep needs 64-bit JAX too: its reference (the original design's
+        # solutions, the warm starts of every candidate) is solved in float64 (problem.reference_scores).
         jax.config.update("jax_enable_x64", True)
     if args.distributed:  # coordinator from CODESIGN_COORDINATOR_ADDRESS etc. or the cluster (docs/sweeps.md)
         from ..sweep.distributed import initialize

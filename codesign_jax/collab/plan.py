@@ -29,6 +29,7 @@ from ..errors import CodesignError
 from ..kinematics import forward_kinematics
 from ..model import Model
 from ..optim.least_squares import SolverSettings, best_of, solve
+from ..precision import precise_jit
 from ..tasks.lifting import LiftingWeights, PostureData, lifting_task, nominal_posture
 from ..tasks.posture import posture_to_q
 from ..tasks.posture_solve import perturbed_starts, solve_postures
@@ -101,7 +102,7 @@ def _two_end_problem(task, data_lo: PostureData, data_hi: PostureData):
     return fun
 
 
-@functools.partial(jax.jit, static_argnames=("task", "restarts", "settings"))
+@functools.partial(precise_jit, static_argnames=("task", "restarts", "settings"))
 def _solve_two_ends(task, data_lo, data_hi, key, restarts: int, settings: SolverSettings):
     fun = _two_end_problem(task, data_lo, data_hi)
     z0 = jnp.concatenate([nominal_posture(task, data_lo), nominal_posture(task, data_hi)])
@@ -244,7 +245,7 @@ def human_postures(
     return HumanPostures(jnp.asarray(hs, dtype), sol.z, sol.converged, jnp.asarray(task.quat0[0], dtype))
 
 
-@functools.partial(jax.jit, static_argnames=("task", "restarts", "settings"))
+@functools.partial(precise_jit, static_argnames=("task", "restarts", "settings"))
 def _solve_human(task, human, load, hs, keys, restarts, settings, starts):
     """All heights in one vmap; ``starts`` (G, n) warm starts or None for the nominal posture."""
 

@@ -28,6 +28,8 @@ import jax.numpy as jnp
 from jax import lax
 from jax.scipy.linalg import cho_factor, cho_solve
 
+from ..precision import full_precision
+
 Array = jax.Array
 
 
@@ -249,6 +251,7 @@ def _tied(value: Array, like: Array) -> Array:
     return value + jnp.where(jnp.isfinite(like), 0.0 * like, 0.0).astype(value.dtype)
 
 
+@full_precision
 def solve(
     residual: Callable[[Array, Any], Array],
     constraint: Callable[[Array, Any], Array] | None,

@@ -424,14 +424,18 @@ def reference_scores(problem: Problem) -> Scores:
     Solved once per problem from the nominal postures with at least :data:`WARM_RESTARTS`
     restarts (keyed by the seed alone), in float64: a float32 problem built from a
     configuration (:func:`build_problem`) solves its float64 twin from the same configuration
-    when 64-bit JAX is on, so that every precision, device and process starts its solves from
-    the same postures and checks its answers against the same reference; otherwise (x64 off,
-    or a problem from :func:`make_problem`) in the problem's own precision.
+    when 64-bit JAX is on (on the host CPU), so that every precision, device and process starts
+    its solves from the same postures and checks its answers against the same reference;
+    otherwise (x64 off, or a problem from :func:`make_problem`) in the problem's own precision.
     """
     if "reference" not in problem._programs:
         if problem.dtype != np.float64 and problem.config is not None and jax.config.jax_enable_x64:
-            twin = build_problem(problem.config.replace_run(precision="float64"), reference_dir=problem.reference_dir)
-            problem._programs["reference"] = reference_scores(twin)
+            # On the host CPU: its blocks of one problem give every process the same bits.
+            with jax.default_device(jax.devices("cpu")[0]):
+                twin = build_problem(
+                    problem.config.replace_run(precision="float64"), reference_dir=problem.reference_dir
+                )
+                problem._programs["reference"] = reference_scores(twin)
         else:
             restarts = max(WARM_RESTARTS, problem.restarts)
             root = jax.random.PRNGKey(problem.seed)[None]

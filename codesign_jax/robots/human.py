@@ -50,6 +50,7 @@ import numpy as np
 from .. import shapes
 from ..errors import ModelError, URDFError
 from ..model import Model, Topology, add_frame, make_params, reduce_model, stack_models
+from ..precision import precise_jit
 from ..reference import ENV_VAR as ENV_VAR
 from ..reference import part_dir, require_reference_dir
 from ..spatial import rpy_to_matrix
@@ -360,7 +361,7 @@ def generated_params(height_m, mass_kg, dtype=None):
 
 
 # One compiled program per dtype instead of dozens of eagerly dispatched ops per call.
-_generated_params_jit = jax.jit(generated_params, static_argnames=("dtype",))
+_generated_params_jit = precise_jit(generated_params, static_argnames=("dtype",))
 
 
 def generate_human(

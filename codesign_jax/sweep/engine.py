@@ -105,6 +105,12 @@ def _usable_devices(evaluator: Evaluator, devices: list) -> list:
     return devices
 
 
+def evaluation_program(evaluator: Evaluator):
+    """The jitted program of ``evaluator.fn`` as the sweep compiles it: every matrix product at
+    full precision (:mod:`codesign_jax.precision`)."""
+    return precise_jit(evaluator.fn)
+
+
 class _Runner:
     """One compiled, sharded evaluation over the given devices, of a batch that fits device memory.
 
@@ -156,25 +162,52 @@ class _Runner:
         import jax
 
         spec = jax.ShapeDtypeStruct((size, len(self.evaluator.design_names)), self.dtype, sharding=self.sharding)
-        return precise_jit(self.evaluator.fn).lower(spec).compile()
+        return evaluation_program(self.evaluator).lower(spec).compile()
+
+    @property
+    def reference_rows(self) -> int:
+        """Rows of every batch that hold the evaluator's reference designs (0: no check; a batch
+        of one row has no room for them)."""
+        ref = self.evaluator.reference
+        r = 0 if ref is None else len(ref.designs)
+        return r if 0 < r < self.batch else 0
 
     def submit(self, designs: np.ndarray) -> list:
-        """Start evaluating designs (m, n) asynchronously, in batches; padding repeats the last row."""
+        """Start evaluating designs (m, n) asynchronously, in batches; padding repeats the last row.
+
+        Each batch ends with the evaluator's reference designs (:attr:`reference_rows`), checked
+        by :meth:`fetch`."""
         import jax
 
+        r = self.reference_rows
+        tail = [] if not r else [np.asarray(self.evaluator.reference.designs, float)]
         return [
-            (m, self.compiled(jax.device_put(part.astype(self.dtype), self.sharding)))
-            for m, (part,) in fixed_batches((designs,), self.batch)
+            (m, self.compiled(jax.device_put(np.concatenate([part, *tail]).astype(self.dtype), self.sharding)))
+            for m, (part,) in fixed_batches((designs,), self.batch - r)
         ]
 
-    @staticmethod
-    def fetch(handles: list, on_part=None) -> dict[str, np.ndarray]:
-        """The rows of :meth:`submit`'s handles, waiting for each call in turn; ``on_part(m)`` after each."""
+    def fetch(self, handles: list, on_part=None) -> dict[str, np.ndarray]:
+        """The rows of :meth:`submit`'s handles, waiting for each call in turn; ``on_part(m)`` after each.
+
+        Raises:
+            ResultsError: a batch's reference rows disagree with the known answers (the
+                device's answers cannot be trusted; nothing of the chunk is returned).
+        """
         import jax
 
+        r = self.reference_rows
         parts = []
         for m, out in handles:
-            parts.append({k: np.asarray(v)[:m] for k, v in jax.device_get(dict(out)).items()})
+            got = {k: np.asarray(v) for k, v in jax.device_get(dict(out)).items()}
+            if r:
+                problems = self.evaluator.reference.check({k: v[self.batch - r :] for k, v in got.items()})
+                if problems:
+                    raise ResultsError(
+                        f"refused a batch: its reference rows ({self.evaluator.reference.description}) disagree with "
+                        f"the known answers, so this device's answers cannot be trusted: {'; '.join(problems[:5])}"
+                        + (f" (and {len(problems) - 5} more)" if len(problems) > 5 else "")
+                    )
+            parts.append({k: v[:m] for k, v in got.items()})
             if on_part is not None:
                 on_part(m)
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

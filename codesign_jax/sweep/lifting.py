@@ -11,11 +11,18 @@ as configured; robot mass, height and ``z_com0``; the paper's cost.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from ..config import SweepConfig
-from ..problem import aggregate, build_problem, warm_starts
+from ..problem import aggregate, build_problem, reference_scores, warm_starts
 from ..problem.core import design_keys, score_traced
-from .registry import Evaluator, register_evaluator
+from .registry import Evaluator, ReferenceCheck, register_evaluator
+
+#: Tolerances of the reference check (the original design, re-solved in every batch from its
+#: float64 solution, against that solution): they catch a device whose answers are broken
+#: (reduced-precision products, a miscompiled kernel), not float32 rounding.
+REFERENCE_L5S1_ATOL = 1.0  # N m
+REFERENCE_TORQUE_RTOL = 0.05  # robot torque norm, relative
 
 LIFTING_METRICS = (
     "cost",
@@ -38,6 +45,7 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
     H, N, L = problem.shape
     # Warm starts: the original design's solutions, found once (problem.warm_starts).
     starts = jnp.asarray(warm_starts(problem))  # (H, N, L, n_z)
+    reference = lifting_reference_check(problem)
 
     def fn(designs):
         B = designs.shape[0]
@@ -76,6 +84,39 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
         device_batch=512,
         # The posture solves and the statics call LAPACK: one CPU device (docs/sweeps.md).
         shard_cpu_devices=False,
+        reference=reference,
+    )
+
+
+def lifting_reference_check(problem) -> ReferenceCheck:
+    """The original design re-solved in every batch, checked against its reference solution
+    (:func:`~codesign_jax.problem.reference_scores`: float64 where 64-bit JAX is on): the
+    same converged flags where the reference converged, |L5-S1| within
+    :data:`REFERENCE_L5S1_ATOL` and robot torque norms within :data:`REFERENCE_TORQUE_RTOL`."""
+    ref = reference_scores(problem)
+    known = {k: np.asarray(v)[0] for k, v in aggregate(ref, problem.aggregation).items()}
+    conv, l5, rt = known["converged_hn"], known["l5s1_hn"], known["robot_torque_hn"]
+    labels = [(h, n) for h in problem.heights for n in problem.human_labels]
+
+    def check(outputs) -> list[str]:
+        got_conv, got_l5, got_rt = (np.asarray(outputs[k])[0] for k in ("converged", "l5s1_torque", "robot_torque"))
+        out = []
+        for i, (h, n) in enumerate(labels):
+            j = np.unravel_index(i, conv.shape)
+            if conv[j] and not got_conv[j]:
+                out.append(f"h {h:g} m, {n}: not converged (the reference converged)")
+            elif conv[j]:
+                if not abs(got_l5[j] - l5[j]) <= REFERENCE_L5S1_ATOL:
+                    out.append(f"h {h:g} m, {n}: |L5-S1| {got_l5[j]:.4g} N m against {l5[j]:.4g}")
+                if not abs(got_rt[j] - rt[j]) <= REFERENCE_TORQUE_RTOL * abs(rt[j]):
+                    out.append(f"h {h:g} m, {n}: robot torque norm {got_rt[j]:.4g} N m against {rt[j]:.4g}")
+        return out
+
+    return ReferenceCheck(
+        designs=np.asarray(problem.original, float)[None],
+        check=check,
+        description=f"the original design at {len(labels)} height x human problems, "
+        f"reference in {np.asarray(ref.cost).dtype}",
     )
 
 

@@ -6,9 +6,27 @@ import dataclasses
 from collections.abc import Callable, Mapping
 
 import jax
+import numpy as np
 
 from ..config import SweepConfig
 from ..errors import ConfigError
+
+
+@dataclasses.dataclass(frozen=True)
+class ReferenceCheck:
+    """Known answers the sweep re-computes in every compiled batch, to check the device's answers.
+
+    Attributes:
+        designs: (r, n) reference designs appended to every batch the runner evaluates.
+        check: ``check(outputs) -> problems``: the evaluator's outputs for those rows
+            ({name: (r, *extra)}) against the known answers; an empty list when they agree
+            within the stated tolerance, else one line per disagreement.
+        description: what is compared, for metadata and messages.
+    """
+
+    designs: np.ndarray
+    check: Callable[[Mapping[str, np.ndarray]], list[str]]
+    description: str = ""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,6 +55,8 @@ class Evaluator:
             already uses every core). Evaluators that call LAPACK through XLA set it:
             sharded over forced CPU devices such programs hung in their first run
             (jax 0.10.2; docs/sweeps.md).
+        reference: known answers checked in every batch (:class:`ReferenceCheck`), or None. A
+            batch whose reference rows disagree is refused: its rows are never written.
     """
 
     design_names: tuple[str, ...]
@@ -48,6 +68,7 @@ class Evaluator:
     host_batch: int | None = None
     device_batch: int | None = None
     shard_cpu_devices: bool = True
+    reference: ReferenceCheck | None = None
 
     def columns(self, name: str, extra_shape: tuple[int, ...]) -> list[str]:
         """Flat column names of metric ``name`` with per-candidate shape ``extra_shape``."""

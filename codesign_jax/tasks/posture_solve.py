@@ -7,7 +7,6 @@ The problems are those of :mod:`codesign_jax.tasks.lifting` (a :class:`LiftingTa
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import jax
@@ -219,9 +218,3 @@ def residual_metrics(task: LiftingTask, r: jax.Array, data: PostureData | None =
     on the CPU).
     """
     return _torque_metrics(task, task.residual_torques(r, data))
-
-
-@functools.partial(jax.jit, static_argnames=("task", "restarts", "settings"))
-def solve_postures_jit(task, data, key, restarts=4, settings=SolverSettings(), start=None):
-    """Jitted :func:`solve_postures` (task, restarts and settings static)."""
-    return solve_postures(task, data, key, restarts=restarts, settings=settings, start=start)

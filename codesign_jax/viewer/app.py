@@ -15,13 +15,13 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..design import DesignSpace
 from ..errors import CodesignError
 from ..model import Model
+from ..precision import precise_jit
 from .playback import Rollout, find_rollouts, load_rollout
 from .postures import HUMAN, ROBOT, HumanChoice, Provider, humans_from_config, torque_vector
 from .results import Results, ResultsError, safe_path
@@ -104,7 +104,7 @@ class ViewerApp:
         self.rollout: Rollout | None = None
         self.server: Any = None
         self._lock = threading.RLock()
-        self._apply = jax.jit(self.design_space.apply_model)
+        self._apply = precise_jit(self.design_space.apply_model)
         self._original: Model | None = None
         self._stop_play = threading.Event()
 

@@ -23,13 +23,13 @@ import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..design import DesignSpace
 from ..errors import ModelError
 from ..model import Model
+from ..precision import precise_jit
 from ..robots.box import box_load
 
 Provider = Callable[[np.ndarray, float, int], dict[str, Any]]
@@ -179,7 +179,7 @@ class NeutralPostures:
         self.gap = float(gap)
         self.box = box_load()
         self._human_models: dict[int, Model] = {}
-        self._apply = jax.jit(design_space.apply_model)
+        self._apply = precise_jit(design_space.apply_model)
 
     def robot_model(self, design: np.ndarray) -> Model:
         return self._apply(jnp.asarray(design, dtype=self.design_space.model.params.mass.dtype))

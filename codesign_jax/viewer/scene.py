@@ -21,6 +21,7 @@ import viser.transforms as vtf
 
 from ..kinematics import Kinematics, center_of_mass, forward_kinematics
 from ..model import Model, Topology
+from ..precision import precise_jit
 
 GREY = (150, 150, 155)
 GROUND_EPS = 0.002  # m: markers on the ground are drawn this far above it, so they are not hidden by the grid
@@ -37,7 +38,7 @@ def sole_frames(topo: Topology) -> tuple[str, ...]:
     return ()
 
 
-@functools.partial(jax.jit, static_argnames=("soles",))
+@functools.partial(precise_jit, static_argnames=("soles",))
 def _terms(model: Model, q: jax.Array, soles: tuple[str, ...]):
     from ..dynamics import gravity_from_kinematics
     from ..kinematics import frame_jacobians
