@@ -53,8 +53,10 @@ def measure_cpu_peak(seconds: float = 1.0) -> dict:
     import jax
     import jax.numpy as jnp
 
+    from ..precision import precise_jit
+
     def rate(fn, *args) -> float:
-        c = jax.jit(fn).lower(*args).compile()
+        c = precise_jit(fn).lower(*args).compile()
         jax.block_until_ready(c(*args))
         n, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds / 2:

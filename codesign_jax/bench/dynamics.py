@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..precision import precise_jit
 from . import _common
 
 BATCHES = (1, 16, 256, 4096, 65536)
@@ -97,7 +98,7 @@ def batched_function(quantity: str, model, frames, space=None):
 
     fn = _quantity(quantity, frames)
     if space is None:
-        jitted = jax.jit(jax.vmap(fn, in_axes=(None, 0)))
+        jitted = precise_jit(jax.vmap(fn, in_axes=(None, 0)))
         return jitted, lambda q: (model, q)
 
     topo = model.topology
@@ -106,7 +107,7 @@ def batched_function(quantity: str, model, frames, space=None):
         m = Model(topo, space.apply(pi))
         return jax.vmap(lambda q: fn(m, q))(qs)
 
-    jitted = jax.jit(jax.vmap(per_design))
+    jitted = precise_jit(jax.vmap(per_design))
     lo, hi = np.asarray(space.lower), np.asarray(space.upper)
 
     def inputs(q):

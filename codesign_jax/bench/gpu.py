@@ -16,10 +16,13 @@ finished row:
 - ``genetic``: the genetic search at population 1024 x 8 humans x 4 heights, as many
   generations as the budget allows (per-generation time measured; 100 generations only if run).
 - ``walking``: N designs x 10 s of MJX walking.
+- ``repro``: the lifting evaluator's first chunk in three processes (cold, warm, no compilation
+  cache), their rows compared (:mod:`.repro`).
+- ``sweep``: the engine's sweep of ``sweeps/random_large.toml`` as a user runs it (:mod:`.repro`).
 
-Files (flat, at most 7): ``gpu_<device>.json`` (the run: parts, budgets, exit status, wall
+Files (flat, at most 9): ``gpu_<device>.json`` (the run: parts, budgets, exit status, wall
 times), ``statics_``, ``dynamics_``, ``lifting_``, ``genetic_``, ``walking_<device>.json`` and
-``statics_ops_<device>.txt``. Each JSON names its device and UTC time. Imports are lazy: a part
+``statics_ops_<device>.txt``, ``repro_``, ``sweep_engine_<device>.json``. Each JSON names its device and UTC time. Imports are lazy: a part
 loads only what it needs (walking alone needs mujoco and mujoco-mjx).
 """
 
@@ -32,8 +35,24 @@ import time
 from pathlib import Path
 
 #: Seconds per part (scaled together by ``--budget-s``); the sum leaves room for process starts.
-BUDGETS = {"statics": 90.0, "dynamics": 35.0, "lifting": 170.0, "genetic": 120.0, "walking": 65.0}
-QUICK_BUDGETS = {"statics": 60.0, "dynamics": 20.0, "lifting": 240.0, "genetic": 240.0, "walking": 480.0}
+BUDGETS = {
+    "statics": 80.0,
+    "dynamics": 30.0,
+    "lifting": 230.0,
+    "genetic": 100.0,
+    "walking": 60.0,
+    "repro": 200.0,
+    "sweep": 330.0,
+}
+QUICK_BUDGETS = {
+    "statics": 60.0,
+    "dynamics": 20.0,
+    "lifting": 240.0,
+    "genetic": 240.0,
+    "walking": 480.0,
+    "repro": 600.0,
+    "sweep": 600.0,
+}
 GRACE_S = 30.0  # past its budget a part is killed (its JSON keeps the rows written so far)
 PARTS = tuple(BUDGETS)
 
@@ -205,9 +224,11 @@ def _compile_evaluator(evaluator, batch: int):
     import jax
     import numpy as np
 
+    from ..sweep.engine import evaluation_program
+
     t0 = time.perf_counter()
     spec = jax.ShapeDtypeStruct((batch, len(evaluator.design_names)), np.dtype(evaluator.dtype))
-    compiled = jax.jit(evaluator.fn).lower(spec).compile()
+    compiled = evaluation_program(evaluator).lower(spec).compile()
     return compiled, time.perf_counter() - t0
 
 
@@ -244,8 +265,11 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
         "precision": cfg.run.precision,
         "chunk": chunk,
         "peak": rates,
+        "matmul_precision": "highest (codesign_jax.precision)",
     }
-    with _common.precision(cfg.run.precision):
+    # 64-bit JAX on whatever the configuration's precision: the float32 evaluator's reference (the
+    # warm starts of every candidate) is solved in float64 on the host, as a lifting sweep does.
+    with _common.precision("float64"):
         t0 = time.perf_counter()
         evaluator = make_evaluator(cfg)
         payload["build_s"] = time.perf_counter() - t0  # the nominal design's solves included
@@ -277,10 +301,11 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
             per_chunk = time.perf_counter() - t0
             if done == 0:
                 payload["first_call_s"], first_m = per_chunk, len(x)
+                res_first = {k: np.asarray(v)[: len(x)] for k, v in res.items()}
             else:
                 eval_s += per_chunk
             m = len(x)
-            conv.append(np.asarray(res["converged"])[:m].reshape(m, -1))
+            conv.append(np.asarray(res["converged"])[:m])
             cost.append(np.asarray(res["cost"])[:m])
             feas.append(np.asarray(res["feasible"])[:m])
             done += m
@@ -292,8 +317,11 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
                 "evaluate_s": eval_s if eval_s > 0 else payload["first_call_s"],
                 "candidates_per_s": timed / (eval_s if eval_s > 0 else payload["first_call_s"]),
                 "rate_includes_first_call": eval_s == 0,
-                "problems_per_candidate": int(conv[0].shape[1]),
+                "problems_per_candidate": int(np.prod(conv[0].shape[1:])),
                 "problems_converged_fraction": float(np.concatenate(conv).mean()),
+                # converged share per height (H,) and per human (N,): (candidates, H, N) flags
+                "converged_per_height": np.concatenate(conv).mean(axis=(0, 2)).tolist(),
+                "converged_per_human": np.concatenate(conv).mean(axis=(0, 1)).tolist(),
                 "feasible_fraction": float(np.concatenate(feas).mean()),
                 "cost_percentiles": {f"p{q}": float(np.percentile(finite, q)) for q in (0, 10, 50, 90, 100)}
                 if finite.size
@@ -309,6 +337,16 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
                 f"lifting: {s['candidates']} candidates, {s['candidates_per_s']:.1f} cand/s, converged {s['problems_converged_fraction']:.3f}",
                 flush=True,
             )
+            # The run's own check: the original design in the same compiled program against its reference.
+            ref_row = jax.device_get(compiled(np.repeat(evaluator.reference.designs, chunk, axis=0).astype(dtype)))
+            problems = evaluator.reference.check({k: np.asarray(v)[:1] for k, v in ref_row.items()})
+            payload["reference_check"] = {"what": evaluator.reference.description, "disagreements": problems}
+            _common.write_json(out, "lifting", payload)
+        # The first chunk again in float64 on the same device: per candidate, the same feasibility and
+        # |L5-S1| as float32 (the precision's effect on the answers, on this device).
+        if s and clock.fits(2.5 * payload["compile_s"] + payload["build_s"] + 6 * per_chunk + 10):
+            payload["float64"] = _float64_row(cfg, chunk, first, res_first)
+            _common.write_json(out, "lifting", payload)
         # The same first chunk with the exact Jacobian at every multiplier update or at every
         # second one (whichever the configuration does not use): speed, convergence and costs
         # of both solvers on the same candidates.
@@ -321,7 +359,9 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
         if clock.fits(one_iteration_s()):
             cfg1, _ = lifting_config(ref, quick, outer_iterations=1, inner_iterations=1)
             ev1 = make_evaluator(cfg1)
-            f1 = jax.jit(ev1.fn)
+            from ..sweep.engine import evaluation_program
+
+            f1 = evaluation_program(ev1)
             t = _common.time_compile_and_run(f1, first, repeats=3, min_time=0.1, keep_compiled=True)
             row = {"batch": chunk, "compile_s": t["compile_s"], "run_s": t["run_s"], "evals_per_s": chunk / t["run_s"]}
             _roofline.annotate(row, t["compiled"], chunk, rates)
@@ -343,10 +383,11 @@ def _solver_variant(ref, quick: bool, first, conv0, cost0, jacobian_every: int) 
     import jax
     import numpy as np
 
+    from ..sweep.engine import evaluation_program
     from ..sweep.evaluators import make_evaluator
 
     cfg1, _ = lifting_config(ref, quick, jacobian_every=jacobian_every)
-    fn = jax.jit(make_evaluator(cfg1).fn)
+    fn = evaluation_program(make_evaluator(cfg1))
     t0 = time.perf_counter()
     compiled = fn.lower(first).compile()
     compile_s = time.perf_counter() - t0
@@ -371,6 +412,52 @@ def _solver_variant(ref, quick: bool, first, conv0, cost0, jacobian_every: int) 
         "candidates_per_s": len(first) / run_s,
         "variant": summary(np.asarray(res["converged"])[:m], np.asarray(res["cost"])[:m]),
         "configured": summary(conv0, cost0),
+    }
+
+
+def _float64_row(cfg, chunk: int, first, res32: dict) -> dict:
+    """The first chunk ``first`` scored by the float64 evaluator on the same device, beside the
+    float32 rows ``res32``: feasible and converged agreement, |Delta L5-S1| (N m) and the
+    relative cost difference where both converged."""
+    import jax
+    import numpy as np
+
+    from ..sweep.engine import evaluation_program
+    from ..sweep.evaluators import make_evaluator
+
+    t0 = time.perf_counter()
+    ev = make_evaluator(cfg.replace_run(precision="float64"))
+    build_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    compiled = evaluation_program(ev).lower(jax.ShapeDtypeStruct(first.shape, np.float64)).compile()
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = {k: np.asarray(v) for k, v in jax.device_get(compiled(first.astype(np.float64))).items()}
+    run_s = time.perf_counter() - t0
+    m = len(res32["cost"])
+    res = {k: v[:m] for k, v in res.items()}
+    both = res["converged"] & res32["converged"]
+    dl = np.abs(res["l5s1_torque"] - res32["l5s1_torque"])[both]
+    fin = np.isfinite(res["cost"]) & np.isfinite(res32["cost"])
+    rc = np.abs(res["cost"] - res32["cost"])[fin] / np.abs(res["cost"][fin])
+
+    def q(v, p):
+        return float(np.percentile(v, p)) if v.size else None
+
+    return {
+        "what": "the first chunk in float64 on the same device against its float32 rows",
+        "candidates": m,
+        "build_s": build_s,
+        "compile_s": compile_s,
+        "run_s": run_s,
+        "feasible_fraction": {"float64": float(res["feasible"].mean()), "float32": float(res32["feasible"].mean())},
+        "converged_fraction": {"float64": float(res["converged"].mean()), "float32": float(res32["converged"].mean())},
+        "feasible_agreement": float((res["feasible"] == res32["feasible"]).mean()),
+        "converged_agreement": float((res["converged"] == res32["converged"]).mean()),
+        "l5s1_abs_diff_Nm": {"p50": q(dl, 50), "p90": q(dl, 90), "p99": q(dl, 99), "max": q(dl, 100)},
+        "l5s1_within_0.05_Nm": float((dl <= 0.05).mean()) if dl.size else None,
+        "cost_rel_diff": {"p50": q(rc, 50), "p90": q(rc, 90), "max": q(rc, 100)},
+        "first_costs_float64": [float(v) for v in res["cost"][:64]],
     }
 
 
@@ -437,10 +524,11 @@ def part_walking(out: Path, clock: Clock, quick: bool, ref) -> dict:
 # ---- the run ---------------------------------------------------------------------------
 
 
-def _budgets(args) -> dict:
+def _budgets(args, only=PARTS) -> dict:
+    """Seconds per part: the defaults, scaled so that the parts run (``only``) share ``--budget-s``."""
     base = QUICK_BUDGETS if getattr(args, "quick", False) else BUDGETS
     total = getattr(args, "budget_s", None)
-    scale = float(total) / sum(base.values()) if total else 1.0
+    scale = float(total) / sum(base[k] for k in only) if total else 1.0
     return {k: v * scale for k, v in base.items()}
 
 
@@ -450,13 +538,13 @@ def main(args) -> dict:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    budgets = _budgets(args)
     only = [p.strip() for p in os.environ.get("CODESIGN_BENCH_PARTS", "").split(",") if p.strip()] or list(PARTS)
     unknown = sorted(set(only) - set(PARTS))
     if unknown:
         from ..errors import CodesignError
 
         raise CodesignError(f"CODESIGN_BENCH_PARTS: unknown part(s) {unknown}; choose from {', '.join(PARTS)}")
+    budgets = _budgets(args, only)
     ref = str(_common.reference_dir(args))
     index: dict = {"benchmark": "gpu", "quick": bool(args.quick), "budgets_s": budgets, "parts": {}}
     t_start = time.perf_counter()
@@ -509,7 +597,12 @@ def _child(argv: list[str]) -> int:
     name, out, budget, quick, ref = argv
     clock = Clock(float(budget))
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
-    globals()[f"part_{name}"](Path(out), clock, quick == "1", ref)
+    if name in ("repro", "sweep"):
+        from . import repro
+
+        getattr(repro, f"part_{name}")(Path(out), clock, quick == "1", ref)
+    else:
+        globals()[f"part_{name}"](Path(out), clock, quick == "1", ref)
     # What this part needed beyond the standard library (results/bench/README.md lists it).
     top = {m.split(".")[0] for m in list(sys.modules)} - set(sys.stdlib_module_names) - {"codesign_jax"}
     print(f"{name}: imported packages: {', '.join(sorted(t for t in top if not t.startswith('_')))}", flush=True)

@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..precision import precise_jit
 from . import _common
 
 BATCHES = (1, 16, 256, 4096, 65536)
@@ -92,7 +93,7 @@ def batched_function(scene, space, method: str, **options):
         r = evaluate(scene, models, q, method=method, **options)
         return r.tau, r.f
 
-    return jax.jit(jax.vmap(one, in_axes=(0, None, None, 0)))
+    return precise_jit(jax.vmap(one, in_axes=(0, None, None, 0)))
 
 
 #: Parts of the fast path timed at the largest batch (float32): assembly alone and other refinement steps.

@@ -156,6 +156,31 @@ def _print_summary(s) -> None:
     if len(metric_cols) > 24:
         stats.caption = f"... and {len(metric_cols) - 24} more columns"
     console.print(stats)
+    if "unreachable" in df.columns:
+        console.print(feasibility_table(df))
+
+
+def feasibility_table(df):
+    """A lifting sweep's feasibility: infeasible candidates by reason (out of reach, solver
+    failure) and the converged share per height and per human (rich Table)."""
+    from rich.table import Table
+
+    n = len(df)
+    t = Table(title=f"feasibility of {n} candidates")
+    t.add_column("what", justify="left")
+    t.add_column("candidates", justify="right")
+    feasible = df["feasible"].to_numpy(bool)
+    unreachable = df["unreachable"].to_numpy(bool)
+    failed = df["solver_failed"].to_numpy(bool)
+    t.add_row("feasible (every posture converged)", f"{feasible.sum()} ({feasible.mean():.1%})")
+    t.add_row("out of reach (hands short of a handle by > 1 cm)", f"{unreachable.sum()}")
+    t.add_row("solver failures only (within reach, no restart converged)", f"{(failed & ~unreachable).sum()}")
+    conv = [c for c in df.columns if c.startswith("converged__")]
+    for key, pos in (("height", 1), ("human", 2)):
+        for label in dict.fromkeys(c.split("__")[pos] for c in conv):
+            cols = [c for c in conv if c.split("__")[pos] == label]
+            t.add_row(f"converged share at {key} {label}", f"{df[cols].to_numpy(bool).mean():.1%}")
+    return t
 
 
 def _rate(per_s: float) -> str:

@@ -211,6 +211,7 @@ class SolveResult(NamedTuple):
         converged: violation <= tol and finite.
         multipliers: (p,) Lagrange multipliers of ``c``.
         residual: (m,) ``r(x)`` at the solution (``cost = ||residual||^2``).
+        constraint: (p,) ``c(x)`` at the solution.
     """
 
     x: Array
@@ -219,6 +220,7 @@ class SolveResult(NamedTuple):
     converged: Array
     multipliers: Array
     residual: Array
+    constraint: Array
 
 
 class _LMState(NamedTuple):
@@ -475,7 +477,9 @@ def solve(
     viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
     converged = (viol <= settings.tol) & jnp.isfinite(cost) & jnp.all(jnp.isfinite(x))
     # The merit's multiplier estimate lam is half the multiplier of ||r||^2 + nu . c.
-    return SolveResult(x=x, cost=cost, violation=viol, converged=converged, multipliers=2.0 * lam, residual=r)
+    return SolveResult(
+        x=x, cost=cost, violation=viol, converged=converged, multipliers=2.0 * lam, residual=r, constraint=c
+    )
 
 
 def best_of(results: SolveResult, axis: int = 0) -> SolveResult:

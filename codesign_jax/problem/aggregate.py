@@ -20,6 +20,10 @@ import jax.numpy as jnp
 from ..errors import ConfigError
 
 INFEASIBLE_PENALTY = 1e6
+#: A posture problem whose best restart leaves a hand farther than this from its handle (m) did
+#: not fail for want of iterations: the hands stop short, the design cannot reach that height
+#: (with its joint limits and its feet flat). A failed problem with a smaller gap is a solver failure.
+REACH_GAP = 0.01
 
 #: Named reductions; "worst" is the largest value (costs and torque magnitudes), "best" the least.
 REDUCTIONS = {
@@ -84,7 +88,11 @@ def aggregate(scores, how: Aggregation = Aggregation()) -> dict:
     * ``l5s1_hn``, ``robot_torque_hn``, ``human_torque_hn`` (..., H, N): the same reduced over
       load masses only, NaN where some load mass did not converge; ``converged_hn`` (..., H, N);
     * ``l5s1_h`` (..., H): reduced over loads and humans, NaN where a posture at that height
-      did not converge.
+      did not converge;
+    * ``unreachable`` (...,): some posture failed with the hands short of the handles by more
+      than :data:`REACH_GAP` (the design cannot reach that height); ``solver_failed`` (...,):
+      some posture failed with its hands within :data:`REACH_GAP` (no restart converged in the
+      solver's iterations); ``unreachable_hn`` (..., H, N) per height and human.
     """
     conv = jnp.asarray(scores.converged)
     pen = jnp.where(conv, 0.0, INFEASIBLE_PENALTY * (1.0 + jnp.asarray(scores.violation)))
@@ -111,7 +119,11 @@ def aggregate(scores, how: Aggregation = Aggregation()) -> dict:
         out[short[name]] = jnp.where(conv_hn, hn, nan)
     h = reduce(jnp.abs(jnp.asarray(scores.l5s1)), {"loads": how.loads, "humans": how.humans})
     out["l5s1_h"] = jnp.where(jnp.all(conv, axis=(-2, -1)), h, nan)
+    short = ~conv & (jnp.asarray(scores.hand_gap) > REACH_GAP)
+    out["unreachable_hn"] = jnp.any(short, axis=-1)
+    out["unreachable"] = jnp.any(short, axis=(-3, -2, -1))
+    out["solver_failed"] = jnp.any(~conv & ~short, axis=(-3, -2, -1))
     return out
 
 
-__all__ = ["AXES", "INFEASIBLE_PENALTY", "REDUCTIONS", "Aggregation", "aggregate", "reduce"]
+__all__ = ["AXES", "INFEASIBLE_PENALTY", "REACH_GAP", "REDUCTIONS", "Aggregation", "aggregate", "reduce"]

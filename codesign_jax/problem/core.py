@@ -243,6 +243,9 @@ class Scores(NamedTuple):
         l5s1: (B, H, N, L) the human's L5-S1 flexion torque (N m, signed).
         robot_torque_norm, human_torque_norm: (B, H, N, L) 2-norms of the joint torques (N m).
         restarts_converged: (B, H, N, L) restarts that converged.
+        hand_gap: (B, H, N, L) largest hand constraint residual of the returned posture (m): where
+            no restart converged, how far the hands stop short of the handles (see
+            :data:`~codesign_jax.problem.aggregate.REACH_GAP`).
         z: (B, H, N, L, n_z) solved postures (warm starts for later solves).
         z_com0: (B,) robot CoM height above the sole at the zero configuration (m).
         com_cost: (B,) ``W3 / z_com0^2``.
@@ -258,6 +261,7 @@ class Scores(NamedTuple):
     robot_torque_norm: Any
     human_torque_norm: Any
     restarts_converged: Any
+    hand_gap: Any
     z: Any
     z_com0: Any
     com_cost: Any
@@ -335,6 +339,7 @@ def score_traced(
         robot_torque_norm=rt,
         human_torque_norm=ht,
         restarts_converged=per(sol.restarts_converged),
+        hand_gap=per(sol.hand_gap),
         z=per(sol.z),
         z_com0=zc,
         com_cost=w.com / zc**2,

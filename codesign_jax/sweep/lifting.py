@@ -4,8 +4,12 @@ Registered as ``[task] kind = "lifting"``. Per candidate, each (height, human, l
 mass) posture problem is solved from the nominal design's solution (:func:`~codesign_jax.problem.warm_starts`,
 computed once when the evaluator is built) plus random restarts. Metrics (per
 height x human, worst case over load masses): L5-S1 torque, robot torque norm,
-convergence; aggregates (:func:`codesign_jax.problem.aggregate`) over humans and heights
-as configured; robot mass, height and ``z_com0``; the paper's cost.
+convergence and reach (``reachable``: no posture failed with the hands short of the handles by
+more than :data:`~codesign_jax.problem.aggregate.REACH_GAP`); aggregates
+(:func:`codesign_jax.problem.aggregate`) over humans and heights as configured; robot mass,
+height and ``z_com0``; the paper's cost. An infeasible candidate is ``unreachable`` (some height
+is out of its reach) or ``solver_failed`` (a posture within reach that no restart converged),
+or both.
 """
 
 from __future__ import annotations
@@ -36,6 +40,9 @@ LIFTING_METRICS = (
     "l5s1_torque",
     "robot_torque",
     "converged",
+    "unreachable",
+    "solver_failed",
+    "reachable",
 )
 
 
@@ -64,6 +71,9 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
             "l5s1_torque": a["l5s1_hn"],
             "robot_torque": a["robot_torque_hn"],
             "converged": a["converged_hn"],
+            "unreachable": a["unreachable"],
+            "solver_failed": a["solver_failed"],
+            "reachable": ~a["unreachable_hn"],
         }
 
     hl = tuple(f"h{h:g}" for h in problem.heights)
@@ -72,7 +82,12 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
         design_names=problem.space.names,
         metric_names=LIFTING_METRICS,
         fn=fn,
-        labels={"l5s1_torque": (hl, labels), "robot_torque": (hl, labels), "converged": (hl, labels)},
+        labels={
+            "l5s1_torque": (hl, labels),
+            "robot_torque": (hl, labels),
+            "converged": (hl, labels),
+            "reachable": (hl, labels),
+        },
         dtype=config.run.precision,
         description=f"lifting postures solved at {H} heights x {N} humans x {L} load masses",
         # Each row solves heights x humans x masses posture problems: a few hundred rows

@@ -74,8 +74,14 @@ POLISH_SETTINGS = SolverSettings(outer_iterations=10, inner_iterations=20, broyd
 POLISH_PASSES = 1
 POLISH_RTOL = 1e-3
 # A local search (setup ``search = "local"``, the paper's one solve from its initial
-# posture): one longer solve per problem, no restarts, continuation or polish.
-LOCAL_SETTINGS = SolverSettings(outer_iterations=20, inner_iterations=30, broyden=True)
+# posture): one longer solve per problem, no restarts, continuation or polish. From the paper's
+# standing start the hands must travel down to 0.4 m: steps of at most 0.05 (rad or m) with a
+# damping floor keep the iterate on a continuous path instead of jumping across the posture
+# space. Measured (subjects 03 and 04, 0.5-1.8 m step 0.1, all three effort models): every
+# problem converged, where the unbounded steps converged none at 0.5-0.7 m (docs/ergonomics.md).
+LOCAL_SETTINGS = SolverSettings(
+    outer_iterations=20, inner_iterations=30, broyden=True, damping0=0.1, damping_floor=1e-2, max_step=0.05
+)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -268,6 +268,18 @@ class LiftingTask:
         handle = frame_positions(load, load_kin, self.handles[name])
         return jnp.concatenate([flat, (hand - handle).reshape(-1)])
 
+    def hand_rows(self) -> np.ndarray:
+        """Indices of the hand constraints (hands on handles, at height h, or at their points) in
+        the constraint residual of :meth:`residual_and_constraint`; the others keep the feet
+        flat on the ground."""
+        rows, off = [], 0
+        for name in self.agents:
+            n_feet = len(self.feet[name])
+            n_hands = len(self.hands[name]) * (1 if self.hand_mode == "height" else 3)
+            rows.append(np.arange(off + 3 * n_feet, off + 3 * n_feet + n_hands))
+            off += 3 * n_feet + n_hands
+        return np.concatenate(rows) if rows else np.zeros(0, np.int64)
+
     def residual_jacobian(self, z: jax.Array, data: PostureData, design=None):
         """``(r, c, J_r, J_c)`` of :meth:`residual_and_constraint`, structured (the solver's ``jacobian``).
 

@@ -30,6 +30,8 @@ class PostureSolution(NamedTuple):
         violation: max constraint residual (m or unitless rotation entries).
         converged: True when the violation is below the solver tolerance.
         restarts_converged: number of restarts that converged.
+        hand_gap: largest hand constraint residual at ``z`` (m): how far the hands stop short
+            of their handles (or height) where no restart converged.
     """
 
     z: jax.Array
@@ -37,6 +39,7 @@ class PostureSolution(NamedTuple):
     violation: jax.Array
     converged: jax.Array
     restarts_converged: jax.Array
+    hand_gap: jax.Array | None = None
 
 
 def posture_starts(
@@ -168,7 +171,8 @@ def solve_posture_batch(
     else:
         torques = lambda d, z: _torque_metrics(task, _agent_torques(task, task.statics(z, d)))  # noqa: E731
         metrics = blocked_vmap(torques, block, (axes, 0))(data, best.x)
-    return _solution(task, best, jnp.sum(R.converged, axis=1)), metrics
+    hand_gap = jnp.max(jnp.abs(best.constraint[:, task.hand_rows()]), axis=1, initial=0.0)
+    return _solution(task, best, jnp.sum(R.converged, axis=1))._replace(hand_gap=hand_gap), metrics
 
 
 def best_posture(task: LiftingTask, restarts: SolveResult, axis: int = 0) -> PostureSolution:
