@@ -53,8 +53,8 @@ def _problem(tmp, humans, heights):
 
 @pytest.fixture(scope="module")
 def pair(tmp_path_factory):
-    """Two generated humans x two heights (the batch under test)."""
-    return _problem(tmp_path_factory.mktemp("rep"), [4, 1], [0.9, 1.1])
+    """Two generated humans x two heights (the batch under test); 1.6 m is out of the designs' reach."""
+    return _problem(tmp_path_factory.mktemp("rep"), [4, 1], [0.9, 1.6])
 
 
 @pytest.fixture(scope="module")
@@ -86,11 +86,27 @@ def test_rows_do_not_depend_on_the_compiled_batch(pair, full):
 
 
 def test_a_human_alone_equals_its_row_beside_another(tmp_path, pair, full):
-    """Human 1 at height 1.1 m alone (one human, one height): the same restarts and answers as in
+    """Human 1 at height 0.9 m alone (one human, one height): the same restarts and answers as in
     the two-human, two-height batch (restart keys from the problem's identity, not its index)."""
-    alone = _problem(tmp_path, [1], [1.1])
+    alone = _problem(tmp_path, [1], [0.9])
     got = score(alone, alone.full(DESIGNS[:2]), batch=4)
-    _rows_equal(full, got, slice(0, 2), slice(None), (slice(None), slice(1, 2), slice(1, 2)))
+    _rows_equal(full, got, slice(0, 2), slice(None), (slice(None), slice(0, 1), slice(1, 2)))
+
+
+def test_out_of_reach_is_told_from_a_solver_failure(pair, full):
+    """At 1.6 m the hands of these designs (multipliers within 15 % of the original, whose hands top
+    out near 1.41 m) stop short of the handles by far more than REACH_GAP: infeasible as out of
+    reach, not as a solver failure; at 0.9 m every posture is within reach."""
+    from codesign_jax.problem import aggregate
+    from codesign_jax.problem.aggregate import REACH_GAP
+
+    a = {k: np.asarray(v) for k, v in aggregate(full).items()}
+    assert not full.converged[:, 1].any()
+    assert (full.hand_gap[:, 1] > 5 * REACH_GAP).all()
+    assert a["unreachable"].all() and not a["feasible"].any()
+    assert not a["unreachable_hn"][:, 0].any() and a["unreachable_hn"][:, 1].all()
+    ok = full.converged[:, 0]
+    assert ok.any() and (full.hand_gap[:, 0][ok] <= 1e-4).all()
 
 
 def test_blocked_vmap_is_vmap():

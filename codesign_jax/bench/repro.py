@@ -57,8 +57,23 @@ def child(dest: str, chunk: int, quick: bool, ref: str, cache: str) -> None:
     run_s = time.perf_counter() - t0
     ref_rows = jax.device_get(compiled(np.repeat(ev.reference.designs, chunk, axis=0).astype(dtype)))
     problems = ev.reference.check({k: np.asarray(v)[:1] for k, v in ref_rows.items()})
+    # The same candidates in another order: each row at another position of the batch.
+    perm = np.random.default_rng(0).permutation(chunk)
+    shuffled = {k: np.asarray(v) for k, v in jax.device_get(compiled(designs[perm])).items()}
+    inv = np.argsort(perm)
+    same = all(np.array_equal(res[k], shuffled[k][inv], equal_nan=True) for k in METRICS)
+    l5 = np.abs(res["l5s1_torque"] - shuffled["l5s1_torque"][inv])
     np.savez(dest, **{k: res[k] for k in METRICS}, times=np.array([build_s, compile_s, run_s]))
-    Path(dest + ".json").write_text(json.dumps({"reference_check": problems}))
+    Path(dest + ".json").write_text(
+        json.dumps(
+            {
+                "reference_check": problems,
+                "same_bits_when_shuffled": bool(same),
+                "shuffled_max_abs_diff_l5s1_Nm": float(np.nanmax(l5)) if np.isfinite(l5).any() else None,
+                "shuffled_feasible_disagreements": int(np.sum(res["feasible"] != shuffled["feasible"][inv])),
+            }
+        )
+    )
 
 
 def _shares(res: dict) -> dict:
@@ -102,8 +117,10 @@ def part_repro(out: Path, clock, quick: bool, ref) -> dict:
             continue
         got = dict(np.load(dest))
         build_s, compile_s, run_s = (float(v) for v in got.pop("times"))
-        check = json.loads(Path(dest + ".json").read_text())["reference_check"]
+        extra = json.loads(Path(dest + ".json").read_text())
+        check = extra.pop("reference_check")
         rec = {
+            **extra,
             "process": label,
             "wall_s": wall,
             "build_s": build_s,

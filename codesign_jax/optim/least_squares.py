@@ -296,9 +296,9 @@ def solve(
 
     dtype = x0.dtype
     # Relative size of rounding noise in gradients and steps (sqrt of the machine epsilon:
-    # 1.5e-8 in float64, 3.5e-4 in float32) and in the merit (a few epsilons).
+    # 1.5e-8 in float64, 3.5e-4 in float32) and in the merit (four epsilons).
     noise = float(jnp.finfo(dtype).eps) ** 0.5
-    merit_noise = 16 * float(jnp.finfo(dtype).eps)
+    merit_noise = 4 * float(jnp.finfo(dtype).eps)
     lower = jnp.asarray(lower, dtype)
     upper = jnp.asarray(upper, dtype)
     x0 = jnp.clip(x0, lower, upper)
@@ -391,7 +391,9 @@ def solve(
         # Accepted only for a decrease larger than the merit's rounding: a step that changes
         # the merit by rounding alone (along a flat direction) is rejected the same way
         # whatever the rounding, so it cannot fork the path.
-        ok = finite & (f_new < st.f - merit_noise * jnp.abs(st.f))
+        # (The first step compares with an infinite merit: any finite trial is a decrease.)
+        slack = jnp.where(jnp.isfinite(st.f), merit_noise * jnp.abs(st.f), 0.0)
+        ok = finite & (f_new < st.f - slack)
         keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
         return _LMState(
             x=keep(x_new, x),

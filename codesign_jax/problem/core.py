@@ -419,19 +419,40 @@ def score(problem: Problem, designs, starts=None, salts=None, *, restarts=None, 
     return Scores(*(np.concatenate(parts) for parts in zip(*out)))
 
 
-#: Restarts of the warm-start solve (at least): the original design's postures seed every later solve.
-WARM_RESTARTS = 4
+#: The reference solve (:func:`reference_scores`): restarts from the nominal postures, at least
+#: these iteration counts (outer, inner), then polish passes, each a re-solve from the kept
+#: postures with fresh multipliers (kept where better). The reference is solved once per problem
+#: and every candidate starts from it, so it gets far more effort than a candidate's solve.
+REFERENCE_RESTARTS = 8
+REFERENCE_ITERATIONS = (30, 20)
+REFERENCE_POLISH = 2
+#: Older name of the reference's restarts (at least).
+WARM_RESTARTS = REFERENCE_RESTARTS
+
+
+def _reference_problem(problem: Problem) -> Problem:
+    """``problem`` with the reference solve's longer iteration counts."""
+    st = problem.settings
+    longer = dataclasses.replace(
+        st,
+        outer_iterations=max(st.outer_iterations, REFERENCE_ITERATIONS[0]),
+        inner_iterations=max(st.inner_iterations, REFERENCE_ITERATIONS[1]),
+    )
+    return dataclasses.replace(problem, settings=longer, _programs={})
 
 
 def reference_scores(problem: Problem) -> Scores:
     """The original design's scores (a batch of one), the reference every consumer starts from.
 
-    Solved once per problem from the nominal postures with at least :data:`WARM_RESTARTS`
-    restarts (keyed by the seed alone), in float64: a float32 problem built from a
-    configuration (:func:`build_problem`) solves its float64 twin from the same configuration
-    when 64-bit JAX is on (on the host CPU), so that every precision, device and process starts
-    its solves from the same postures and checks its answers against the same reference;
-    otherwise (x64 off, or a problem from :func:`make_problem`) in the problem's own precision.
+    Solved once per problem: :data:`REFERENCE_RESTARTS` restarts around the nominal postures
+    (keyed by the seed alone) with at least :data:`REFERENCE_ITERATIONS`, then
+    :data:`REFERENCE_POLISH` passes of as many restarts around the kept postures (the first
+    start the posture itself, kept where better), in float64: a float32 problem
+    built from a configuration (:func:`build_problem`) solves its float64 twin from the same
+    configuration when 64-bit JAX is on (on the host CPU), so that every precision, device and
+    process starts its solves from the same postures and checks its answers against the same
+    reference; otherwise (x64 off, or a problem from :func:`make_problem`) in the problem's own
+    precision.
     """
     if "reference" not in problem._programs:
         if problem.dtype != np.float64 and problem.config is not None and jax.config.jax_enable_x64:
@@ -442,18 +463,42 @@ def reference_scores(problem: Problem) -> Scores:
                 )
                 problem._programs["reference"] = reference_scores(twin)
         else:
-            restarts = max(WARM_RESTARTS, problem.restarts)
-            root = jax.random.PRNGKey(problem.seed)[None]
-            fn = precise_jit(lambda d, k: score_traced(problem, d, k, None, restarts))
-            res = fn(jnp.asarray(problem.original, problem.dtype)[None], root)
-            problem._programs["reference"] = Scores(*(np.asarray(v) for v in res))
+            ref = _reference_problem(problem)
+            restarts = max(REFERENCE_RESTARTS, problem.restarts)
+            root = jax.random.PRNGKey(problem.seed)
+            design = jnp.asarray(problem.original, problem.dtype)[None]
+            # One compiled program for every pass: restarts around the given postures (the
+            # first start is the posture itself), from the nominal postures, then from the kept ones.
+            solve = precise_jit(lambda d, k, z: score_traced(ref, d, k, z, restarts))
+            z = jnp.asarray(nominal_postures(problem, problem.original), problem.dtype)[None]
+            res = None
+            for k in range(1 + REFERENCE_POLISH):
+                new = Scores(*(np.asarray(v) for v in solve(design, jax.random.fold_in(root, k)[None], z)))
+                res = (
+                    new
+                    if res is None
+                    else merge_rows(Scores(*(np.concatenate([a, b]) for a, b in zip(res, new))), [0, 1])
+                )
+                z = jnp.asarray(res.z, problem.dtype)
+            problem._programs["reference"] = res
     return problem._programs["reference"]
 
 
 def warm_starts(problem: Problem) -> np.ndarray:
-    """(H, N, L, n_z) the original design's solved postures (:func:`reference_scores`, in the
-    problem's precision): the warm starts every consumer scores designs from."""
-    return np.asarray(reference_scores(problem).z[0], problem.dtype)
+    """(H, N, L, n_z) the warm starts every consumer scores designs from, in the problem's
+    precision: the original design's postures (:func:`reference_scores`); where the original
+    cannot reach a height (its posture there did not converge), the posture it reached at the
+    nearest height where it converged (same human and load), whose hands are on the handles.
+    """
+    ref = reference_scores(problem)
+    z, conv = np.array(ref.z[0]), np.asarray(ref.converged[0])
+    heights = np.asarray(problem.heights, float)
+    for h in range(z.shape[0]):
+        for n, l in zip(*np.nonzero(~conv[h])):
+            ok = np.nonzero(conv[:, n, l])[0]
+            if ok.size:
+                z[h, n, l] = z[ok[np.argmin(np.abs(heights[ok] - heights[h]))], n, l]
+    return np.asarray(z, problem.dtype)
 
 
 def merge_rows(scores: Scores, rows) -> Scores:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
 import os
 import subprocess
 import sys
@@ -34,6 +35,7 @@ from .results import CANDIDATES, FORMAT, METADATA, ResultsError, read_metadata
 from .samplers import Sampler
 from .store import (
     Planned,
+    atomic_write_bytes,
     chunk_is_valid,
     finished_table,
     merge_chunks,
@@ -157,6 +159,50 @@ class _Runner:
                     raise
                 size = max(nd, -(-(size // 2) // nd) * nd)
         self.compile_s = time.perf_counter() - t0
+        self.known_rows: dict | None = None  # the reference rows every batch must reproduce
+        self.folder: Path | None = None
+
+    def bind_folder(self, out: Path) -> None:
+        """Reproduce the reference rows stored in ``out`` (:data:`REFERENCE_ROWS`, written by the
+        first batch that computed them there, in this process or another), else store them."""
+        self.folder, self.known_rows = Path(out), None
+        path = self.folder / REFERENCE_ROWS
+        if self.reference_rows and path.exists():
+            try:
+                self.known_rows = json.loads(path.read_text())
+            except (OSError, ValueError):
+                self.known_rows = None  # unreadable: this run's first batch writes it again
+
+    def _check_reference(self, rows: dict[str, np.ndarray]) -> list[str]:
+        """Disagreements of a batch's reference rows: with the rows stored for this folder (the
+        same compiled program must give the same answers in every batch and process), or, for
+        the first batch, with the evaluator's known answers."""
+        import jax
+
+        device = _device_kind(jax.devices()[0])
+        if self.known_rows is None:
+            problems = self.evaluator.reference.check(rows)
+            if not problems:
+                self.known_rows = {"device": device, "dtype": str(self.dtype), "rows": _jsonable(rows)}
+                if self.folder is not None:
+                    atomic_write_bytes(self.folder / REFERENCE_ROWS, json.dumps(self.known_rows).encode())
+            return problems
+        known = self.known_rows
+        rtol = REPRODUCE_RTOL.get(str(self.dtype), 1e-5)
+        out = []
+        for k, v in rows.items():
+            want = np.asarray(known["rows"].get(k, []))
+            got = np.asarray(v)
+            same = want.shape == got.shape and (
+                np.array_equal(want, got)
+                if got.dtype == bool or got.dtype.kind in "iu"
+                else np.allclose(got, want, rtol=rtol, atol=rtol, equal_nan=True)
+            )
+            if not same:
+                out.append(f"{k} differs from the reference rows first computed here")
+        if out and known.get("device") != device:
+            out.append(f"those rows came from {known.get('device')}, this process runs on {device}")
+        return out
 
     def _compile(self, size: int):
         import jax
@@ -200,7 +246,7 @@ class _Runner:
         for m, out in handles:
             got = {k: np.asarray(v) for k, v in jax.device_get(dict(out)).items()}
             if r:
-                problems = self.evaluator.reference.check({k: v[self.batch - r :] for k, v in got.items()})
+                problems = self._check_reference({k: v[self.batch - r :] for k, v in got.items()})
                 if problems:
                     raise ResultsError(
                         f"refused a batch: its reference rows ({self.evaluator.reference.description}) disagree with "
@@ -211,6 +257,22 @@ class _Runner:
             if on_part is not None:
                 on_part(m)
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+#: File of a results folder holding the reference rows its batches reproduce (engine._Runner).
+REFERENCE_ROWS = "reference_rows.json"
+#: Relative (and absolute) tolerance of a batch's reference rows against the stored ones, per
+#: precision: the same compiled program on the same kind of device gives the same bits; the
+#: slack only absorbs another block of the same program.
+REPRODUCE_RTOL = {"float32": 1e-5, "float64": 1e-12}
+
+
+def _device_kind(device) -> str:
+    return "cpu" if device.platform == "cpu" else str(getattr(device, "device_kind", device.platform))
+
+
+def _jsonable(rows: dict) -> dict:
+    return {k: np.asarray(v).tolist() for k, v in rows.items()}
 
 
 #: Share of the host's available memory one compiled batch may use on the CPU.
@@ -525,6 +587,7 @@ def _evaluate(out, config, n, evaluator, devices, sampler, mine: list[Planned], 
         enabled=progress,
     ):  # fmt: skip
         runner = _runner(evaluator, batch, devices)
+    runner.bind_folder(out)
     compile_s = time.perf_counter() - t0
     n_todo = sum(p.count for p in todo)
     say(f"compiled in {compile_s:.1f} s; evaluating {n_todo} candidates in {len(todo)} chunk(s)")

@@ -22,11 +22,14 @@ from ..problem import aggregate, build_problem, reference_scores, warm_starts
 from ..problem.core import design_keys, score_traced
 from .registry import Evaluator, ReferenceCheck, register_evaluator
 
-#: Tolerances of the reference check (the original design, re-solved in every batch from its
-#: float64 solution, against that solution): they catch a device whose answers are broken
-#: (reduced-precision products, a miscompiled kernel), not float32 rounding.
-REFERENCE_L5S1_ATOL = 1.0  # N m
-REFERENCE_TORQUE_RTOL = 0.05  # robot torque norm, relative
+#: Tolerances of the reference check of a folder's first batch: the original design, re-solved
+#: from its float64 solution with the sweep's solver, against that solution. The solver stops
+#: after its iterations, not at a stationary point, so the re-solve moves on (float64 as well as
+#: float32); these bounds catch a device whose answers are broken (reduced-precision products,
+#: a miscompiled kernel), not that. Later batches must reproduce the first one's rows
+#: (engine.REPRODUCE_RTOL).
+REFERENCE_L5S1_ATOL = 5.0  # N m
+REFERENCE_TORQUE_RTOL = 0.25  # robot torque norm, relative
 
 LIFTING_METRICS = (
     "cost",
