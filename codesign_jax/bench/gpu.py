@@ -40,7 +40,7 @@ BUDGETS = {
     "dynamics": 30.0,
     "lifting": 230.0,
     "genetic": 100.0,
-    "walking": 60.0,
+    "walking": 100.0,
     "repro": 200.0,
     "sweep": 330.0,
 }

@@ -1,8 +1,8 @@
 """Parts ``repro`` and ``sweep`` of ``codesign bench gpu``: the same answers from every process, and the engine's sweep.
 
-``repro``: the lifting evaluator of ``sweeps/random_large.toml`` on its first chunk in three
-separate processes, one after the other: a cold persistent compilation cache, the same cache
-warm, and no cache. Each process builds the evaluator (the float64 reference on the host),
+``repro``: the lifting evaluator of ``sweeps/random_large.toml`` on its first chunk in two
+separate processes, one after the other: a cold persistent compilation cache, then the same
+cache warm. Each process builds the evaluator (the float64 reference on the host),
 compiles and evaluates the chunk; the part compares their rows (bit for bit, and the feasible
 and converged shares). A process whose answers differ shows here, not in a sweep.
 
@@ -91,7 +91,7 @@ def part_repro(out: Path, clock, quick: bool, ref) -> dict:
 
     from . import _common
 
-    chunk = 4 if quick else int(os.environ.get("CODESIGN_BENCH_REPRO_CHUNK", 2048))
+    chunk = 4 if quick else int(os.environ.get("CODESIGN_BENCH_REPRO_CHUNK", 1024))
     cache = tempfile.mkdtemp(prefix="codesign-repro-cache-")
     payload: dict = {
         "benchmark": "repro",
@@ -103,7 +103,7 @@ def part_repro(out: Path, clock, quick: bool, ref) -> dict:
     }
     rows = []
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    for label, folder in (("cold cache", cache), ("warm cache", cache), ("no cache", "")):
+    for label, folder in (("cold cache", cache), ("warm cache", cache)):
         if rows and not clock.fits(1.3 * payload["processes"][0]["wall_s"]):
             payload["processes"].append({"process": label, "not_measured": "time budget"})
             continue

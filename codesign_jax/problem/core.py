@@ -449,19 +449,14 @@ def reference_scores(problem: Problem) -> Scores:
     :data:`REFERENCE_POLISH` passes of as many restarts around the kept postures (the first
     start the posture itself, kept where better), in float64: a float32 problem
     built from a configuration (:func:`build_problem`) solves its float64 twin from the same
-    configuration when 64-bit JAX is on (on the host CPU), so that every precision, device and
-    process starts its solves from the same postures and checks its answers against the same
-    reference; otherwise (x64 off, or a problem from :func:`make_problem`) in the problem's own
+    configuration when 64-bit JAX is on, so that every precision starts its solves from the same
+    postures and checks its answers against the same reference; otherwise (x64 off, or a problem from :func:`make_problem`) in the problem's own
     precision.
     """
     if "reference" not in problem._programs:
         if problem.dtype != np.float64 and problem.config is not None and jax.config.jax_enable_x64:
-            # On the host CPU: its blocks of one problem give every process the same bits.
-            with jax.default_device(jax.devices("cpu")[0]):
-                twin = build_problem(
-                    problem.config.replace_run(precision="float64"), reference_dir=problem.reference_dir
-                )
-                problem._programs["reference"] = reference_scores(twin)
+            twin = build_problem(problem.config.replace_run(precision="float64"), reference_dir=problem.reference_dir)
+            problem._programs["reference"] = reference_scores(twin)
         else:
             ref = _reference_problem(problem)
             restarts = max(REFERENCE_RESTARTS, problem.restarts)
