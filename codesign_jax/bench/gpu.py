@@ -43,6 +43,7 @@ BUDGETS = {
     "walking": 100.0,
     "repro": 200.0,
     "sweep": 330.0,
+    "float64": 200.0,
 }
 QUICK_BUDGETS = {
     "statics": 60.0,
@@ -52,6 +53,7 @@ QUICK_BUDGETS = {
     "walking": 480.0,
     "repro": 600.0,
     "sweep": 600.0,
+    "float64": 600.0,
 }
 GRACE_S = 30.0  # past its budget a part is killed (its JSON keeps the rows written so far)
 PARTS = tuple(BUDGETS)
@@ -326,8 +328,9 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
                 "cost_percentiles": {f"p{q}": float(np.percentile(finite, q)) for q in (0, 10, 50, 90, 100)}
                 if finite.size
                 else None,
-                # the first candidates' costs, for a float64 CPU reference on the same designs
+                # the first candidates' costs and feasibility, for float64 or CPU rows of the same designs
                 "first_costs": [float(v) for v in c[:64]],
+                "first_feasible": [bool(v) for v in np.concatenate(feas)[:512]],
                 "full_sweep_run": done >= sampler.n,  # all 100 000 candidates
             }
             _common.write_json(out, "lifting", payload)
@@ -459,6 +462,47 @@ def _float64_row(cfg, chunk: int, first, res32: dict) -> dict:
         "cost_rel_diff": {"p50": q(rc, 50), "p90": q(rc, 90), "max": q(rc, 100)},
         "first_costs_float64": [float(v) for v in res["cost"][:64]],
     }
+
+
+def part_float64(out: Path, clock: Clock, quick: bool, ref) -> dict:
+    """The lifting part's first chunk in float64 alone (its own process): feasible and converged
+    shares, the first costs and each candidate's feasibility, to set beside the float32 rows of
+    ``lifting_<device>.json`` on the same candidates."""
+    import jax
+    import numpy as np
+
+    from ..sweep.engine import evaluation_program
+    from ..sweep.evaluators import make_evaluator
+    from ..sweep.samplers import Sampler
+    from . import _common
+
+    os.environ.setdefault("CODESIGN_REFERENCE_DIR", str(Path(ref) / "human"))
+    cfg, humans_source = lifting_config(ref, quick)
+    chunk = 4 if quick else 512
+    payload: dict = {"benchmark": "lifting_float64", "source": "codesign bench gpu", "chunk": chunk}
+    with _common.precision("float64"):
+        t0 = time.perf_counter()
+        ev = make_evaluator(cfg.replace_run(precision="float64"))
+        payload["build_s"] = time.perf_counter() - t0
+        first = Sampler(cfg.design, cfg.sampler).designs(np.arange(chunk)).astype(np.float64)
+        t0 = time.perf_counter()
+        compiled = evaluation_program(ev).lower(jax.ShapeDtypeStruct(first.shape, np.float64)).compile()
+        payload["compile_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        res = {k: np.asarray(v) for k, v in jax.device_get(compiled(first)).items()}
+        payload["run_s"] = time.perf_counter() - t0
+    conv = res["converged"]
+    payload.update(
+        humans_source=humans_source,
+        feasible_fraction=float(res["feasible"].mean()),
+        problems_converged_fraction=float(conv.mean()),
+        converged_per_height=conv.mean(axis=(0, 2)).tolist(),
+        first_costs=[float(v) for v in res["cost"][:64]],
+        feasible=[bool(v) for v in res["feasible"]],
+        l5s1_first=np.asarray(res["l5s1_torque"][:64]).tolist(),
+    )
+    _common.write_json(out, "lifting_float64", payload)
+    return payload
 
 
 # ---- genetic search --------------------------------------------------------------------
