@@ -203,7 +203,11 @@ def optim_section(folder: Path) -> list[str]:
 
 def lifting_section(folder: Path) -> list[str]:
     L = ["## lifting sweep (sweeps/random_large.toml)", ""]
+    f64_rows = {pl.get("device"): (name, pl) for name, pl in _load(folder, "lifting_float64_*.json")}
+    repro_rows = {pl.get("device"): (name, pl) for name, pl in _load(folder, "repro_*.json")}
     for name, pl in _load(folder, "lifting_*.json"):
+        if name.startswith("lifting_float64_"):
+            continue
         s, one = pl.get("sweep"), pl.get("one_iteration") or {}
         L += [
             _title(name, pl),
@@ -237,11 +241,59 @@ def lifting_section(folder: Path) -> list[str]:
                   f"{_fmt(one['flops_per_eval'])} FLOPs and {_fmt(one['bytes_per_eval'])} bytes per candidate, {_pct(one['fraction_of_bound'])} of the roofline bound ({one['bound_by']})."]  # fmt: skip
         else:
             L += ["", f"One posture-solver iteration: not measured ({one.get('not_measured', 'not run')})."]
+        L += _answer_lines(pl, f64_rows.get(pl.get("device")), repro_rows.get(pl.get("device")))
         L += _targets_lines(_targets.lifting(pl)) + [""]
     for name, pl in _load(folder, "sweep_random_large_*.json"):
         t = pl["timings"]
         L += [f"`{name}`: `{pl['command']}` on {pl['device']} ({pl['finished']}): {pl['n_candidates']} candidates in {_fmt(t['total_s'])} s "
               f"(compile {_fmt(t['compile_s'])} s, {_fmt(t['candidates_per_s'])} candidates/s), {_pct(pl['problems_converged_fraction'])} of the problems converged.", ""]  # fmt: skip
+    return L
+
+
+def _answer_lines(pl: dict, f64, repro) -> list[str]:
+    """The lifting rows' answers beside their checks: converged share per height, the reference
+    check, the first chunk in float64 on the same device and in other processes."""
+    s = pl.get("sweep") or {}
+    L = []
+    if s.get("converged_per_height"):
+        hs = ", ".join(f"{h:g} m {_pct(c)}" for h, c in zip(pl["heights"], s["converged_per_height"]))
+        L += ["", f"Problems converged per height: {hs}."]
+    rc = pl.get("reference_check")
+    if rc is not None:
+        bad = rc.get("disagreements") or []
+        L += [
+            "",
+            f"Reference check ({rc['what']}): "
+            + ("agrees." if not bad else f"{len(bad)} disagreements: {'; '.join(bad[:3])}."),
+        ]
+    if f64 is not None and s:
+        name, q = f64
+        mine = s.get("first_feasible") or []
+        theirs = q.get("feasible") or []
+        k = min(len(mine), len(theirs))
+        agree = (
+            f", per candidate {_pct(sum(a == b for a, b in zip(mine[:k], theirs[:k])) / k)} of the first {k} agree"
+            if k
+            else ""
+        )
+        hs = ", ".join(f"{h:g} m {_pct(c)}" for h, c in zip(pl["heights"], q["converged_per_height"]))
+        L += ["", f"The first {q['chunk']} candidates in float64 on the same device (`{name}`): feasible {_pct(q['feasible_fraction'])} "
+              f"(float32 {_pct(s['feasible_fraction'])} over its {s['candidates']}{agree}), problems converged {_pct(q['problems_converged_fraction'])}; per height {hs}."]  # fmt: skip
+    if repro is not None:
+        name, r = repro
+        for p in r.get("processes", []):
+            if "not_measured" in p or "failed" in p:
+                L += [
+                    "",
+                    f"Process with a {p['process']} (`{name}`): not measured ({p.get('not_measured') or p.get('failed')}).",
+                ]
+                continue
+            same = p.get("same_bits_as_first")
+            L += ["", f"Process with a {p['process']} (`{name}`, first {r['chunk']} candidates): feasible {_pct(p['feasible_fraction'])}, "
+                  f"problems converged {_pct(p['problems_converged_fraction'])}; the same candidates shuffled in the batch give "
+                  + ("the same bits" if p.get("same_bits_when_shuffled") else f"other rows (max |dL5-S1| {_fmt(p.get('shuffled_max_abs_diff_l5s1_Nm'))} N m)")
+                  + ("" if same is None else ("; the same bits as the first process" if same else f"; other rows than the first process (max |dL5-S1| {_fmt(p.get('max_abs_diff_l5s1_Nm'))} N m)"))
+                  + f"; reference check {'agrees' if not p.get('reference_check_disagreements') else 'disagrees'}."]  # fmt: skip
     return L
 
 
@@ -371,7 +423,7 @@ def render(folder: Path) -> str:
         walking_section,
     ):
         L += section(folder)
-    rendered = {"gpu", "statics", "dynamics", "lifting", "genetic", "sweep", "processes", "optim", "walking"}
+    rendered = {"gpu", "statics", "dynamics", "lifting", "genetic", "sweep", "processes", "optim", "walking", "repro"}
     other = sorted(
         p.relative_to(folder).as_posix()
         for p in folder.rglob("*")
