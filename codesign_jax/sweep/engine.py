@@ -63,6 +63,7 @@ class SweepSummary:
     candidates_per_s: float  # computed candidates per second of evaluation (compile excluded)
     columns: tuple[str, ...]
     notes: tuple[str, ...] = ()  # what the call kept or did not do, for the user (e.g. rows kept)
+    noise: dict | None = None  # signal vs noise per objective (sweep.noise), where measured
 
 
 def process_chunk_range(num_chunks: int, process_index: int, process_count: int) -> range:
@@ -478,7 +479,7 @@ def run_sweep(
         note(f"{out / CANDIDATES} is complete ({n} candidates): nothing to compute")
         return SweepSummary(
             out, n, len(plan), 0, len(mine), True, 0.0, 0.0, time.perf_counter() - t_start, 0.0,
-            tuple(prior.column_names), tuple(notes),
+            tuple(prior.column_names), tuple(notes), meta_now.get("noise"),
         )  # fmt: skip
     # The evaluator is built only when there is work: building it may take a minute (posture problems).
     t0 = time.perf_counter()
@@ -538,10 +539,19 @@ def run_sweep(
     computed = sum(p.count for p in todo)
     rate = computed / evaluate_s if evaluate_s > 0 else 0.0
     total_s = time.perf_counter() - t_start
+    noise = None
     if merged:
         import pyarrow.parquet as pq
 
+        from .noise import measure_noise
+
         columns = tuple(pq.read_schema(out / CANDIDATES).names)
+        if evaluator.salted is not None and config.task.noise_seeds >= 2:
+            say(
+                f"noise floor: candidates 0..{min(config.task.noise_candidates, n) - 1} at "
+                f"{config.task.noise_seeds - 1} more seed sets (compiles the evaluation once more)"
+            )
+        noise = measure_noise(evaluator, config, pq.read_table(out / CANDIDATES))
         write_metadata(
             out,
             {
@@ -564,11 +574,12 @@ def run_sweep(
                     "candidates_per_s": rate,
                 },
                 "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                **({"noise": noise} if noise is not None else {}),
             },
         )
     return SweepSummary(
         out, n, len(plan), len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, total_s, rate, columns,
-        tuple(notes),
+        tuple(notes), noise,
     )  # fmt: skip
 
 

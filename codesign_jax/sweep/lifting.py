@@ -57,10 +57,10 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
     starts = jnp.asarray(warm_starts(problem))  # (H, N, L, n_z)
     reference = lifting_reference_check(problem)
 
-    def fn(designs):
+    def salted(designs, salts):
         B = designs.shape[0]
         st = jnp.broadcast_to(starts, (B, *starts.shape))
-        s = score_traced(problem, designs, design_keys(problem, designs), st)
+        s = score_traced(problem, designs, design_keys(problem, designs, salts), st)
         a = aggregate(s, problem.aggregation)
         return {
             "cost": a["cost"],
@@ -78,6 +78,9 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
             "solver_failed": a["solver_failed"],
             "reachable": ~a["unreachable_hn"],
         }
+
+    def fn(designs):
+        return salted(designs, jnp.zeros(designs.shape[0], jnp.int32))
 
     hl = tuple(f"h{h:g}" for h in problem.heights)
     labels = problem.human_labels
@@ -103,6 +106,8 @@ def lifting_factory(config: SweepConfig) -> Evaluator:
         # The posture solves and the statics call LAPACK: one CPU device (docs/sweeps.md).
         shard_cpu_devices=False,
         reference=reference,
+        # Independent restart sets of the same candidates: the sweep's noise floor (sweep.noise).
+        salted=salted,
     )
 
 
