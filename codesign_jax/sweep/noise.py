@@ -56,7 +56,6 @@ def objective_noise(values: np.ndarray, column: np.ndarray) -> dict[str, Any]:
 
 def measure_noise(evaluator, config, table) -> dict[str, Any] | None:
     """The noise section of a finished sweep's metadata (module docstring); None when not measured."""
-    import jax
     import jax.numpy as jnp
 
     S = config.task.noise_seeds
@@ -67,7 +66,7 @@ def measure_noise(evaluator, config, table) -> dict[str, Any] | None:
     K = len(ids)
     salts = np.repeat(np.arange(1, S), K).astype(np.int32)
     batch = np.tile(designs, (S - 1, 1))
-    out = jax.jit(evaluator.salted)(jnp.asarray(batch, evaluator.dtype), jnp.asarray(salts))
+    out = precise_jit(evaluator.salted)(jnp.asarray(batch, evaluator.dtype), jnp.asarray(salts))
     out = {k: np.asarray(v) for k, v in out.items()}
     objectives = {}
     for name in config.task.objectives:
