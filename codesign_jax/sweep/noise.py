@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from ..precision import precise_jit
+
 #: Ratio of spread to noise the summary calls informative (the sensitivity map's need).
 INFORMATIVE_RATIO = 10.0
 
