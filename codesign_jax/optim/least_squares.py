@@ -295,10 +295,9 @@ def solve(
     n_outer, n_inner = (None, None) if iterations is None else iterations
 
     dtype = x0.dtype
-    # Relative size of rounding noise in gradients and steps (sqrt of the machine epsilon:
-    # 1.5e-8 in float64, 3.5e-4 in float32) and in the merit (four epsilons).
+    # Relative size of rounding noise in gradients and steps: the square root of the machine
+    # epsilon (1.5e-8 in float64, 3.5e-4 in float32).
     noise = float(jnp.finfo(dtype).eps) ** 0.5
-    merit_noise = 4 * float(jnp.finfo(dtype).eps)
     lower = jnp.asarray(lower, dtype)
     upper = jnp.asarray(upper, dtype)
     x0 = jnp.clip(x0, lower, upper)
@@ -388,12 +387,7 @@ def solve(
             Hr, Hc = st.Hr, st.Hc
             f_new = merit(r_new, c_new, lam, rho)
             finite = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(Jr_new)) & jnp.all(jnp.isfinite(Jc_new))
-        # Accepted only for a decrease larger than the merit's rounding: a step that changes
-        # the merit by rounding alone (along a flat direction) is rejected the same way
-        # whatever the rounding, so it cannot fork the path.
-        # (The first step compares with an infinite merit: any finite trial is a decrease.)
-        slack = jnp.where(jnp.isfinite(st.f), merit_noise * jnp.abs(st.f), 0.0)
-        ok = finite & (f_new < st.f - slack)
+        ok = finite & (f_new < st.f)
         keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
         return _LMState(
             x=keep(x_new, x),
