@@ -26,6 +26,7 @@ import numpy as np
 from .choices import SEARCH_METHODS
 from .errors import ConfigError
 from .optim.least_squares import SolverSettings
+from .precision import precise_jit
 from .problem import Problem, Scores, aggregate, score_designs, warm_starts
 from .problem.core import WARM_RESTARTS
 from .problem.programs import PROGRAMS
@@ -39,12 +40,11 @@ def fitness_program(problem: Problem) -> Callable:
     """Jitted ``Scores -> fitness (B,)`` of :func:`~codesign_jax.problem.aggregate` under the
     problem's aggregation (cached per problem: a problem that differs only in its aggregation is
     another problem, with its own fitness program)."""
-    import jax
 
     def fitness_of(scores):
         return aggregate(scores, problem.aggregation)["fitness"]
 
-    return PROGRAMS.get(problem, "fitness_of", lambda: jax.jit(fitness_of))
+    return PROGRAMS.get(problem, "fitness_of", lambda: precise_jit(fitness_of))
 
 
 def fitness_function(problem: Problem, starts) -> Callable:

@@ -28,6 +28,8 @@ import jax.numpy as jnp
 from jax import lax
 from jax.scipy.linalg import cho_factor, cho_solve
 
+from ..precision import full_precision
+
 Array = jax.Array
 
 
@@ -59,6 +61,19 @@ class SolverSettings:
         jacobian_every: with ``broyden``, the exact Jacobian is evaluated at every
             ``jacobian_every``-th multiplier update only; the updates between carry the
             secant-corrected Jacobian on. 1: at every update.
+        damping_floor: floor of the Levenberg-Marquardt scaling, relative to the mean
+            diagonal of the Gram matrix: the damping is ``mu (diag + floor mean(diag))``.
+            Marquardt's pure diagonal scaling lets combinations of variables that the
+            residuals barely see take steps of any size; the floor bounds the condition
+            number of the step's system by about ``1 + 1 / (mu floor)``.
+        max_step: trust radius, the largest ``|step|`` of any variable in one step (its
+            units: rad or m); a longer step is shortened along its direction. inf: none.
+        damping_min: smallest damping ``mu`` (it shrinks 0.3x per accepted step).
+        block: batched solves (:func:`codesign_jax.batching.blocked_vmap`) run this many
+            problems at a time, every block the same size, so that a problem's answer has the
+            same bits whatever else shares its batch. None = automatic:
+            :data:`CPU_SOLVE_BLOCK` on the CPU, :data:`ACCELERATOR_SOLVE_BLOCK` elsewhere. The
+            answers are reproducible bit for bit for one backend and one block size.
     """
 
     outer_iterations: int = 12
@@ -71,6 +86,10 @@ class SolverSettings:
     broyden: bool = False
     jacobian_chunk: int | None = None
     jacobian_every: int = 1
+    damping_floor: float = 1e-9
+    max_step: float = float("inf")
+    damping_min: float = 1e-12
+    block: int | None = None
 
     @classmethod
     def from_config(cls, solver) -> SolverSettings:
@@ -96,6 +115,18 @@ class SolverSettings:
             raise CodesignError(f"jacobian_every must be >= 1, got {self.jacobian_every}")
         if self.jacobian_chunk is not None and self.jacobian_chunk < 0:
             raise CodesignError(f"jacobian_chunk must be >= 0 or None, got {self.jacobian_chunk}")
+        if self.block is not None and self.block < 1:
+            raise CodesignError(f"block must be >= 1 or None, got {self.block}")
+        if not (self.damping_floor >= 0 and self.max_step > 0 and 0 < self.damping_min <= self.damping0):
+            raise CodesignError(
+                "solver damping settings must satisfy damping_floor >= 0, max_step > 0, 0 < damping_min <= damping0"
+            )
+
+    def solve_block(self) -> int:
+        """Problems per block of a batched solve, resolving None for the default backend."""
+        if self.block is not None:
+            return self.block
+        return CPU_SOLVE_BLOCK if jax.default_backend() == "cpu" else ACCELERATOR_SOLVE_BLOCK
 
     def chunk(self) -> int:
         """The Jacobian chunk in effect (0 = unchunked), resolving None for the default backend."""
@@ -108,6 +139,13 @@ class SolverSettings:
 # the human posture Jacobian (P = 232): 1/2/4/8/16/32 per chunk took 121/98/106/80/74/122 ms,
 # all at once 230 ms.
 CPU_JACOBIAN_CHUNK = 16
+# Problems per block of a batched solve. On the CPU one problem at a time: within a vectorized
+# block of several, XLA's CPU kernels gave a problem's Jacobian other rounding (7e-16) at other
+# positions in the block, which the solver amplified into other answers; one at a time was also
+# faster (the 2-core CPU: 16 lifting designs x 8 problems, 2.5 s against 3.5 s in blocks of 16).
+# On an accelerator large enough to fill it.
+CPU_SOLVE_BLOCK = 1
+ACCELERATOR_SOLVE_BLOCK = 8192
 
 
 def chunked_under_vmap(fn: Callable[[Array, Any], Any], chunk: int) -> Callable[[Array, Any], Any]:
@@ -173,6 +211,7 @@ class SolveResult(NamedTuple):
         converged: violation <= tol and finite.
         multipliers: (p,) Lagrange multipliers of ``c``.
         residual: (m,) ``r(x)`` at the solution (``cost = ||residual||^2``).
+        constraint: (p,) ``c(x)`` at the solution.
     """
 
     x: Array
@@ -181,6 +220,7 @@ class SolveResult(NamedTuple):
     converged: Array
     multipliers: Array
     residual: Array
+    constraint: Array
 
 
 class _LMState(NamedTuple):
@@ -213,6 +253,7 @@ def _tied(value: Array, like: Array) -> Array:
     return value + jnp.where(jnp.isfinite(like), 0.0 * like, 0.0).astype(value.dtype)
 
 
+@full_precision
 def solve(
     residual: Callable[[Array, Any], Array],
     constraint: Callable[[Array, Any], Array] | None,
@@ -254,6 +295,9 @@ def solve(
     n_outer, n_inner = (None, None) if iterations is None else iterations
 
     dtype = x0.dtype
+    # Relative size of rounding noise in gradients and steps: the square root of the machine
+    # epsilon (1.5e-8 in float64, 3.5e-4 in float32).
+    noise = float(jnp.finfo(dtype).eps) ** 0.5
     lower = jnp.asarray(lower, dtype)
     upper = jnp.asarray(upper, dtype)
     x0 = jnp.clip(x0, lower, upper)
@@ -287,13 +331,18 @@ def solve(
         # J = [Jr; sqrt(rho) Jc]: J^T F and J^T J from the blocks (Gram matrices kept in
         # the state; rho changes only between multiplier updates).
         g = Jr.T @ r + rho * (Jc.T @ (c + lam / rho))
-        at_low = (x <= lower) & (g > 0)
-        at_high = (x >= upper) & (g < 0)
+        # A variable at a bound is freed only when its gradient moves it inwards by more than
+        # rounding: the sign of a gradient entry of rounding size (zero in exact arithmetic)
+        # must not decide which variables move, or rounding alone picks the path.
+        pull = noise * jnp.max(jnp.abs(g))
+        at_low = (x <= lower) & (g > -pull)
+        at_high = (x >= upper) & (g < pull)
         free = ~(at_low | at_high)
         H = (st.Hr + rho * st.Hc) * (free[:, None] & free[None, :])
         diag = jnp.diagonal(H)
-        # Marquardt scaling plus a small absolute floor keeps H + D positive definite.
-        D = st.mu * (diag + 1e-9 * (1.0 + jnp.max(diag)))
+        # Marquardt scaling plus a floor relative to the mean diagonal: keeps H + D positive
+        # definite and bounds its condition number (settings.damping_floor).
+        D = st.mu * (diag + settings.damping_floor * (jnp.mean(diag) + 1e-9))
         A = H + jnp.diag(D + (~free).astype(dtype))
         # A is symmetric positive definite (the damping floor; frozen variables get a unit
         # diagonal): Cholesky costs about two thirds of a pivoted LU on the batched CPU path.
@@ -301,6 +350,11 @@ def solve(
         # which is zeroed below (the step is then rejected and the damping grows).
         step = -cho_solve(cho_factor(A), (g * free)[:, None])[:, 0]
         step = jnp.where(free & jnp.isfinite(step), step, 0.0)
+        if settings.max_step < float("inf"):
+            # Trust radius: a long step is shortened along its direction, so the iterate moves
+            # through the posture space in bounded steps rather than jumping across it.
+            longest = jnp.max(jnp.abs(step))
+            step = step * jnp.minimum(1.0, settings.max_step / jnp.where(longest > 0, longest, 1.0))
         x_new = jnp.clip(x + step, lower, upper)
         if settings.broyden:
             r_new, c_new = both(x_new, args)
@@ -312,7 +366,9 @@ def solve(
             # (J + u s^T)^T (J + u s^T) = J^T J + (J^T u) s^T + s (J^T u)^T + (u.u) s s^T.
             s_ = x_new - x
             ss = jnp.sum(s_ * s_)
-            upd = finite & (ss > 0)
+            # No secant update from a step shorter than the residuals' rounding can resolve:
+            # its residual differences are rounding, which the update would divide by |s|.
+            upd = finite & (jnp.sqrt(ss) > noise * (1.0 + jnp.max(jnp.abs(x))))
             inv_ss = 1.0 / jnp.where(ss > 0, ss, 1.0)
 
             def secant(J, Hm, new, old):
@@ -341,7 +397,7 @@ def solve(
             Jc=keep(Jc_new, Jc),
             Hr=keep(Hr_new, Hr),
             Hc=keep(Hc_new, Hc),
-            mu=jnp.clip(jnp.where(ok, st.mu * 0.3, st.mu * 5.0), 1e-12, 1e12),
+            mu=jnp.clip(jnp.where(ok, st.mu * 0.3, st.mu * 5.0), settings.damping_min, 1e12),
             f=keep(f_new, st.f),
         )
 
@@ -417,7 +473,9 @@ def solve(
     viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
     converged = (viol <= settings.tol) & jnp.isfinite(cost) & jnp.all(jnp.isfinite(x))
     # The merit's multiplier estimate lam is half the multiplier of ||r||^2 + nu . c.
-    return SolveResult(x=x, cost=cost, violation=viol, converged=converged, multipliers=2.0 * lam, residual=r)
+    return SolveResult(
+        x=x, cost=cost, violation=viol, converged=converged, multipliers=2.0 * lam, residual=r, constraint=c
+    )
 
 
 def best_of(results: SolveResult, axis: int = 0) -> SolveResult:

@@ -25,10 +25,11 @@ from ..design import DesignSpace
 from ..errors import ConfigError
 from ..model import Model, index_model, stack_models
 from ..optim.least_squares import SolverSettings
+from ..precision import precise_jit
 from ..robots.box import box_load
 from ..statics.batch import with_load_mass
 from ..tasks.hardware import HardwareTask, com_height_zero, hardware_task, standing_height
-from ..tasks.keys import candidate_key
+from ..tasks.keys import candidate_key, fold_words, model_words, value_words
 from ..tasks.lifting import LiftingWeights, PostureData, nominal_posture
 from ..tasks.posture_solve import solve_posture_batch
 from .aggregate import Aggregation
@@ -80,6 +81,7 @@ class Problem:
     lower: np.ndarray = None  # (d,) bounds of the varying parameters
     upper: np.ndarray = None
     config: Any = None  # the SweepConfig it was built from, if any
+    reference_dir: Any = None  # where its reference humans were read from (build_problem's argument)
     _programs: dict = dataclasses.field(default_factory=dict, repr=False)
 
     @property
@@ -222,6 +224,7 @@ def build_problem(config, reference_dir=None) -> Problem:
         problem,
         lower=np.asarray([b[0] for b in d.bounds]),
         upper=np.asarray([b[1] for b in d.bounds]),
+        reference_dir=reference_dir,
         _programs={},
     )
 
@@ -240,6 +243,9 @@ class Scores(NamedTuple):
         l5s1: (B, H, N, L) the human's L5-S1 flexion torque (N m, signed).
         robot_torque_norm, human_torque_norm: (B, H, N, L) 2-norms of the joint torques (N m).
         restarts_converged: (B, H, N, L) restarts that converged.
+        hand_gap: (B, H, N, L) largest hand constraint residual of the returned posture (m): where
+            no restart converged, how far the hands stop short of the handles (see
+            :data:`~codesign_jax.problem.aggregate.REACH_GAP`).
         z: (B, H, N, L, n_z) solved postures (warm starts for later solves).
         z_com0: (B,) robot CoM height above the sole at the zero configuration (m).
         com_cost: (B,) ``W3 / z_com0^2``.
@@ -255,6 +261,7 @@ class Scores(NamedTuple):
     robot_torque_norm: Any
     human_torque_norm: Any
     restarts_converged: Any
+    hand_gap: Any
     z: Any
     z_com0: Any
     com_cost: Any
@@ -287,8 +294,9 @@ def score_traced(
 
     One flat batch of B x H x N x L posture problems, each from ``restarts`` starts
     (default ``problem.restarts``): the given start (or the nominal posture) and
-    perturbations of it, design ``b``'s problems using the ``H N L`` keys split from
-    ``keys[b]`` (height-major), so a row depends on its own design only.
+    perturbations of it, each problem's restarts keyed by ``keys[b]`` folded with the bytes of
+    its height, human and load mass (:mod:`codesign_jax.tasks.keys`), so a problem's answer
+    depends on its own design, human, height and load only.
     """
     task = problem.task
     B = designs.shape[0]
@@ -306,7 +314,13 @@ def score_traced(
         None if limits is None else limits[of_h],
     )
     axes = PostureData(0, 0, 0, 0, None if limits is None else 0)
-    flat_keys = jax.vmap(lambda k: jax.random.split(k, P))(keys).reshape(B * P, -1)
+    # Each problem's restarts are keyed by its identity: its design's key folded with the
+    # exact bytes of its height, human and load mass, never by its index in the batch.
+    words = np.concatenate(
+        [value_words(problem.heights)[of_h], model_words(problem.humans)[of_n], value_words(problem.load_masses)[of_l]],
+        axis=1,
+    )
+    flat_keys = jax.vmap(fold_words)(keys[of_b], words)
     flat_starts = None if starts is None else jnp.asarray(starts, designs.dtype).reshape(B * P, -1)
     sol, met = solve_posture_batch(
         task.posture, data, axes, flat_keys, restarts=restarts, settings=problem.settings, starts=flat_starts
@@ -325,6 +339,7 @@ def score_traced(
         robot_torque_norm=rt,
         human_torque_norm=ht,
         restarts_converged=per(sol.restarts_converged),
+        hand_gap=per(sol.hand_gap),
         z=per(sol.z),
         z_com0=zc,
         com_cost=w.com / zc**2,
@@ -344,7 +359,7 @@ def scoring_program(problem: Problem, restarts: int, with_starts: bool):
             keys = design_keys(problem, designs, salts)
             return score_traced(problem, designs, keys, starts if with_starts else None, restarts)
 
-        problem._programs[key] = jax.jit(run)
+        problem._programs[key] = precise_jit(run)
     return problem._programs[key]
 
 
@@ -362,7 +377,7 @@ def nominal_postures(problem: Problem, design) -> np.ndarray:
             z = jax.vmap(lambda d: nominal_posture(task.posture, d), in_axes=(PostureData(None, 0, 0, 0),))(data)
             return z.reshape(H, N, L, -1)
 
-        problem._programs["nominal"] = jax.jit(run)
+        problem._programs["nominal"] = precise_jit(run)
     return np.asarray(problem._programs["nominal"](jnp.asarray(design, problem.dtype)))
 
 
@@ -404,21 +419,81 @@ def score(problem: Problem, designs, starts=None, salts=None, *, restarts=None, 
     return Scores(*(np.concatenate(parts) for parts in zip(*out)))
 
 
-#: Restarts of the warm-start solve (at least): the original design's postures seed every later solve.
-WARM_RESTARTS = 4
+#: The reference solve (:func:`reference_scores`): restarts from the nominal postures, at least
+#: these iteration counts (outer, inner), then polish passes, each a re-solve from the kept
+#: postures with fresh multipliers (kept where better). The reference is solved once per problem
+#: and every candidate starts from it, so it gets far more effort than a candidate's solve.
+REFERENCE_RESTARTS = 8
+REFERENCE_ITERATIONS = (30, 20)
+REFERENCE_POLISH = 2
+#: Older name of the reference's restarts (at least).
+WARM_RESTARTS = REFERENCE_RESTARTS
+
+
+def _reference_problem(problem: Problem) -> Problem:
+    """``problem`` with the reference solve's longer iteration counts."""
+    st = problem.settings
+    longer = dataclasses.replace(
+        st,
+        outer_iterations=max(st.outer_iterations, REFERENCE_ITERATIONS[0]),
+        inner_iterations=max(st.inner_iterations, REFERENCE_ITERATIONS[1]),
+    )
+    return dataclasses.replace(problem, settings=longer, _programs={})
+
+
+def reference_scores(problem: Problem) -> Scores:
+    """The original design's scores (a batch of one), the reference every consumer starts from.
+
+    Solved once per problem: :data:`REFERENCE_RESTARTS` restarts around the nominal postures
+    (keyed by the seed alone) with at least :data:`REFERENCE_ITERATIONS`, then
+    :data:`REFERENCE_POLISH` passes of as many restarts around the kept postures (the first
+    start the posture itself, kept where better), in float64: a float32 problem
+    built from a configuration (:func:`build_problem`) solves its float64 twin from the same
+    configuration when 64-bit JAX is on, so that every precision starts its solves from the same
+    postures and checks its answers against the same reference; otherwise (x64 off, or a problem from :func:`make_problem`) in the problem's own
+    precision.
+    """
+    if "reference" not in problem._programs:
+        if problem.dtype != np.float64 and problem.config is not None and jax.config.jax_enable_x64:
+            twin = build_problem(problem.config.replace_run(precision="float64"), reference_dir=problem.reference_dir)
+            problem._programs["reference"] = reference_scores(twin)
+        else:
+            ref = _reference_problem(problem)
+            restarts = max(REFERENCE_RESTARTS, problem.restarts)
+            root = jax.random.PRNGKey(problem.seed)
+            design = jnp.asarray(problem.original, problem.dtype)[None]
+            # One compiled program for every pass: restarts around the given postures (the
+            # first start is the posture itself), from the nominal postures, then from the kept ones.
+            solve = precise_jit(lambda d, k, z: score_traced(ref, d, k, z, restarts))
+            z = jnp.asarray(nominal_postures(problem, problem.original), problem.dtype)[None]
+            res = None
+            for k in range(1 + REFERENCE_POLISH):
+                new = Scores(*(np.asarray(v) for v in solve(design, jax.random.fold_in(root, k)[None], z)))
+                res = (
+                    new
+                    if res is None
+                    else merge_rows(Scores(*(np.concatenate([a, b]) for a, b in zip(res, new))), [0, 1])
+                )
+                z = jnp.asarray(res.z, problem.dtype)
+            problem._programs["reference"] = res
+    return problem._programs["reference"]
 
 
 def warm_starts(problem: Problem) -> np.ndarray:
-    """(H, N, L, n_z) the original design's solved postures, the warm starts every consumer
-    scores designs from (computed once per problem, with at least :data:`WARM_RESTARTS`
-    restarts from the nominal postures, restarts keyed by the seed alone)."""
-    if "warm_z" not in problem._programs:
-        restarts = max(WARM_RESTARTS, problem.restarts)
-        root = jax.random.PRNGKey(problem.seed)[None]
-        fn = jax.jit(lambda d, k: score_traced(problem, d, k, None, restarts).z)
-        z = fn(jnp.asarray(problem.original, problem.dtype)[None], root)
-        problem._programs["warm_z"] = np.asarray(z[0])
-    return problem._programs["warm_z"]
+    """(H, N, L, n_z) the warm starts every consumer scores designs from, in the problem's
+    precision: the original design's postures (:func:`reference_scores`); where the original
+    cannot reach a height (its posture there did not converge), the posture it reached at the
+    nearest height where it converged (same human and load), whose hands are on the handles.
+    """
+    ref = reference_scores(problem)
+    z, conv = np.array(ref.z[0]), np.asarray(ref.converged[0])
+    heights = np.asarray(problem.heights, float)
+    for h in range(z.shape[0]):
+        for n, l in zip(*np.nonzero(~conv[h])):
+            ok = np.nonzero(conv[:, n, l])[0]
+            if ok.size:
+                z[h, n, l] = z[ok[np.argmin(np.abs(heights[ok] - heights[h]))], n, l]
+    return np.asarray(z, problem.dtype)
 
 
 def merge_rows(scores: Scores, rows) -> Scores:
@@ -466,6 +541,7 @@ __all__ = [
     "warm_starts",
     "nominal_postures",
     "posture_task",
+    "reference_scores",
     "score",
     "score_traced",
     "scoring_program",

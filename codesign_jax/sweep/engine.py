@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
 import os
 import subprocess
 import sys
@@ -27,12 +28,14 @@ import numpy as np
 
 from ..batching import fixed_batches
 from ..config import NOISE_KEYS, SweepConfig
+from ..precision import precise_jit
 from ..progress import Heartbeat, format_duration, last_time, long_step, record_time
 from .evaluators import Evaluator, make_evaluator
 from .results import CANDIDATES, FORMAT, METADATA, ResultsError, read_metadata
 from .samplers import Sampler
 from .store import (
     Planned,
+    atomic_write_bytes,
     chunk_is_valid,
     finished_table,
     merge_chunks,
@@ -105,6 +108,12 @@ def _usable_devices(evaluator: Evaluator, devices: list) -> list:
     return devices
 
 
+def evaluation_program(evaluator: Evaluator):
+    """The jitted program of ``evaluator.fn`` as the sweep compiles it: every matrix product at
+    full precision (:mod:`codesign_jax.precision`)."""
+    return precise_jit(evaluator.fn)
+
+
 class _Runner:
     """One compiled, sharded evaluation over the given devices, of a batch that fits device memory.
 
@@ -151,33 +160,120 @@ class _Runner:
                     raise
                 size = max(nd, -(-(size // 2) // nd) * nd)
         self.compile_s = time.perf_counter() - t0
+        self.known_rows: dict | None = None  # the reference rows every batch must reproduce
+        self.folder: Path | None = None
+
+    def bind_folder(self, out: Path) -> None:
+        """Reproduce the reference rows stored in ``out`` (:data:`REFERENCE_ROWS`, written by the
+        first batch that computed them there, in this process or another), else store them."""
+        self.folder, self.known_rows = Path(out), None
+        path = self.folder / REFERENCE_ROWS
+        if self.reference_rows and path.exists():
+            try:
+                self.known_rows = json.loads(path.read_text())
+            except (OSError, ValueError):
+                self.known_rows = None  # unreadable: this run's first batch writes it again
+
+    def _check_reference(self, rows: dict[str, np.ndarray]) -> list[str]:
+        """Disagreements of a batch's reference rows: with the rows stored for this folder (the
+        same compiled program must give the same answers in every batch and process), or, for
+        the first batch, with the evaluator's known answers."""
+        import jax
+
+        device = _device_kind(jax.devices()[0])
+        if self.known_rows is None:
+            problems = self.evaluator.reference.check(rows)
+            if not problems:
+                self.known_rows = {"device": device, "dtype": str(self.dtype), "rows": _jsonable(rows)}
+                if self.folder is not None:
+                    atomic_write_bytes(self.folder / REFERENCE_ROWS, json.dumps(self.known_rows).encode())
+            return problems
+        known = self.known_rows
+        rtol = REPRODUCE_RTOL.get(str(self.dtype), 1e-5)
+        out = []
+        for k, v in rows.items():
+            want = np.asarray(known["rows"].get(k, []))
+            got = np.asarray(v)
+            same = want.shape == got.shape and (
+                np.array_equal(want, got)
+                if got.dtype == bool or got.dtype.kind in "iu"
+                else np.allclose(got, want, rtol=rtol, atol=rtol, equal_nan=True)
+            )
+            if not same:
+                out.append(f"{k} differs from the reference rows first computed here")
+        if out and known.get("device") != device:
+            out.append(f"those rows came from {known.get('device')}, this process runs on {device}")
+        return out
 
     def _compile(self, size: int):
         import jax
 
         spec = jax.ShapeDtypeStruct((size, len(self.evaluator.design_names)), self.dtype, sharding=self.sharding)
-        return jax.jit(self.evaluator.fn).lower(spec).compile()
+        return evaluation_program(self.evaluator).lower(spec).compile()
+
+    @property
+    def reference_rows(self) -> int:
+        """Rows of every batch that hold the evaluator's reference designs (0: no check; a batch
+        of one row has no room for them)."""
+        ref = self.evaluator.reference
+        r = 0 if ref is None else len(ref.designs)
+        return r if 0 < r < self.batch else 0
 
     def submit(self, designs: np.ndarray) -> list:
-        """Start evaluating designs (m, n) asynchronously, in batches; padding repeats the last row."""
+        """Start evaluating designs (m, n) asynchronously, in batches; padding repeats the last row.
+
+        Each batch ends with the evaluator's reference designs (:attr:`reference_rows`), checked
+        by :meth:`fetch`."""
         import jax
 
+        r = self.reference_rows
+        tail = [] if not r else [np.asarray(self.evaluator.reference.designs, float)]
         return [
-            (m, self.compiled(jax.device_put(part.astype(self.dtype), self.sharding)))
-            for m, (part,) in fixed_batches((designs,), self.batch)
+            (m, self.compiled(jax.device_put(np.concatenate([part, *tail]).astype(self.dtype), self.sharding)))
+            for m, (part,) in fixed_batches((designs,), self.batch - r)
         ]
 
-    @staticmethod
-    def fetch(handles: list, on_part=None) -> dict[str, np.ndarray]:
-        """The rows of :meth:`submit`'s handles, waiting for each call in turn; ``on_part(m)`` after each."""
+    def fetch(self, handles: list, on_part=None) -> dict[str, np.ndarray]:
+        """The rows of :meth:`submit`'s handles, waiting for each call in turn; ``on_part(m)`` after each.
+
+        Raises:
+            ResultsError: a batch's reference rows disagree with the known answers (the
+                device's answers cannot be trusted; nothing of the chunk is returned).
+        """
         import jax
 
+        r = self.reference_rows
         parts = []
         for m, out in handles:
-            parts.append({k: np.asarray(v)[:m] for k, v in jax.device_get(dict(out)).items()})
+            got = {k: np.asarray(v) for k, v in jax.device_get(dict(out)).items()}
+            if r:
+                problems = self._check_reference({k: v[self.batch - r :] for k, v in got.items()})
+                if problems:
+                    raise ResultsError(
+                        f"refused a batch: its reference rows ({self.evaluator.reference.description}) disagree with "
+                        f"the known answers, so this device's answers cannot be trusted: {'; '.join(problems[:5])}"
+                        + (f" (and {len(problems) - 5} more)" if len(problems) > 5 else "")
+                    )
+            parts.append({k: v[:m] for k, v in got.items()})
             if on_part is not None:
                 on_part(m)
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+#: File of a results folder holding the reference rows its batches reproduce (engine._Runner).
+REFERENCE_ROWS = "reference_rows.json"
+#: Relative (and absolute) tolerance of a batch's reference rows against the stored ones, per
+#: precision: the same compiled program on the same kind of device gives the same bits; the
+#: slack only absorbs another block of the same program.
+REPRODUCE_RTOL = {"float32": 1e-5, "float64": 1e-12}
+
+
+def _device_kind(device) -> str:
+    return "cpu" if device.platform == "cpu" else str(getattr(device, "device_kind", device.platform))
+
+
+def _jsonable(rows: dict) -> dict:
+    return {k: np.asarray(v).tolist() for k, v in rows.items()}
 
 
 #: Share of the host's available memory one compiled batch may use on the CPU.
@@ -575,6 +671,7 @@ def _evaluate(out, config, n, evaluator, devices, sampler, mine: list[Planned], 
         enabled=progress,
     ):  # fmt: skip
         runner = cached_runner(evaluator, batch, devices)
+    runner.bind_folder(out)
     compile_s = time.perf_counter() - t0
     n_todo = sum(p.count for p in todo)
     say(f"compiled in {compile_s:.1f} s; evaluating {n_todo} candidates in {len(todo)} chunk(s)")

@@ -7,10 +7,28 @@ from collections.abc import Callable, Mapping
 from types import MappingProxyType
 
 import jax
+import numpy as np
 
 from ..choices import TASK_KINDS
 from ..config import SweepConfig
 from ..errors import ConfigError
+
+
+@dataclasses.dataclass(frozen=True)
+class ReferenceCheck:
+    """Known answers the sweep re-computes in every compiled batch, to check the device's answers.
+
+    Attributes:
+        designs: (r, n) reference designs appended to every batch the runner evaluates.
+        check: ``check(outputs) -> problems``: the evaluator's outputs for those rows
+            ({name: (r, *extra)}) against the known answers; an empty list when they agree
+            within the stated tolerance, else one line per disagreement.
+        description: what is compared, for metadata and messages.
+    """
+
+    designs: np.ndarray
+    check: Callable[[Mapping[str, np.ndarray]], list[str]]
+    description: str = ""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,6 +61,8 @@ class Evaluator:
             ``salted(designs (B, n), salts (B,) int32) -> {name: (B, *extra)}``, the rows of ``fn``
             from independent restart sets (salt 0: ``fn``'s own rows). The sweep measures its noise
             floor with it (:mod:`codesign_jax.sweep.noise`); None: rows are deterministic.
+        reference: known answers checked in every batch (:class:`ReferenceCheck`), or None. A
+            batch whose reference rows disagree is refused: its rows are never written.
     """
 
     design_names: tuple[str, ...]
@@ -55,6 +75,7 @@ class Evaluator:
     device_batch: int | None = None
     shard_cpu_devices: bool = True
     salted: Callable[[jax.Array, jax.Array], Mapping[str, jax.Array]] | None = None
+    reference: ReferenceCheck | None = None
 
     def columns(self, name: str, extra_shape: tuple[int, ...]) -> list[str]:
         """Flat column names of metric ``name`` with per-candidate shape ``extra_shape``."""

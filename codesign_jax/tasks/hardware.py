@@ -29,6 +29,7 @@ from ..design import DesignSpace
 from ..errors import CodesignError
 from ..model import Model
 from ..optim.least_squares import SolverSettings, solve
+from ..precision import precise_jit
 from ..robot_metrics import com_height_zero, standing_height
 from .lifting import LiftingTask, LiftingWeights, PostureData, lifting_task, nominal_posture
 
@@ -171,7 +172,7 @@ def _joint(task: HardwareTask, x0: jax.Array, human: Model, load: Model, setting
 
 
 #: Module level, the task and settings static: solving the same task again never recompiles.
-_joint_jit = jax.jit(_joint, static_argnames=("task", "settings"))
+_joint_jit = precise_jit(_joint, static_argnames=("task", "settings"))
 
 
 def solve_joint(task: HardwareTask, x0, human: Model, load: Model, settings: SolverSettings = SolverSettings()):

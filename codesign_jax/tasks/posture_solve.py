@@ -7,13 +7,13 @@ The problems are those of :mod:`codesign_jax.tasks.lifting` (a :class:`LiftingTa
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..batching import blocked_vmap
 from ..optim.least_squares import SolveResult, SolverSettings, best_of, solve
 from ..statics import StaticsResult
 from ..statics.result import L5S1_JOINT
@@ -30,6 +30,8 @@ class PostureSolution(NamedTuple):
         violation: max constraint residual (m or unitless rotation entries).
         converged: True when the violation is below the solver tolerance.
         restarts_converged: number of restarts that converged.
+        hand_gap: largest hand constraint residual at ``z`` (m): how far the hands stop short
+            of their handles (or height) where no restart converged.
     """
 
     z: jax.Array
@@ -37,6 +39,7 @@ class PostureSolution(NamedTuple):
     violation: jax.Array
     converged: jax.Array
     restarts_converged: jax.Array
+    hand_gap: jax.Array | None = None
 
 
 def posture_starts(
@@ -157,17 +160,19 @@ def solve_posture_batch(
     flat = PostureData(
         *(f if ax is None or f is None else jax.tree_util.tree_map(lambda x: x[of], f) for f, ax in zip(data, axes))
     )
-    R = jax.vmap(lambda d, z: solve_posture_from(task, d, z, settings), in_axes=(axes, 0))(
+    R = blocked_vmap(lambda d, z: solve_posture_from(task, d, z, settings), settings.solve_block(), (axes, 0))(
         flat, z0.reshape(B * restarts, -1)
     )
     R = jax.tree_util.tree_map(lambda a: a.reshape((B, restarts) + a.shape[1:]), R)
     best = best_of(R, 1)
+    block = settings.solve_block()
     if task.weighs_every_agent:
-        metrics = jax.vmap(lambda d, r: residual_metrics(task, r, d), in_axes=(axes, 0))(data, best.residual)
+        metrics = blocked_vmap(lambda d, r: residual_metrics(task, r, d), block, (axes, 0))(data, best.residual)
     else:
         torques = lambda d, z: _torque_metrics(task, _agent_torques(task, task.statics(z, d)))  # noqa: E731
-        metrics = jax.vmap(torques, in_axes=(axes, 0))(data, best.x)
-    return _solution(task, best, jnp.sum(R.converged, axis=1)), metrics
+        metrics = blocked_vmap(torques, block, (axes, 0))(data, best.x)
+    hand_gap = jnp.max(jnp.abs(best.constraint[:, task.hand_rows()]), axis=1, initial=0.0)
+    return _solution(task, best, jnp.sum(R.converged, axis=1))._replace(hand_gap=hand_gap), metrics
 
 
 def best_posture(task: LiftingTask, restarts: SolveResult, axis: int = 0) -> PostureSolution:
@@ -217,9 +222,3 @@ def residual_metrics(task: LiftingTask, r: jax.Array, data: PostureData | None =
     on the CPU).
     """
     return _torque_metrics(task, task.residual_torques(r, data))
-
-
-@functools.partial(jax.jit, static_argnames=("task", "restarts", "settings"))
-def solve_postures_jit(task, data, key, restarts=4, settings=SolverSettings(), start=None):
-    """Jitted :func:`solve_postures` (task, restarts and settings static)."""
-    return solve_postures(task, data, key, restarts=restarts, settings=settings, start=start)

@@ -23,7 +23,6 @@ import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -31,6 +30,7 @@ from ..config import SweepConfig
 from ..design import DesignSpace
 from ..errors import ModelError
 from ..model import Model
+from ..precision import precise_jit
 from ..robot_metrics import standing_statics
 from ..robots.box import box_load
 
@@ -141,7 +141,7 @@ def feet_statics(model: Model, q: np.ndarray, soles: Sequence[str]) -> tuple[np.
     return np.asarray(tau, float), np.asarray(f, float)
 
 
-_standing_statics = jax.jit(standing_statics)
+_standing_statics = precise_jit(standing_statics)
 
 
 # ---- the neutral provider --------------------------------------------------------------------
@@ -178,7 +178,7 @@ class NeutralPostures:
         self.gap = float(gap)
         self.box = box_load()
         self._human_models: dict[int, Model] = {}
-        self._apply = jax.jit(design_space.apply_model)
+        self._apply = precise_jit(design_space.apply_model)
 
     def robot_model(self, design: np.ndarray) -> Model:
         return self._apply(jnp.asarray(design, dtype=self.design_space.model.params.mass.dtype))

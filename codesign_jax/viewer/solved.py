@@ -7,12 +7,12 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..config import SweepConfig
 from ..model import index_model
+from ..precision import precise_jit
 from .postures import HUMAN, ROBOT, HumanChoice, NeutralPostures
 
 CACHE_SIZE = 64  # solved scenes kept, so toggling display options never re-solves
@@ -66,7 +66,7 @@ class SolvedPostures(NeutralPostures):
             problem = build_problem(config, reference_dir=self.reference_dir)
             posture = problem.task.posture
             # Configurations and coupled statics of a solution, jitted once per problem (eager is far slower).
-            post = jax.jit(lambda z, data: (posture.configurations(z, data.height), posture.statics(z, data)))
+            post = precise_jit(lambda z, data: (posture.configurations(z, data.height), posture.statics(z, data)))
             self._problems[heights] = (problem, post)
         return self._problems[heights]
 
