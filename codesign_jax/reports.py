@@ -53,18 +53,6 @@ register_report(
     "results/walking/original_vs_C.json",
 )
 register_report(
-    "results/collab/collab.md",
-    ("results/collab/collab.json",),
-    "codesign_jax.collab.report:render_file",
-    "results/collab/collab.json",
-)
-register_report(
-    "results/collab/collab_gain_search.md",
-    ("results/collab/collab_gain_search.json",),
-    "codesign_jax.collab.report:render_file",
-    "results/collab/collab_gain_search.json",
-)
-register_report(
     "results/hardware/README.md",
     ("results/hardware/paper_problem.json",),
     "codesign_jax.paper:markdown_file",
@@ -89,20 +77,17 @@ def _register_hardware_efforts() -> None:
 
 _register_hardware_efforts()
 
-register_report(
-    "results/collab/design_C/collab.md",
-    ("results/collab/design_C/collab.json",),
-    "codesign_jax.collab.report:render_file",
-    "results/collab/design_C/collab.json",
-)
-register_report(
-    "results/collab/README.md",
-    ("results/collab/collab.json", "results/collab/design_C/collab.json"),
-    "codesign_jax.collab.report:render_comparison_files",
-    _cmd("results/collab/README.md"),
-    original="results/collab/collab.json",
-    C="results/collab/design_C/collab.json",
-)
+
+def _register_collab() -> None:
+    """Every collaboration run under results/collab: its README.md beside its collab.json."""
+    for src in sorted((ROOT / "results/collab").glob("**/collab.json")):
+        rel = str(src.relative_to(ROOT))
+        page = rel.replace("collab.json", "README.md")
+        register_report(page, (rel,), "codesign_jax.collab.report:render_file", rel, _cmd(page))
+
+
+_register_collab()
+
 
 
 # ---- pages whose renderers read a whole folder ------------------------------------------

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 import codesign_jax.collab
+import codesign_jax.collab.pipeline
 import codesign_jax.paper
 import codesign_jax.walking
 from codesign_jax.cli import main
@@ -24,6 +25,7 @@ def no_compilation(monkeypatch):
         raise AssertionError("the command started work on bad input")
 
     monkeypatch.setattr(codesign_jax.collab, "prepare", fail)
+    monkeypatch.setattr(codesign_jax.collab.pipeline, "run_study", fail)
     monkeypatch.setattr(codesign_jax.walking, "walk_candidates", fail)
     monkeypatch.setattr(codesign_jax.walking, "gait_search", fail)
     monkeypatch.setattr(codesign_jax.paper, "compare_designs", fail)

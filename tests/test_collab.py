@@ -1,8 +1,9 @@
-"""Collaborative lifting: psi range, tracking, with/without-robot L5-S1, L5-S1 against pinocchio, bad input.
+"""Collaborative lifting: psi range, tracking, the human alone against with the robot, L5-S1 against pinocchio,
+the human's posture grid, batch independence over designs, the gain search's fitness, bad input.
 
-One plan (robot-only cost, one generated human) and one compiled 3-rollout MJX
-simulation are shared by every test (module fixtures): MJX and posture-solver
-compiles dominate the time.
+One plan (robot-only cost, two designs, one generated human), one coarse posture grid and one compiled
+4-rollout MJX simulation are shared by every test (module fixtures): MJX and posture-solver compiles
+dominate the time; every later simulation has the same shapes and reuses the compiled program.
 """
 
 from __future__ import annotations
@@ -12,10 +13,29 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from codesign_jax.collab import CollabError, Gains, HeightRange, motions, prepare, rollout_metrics, simulate
-from codesign_jax.collab.plan import human_configuration, plan_endpoints
+from codesign_jax.collab import (
+    CollabError,
+    Gains,
+    HeightRange,
+    PostureGrid,
+    collab_design,
+    motions,
+    plan_endpoints,
+    prepare,
+    rollout_metrics,
+    simulate,
+)
+from codesign_jax.collab.metrics import search_fitness
+from codesign_jax.collab.postures import human_configuration, interpolation_violation, posture_at
 
 DURATION = 1.5
+GRID = PostureGrid(step=0.05, mass_step=2.5, restarts=1)
+LONGER = "1.1,1,1,1,1,1,1,1"  # a second design: longer upper arms
+
+
+def _gains(k_psi):
+    n = len(k_psi)
+    return Gains(*(jnp.asarray(v) for v in (k_psi, [1.0] * n, [1.0] * n, [0.5] * n, [0.0] * n, [1.0] * n)))
 
 
 @pytest.fixture(scope="module")
@@ -24,18 +44,15 @@ def setup(robot):
 
     human = generate_human(1.82, 72.7)
     box = box_load()
-    prep = prepare(robot, box, [human], plan_with_human=False, restarts=1)
-    # rollouts: slow and empty, slow with 2 kg, fast beyond the range's top starting high in the range
-    # 4th: the slow empty motion with a 3x larger following gain
-    g = Gains(
-        *(
-            jnp.asarray(v)
-            for v in ([5.0, 5.0, 5.0, 15.0], [1.0] * 4, [1.0] * 4, [0.5] * 4, [0.0, 0.0, 0.8, 0.0], [1.0] * 4)
-        )
+    designs = [robot, collab_design(LONGER)]
+    prep = prepare(
+        designs, box, [human], plan_with_human=False, restarts=1, grid=GRID, motion_top=1.45, max_payload=2.0
     )
-    mo = motions([0.95, 0.95, 1.40, 0.95], [0.1, 0.1, 0.3, 0.1], [0.0, 2.0, 0.0, 0.0], 1.0)
-    out = simulate(prep, g, mo, duration=DURATION)
-    out = jax.tree_util.tree_map(np.asarray, out)
+    # rollouts of design 0: slow and empty, slow with 2 kg, fast beyond the range's top, the slow empty
+    # motion with a 3x larger following gain
+    g = _gains([5.0, 5.0, 10.0, 15.0])
+    mo = motions([0.95, 0.95, 1.45, 0.95], [0.1, 0.1, 0.6, 0.1], [0.0, 2.0, 0.0, 0.0], 1.0)
+    out = jax.tree_util.tree_map(np.asarray, simulate(prep, g, mo, duration=DURATION))
     return prep, human, box, out, rollout_metrics(out)
 
 
@@ -44,15 +61,22 @@ def test_psi_in_range_and_robot_stops_above_it(setup):
     psi = out["psi"]
     assert np.all(np.isfinite(psi)) and not out["nonfinite"].any()
     assert psi.min() >= 0.0 and psi.max() <= 1.0
-    assert psi[2, 0] >= 0.8  # starts at psi_lo
-    top = float(prep.plans[0].hand_heights[1])
+    top = float(prep.plans.hand_heights[0, 0, 1])
     above = out["z_h"][2] > top + 0.05
     assert above.sum() > 10, "the fast motion must leave the range"
     assert np.all(psi[2][above] == 1.0)
     # the robot's hands stay near the range's top while the human goes higher (the reference stops; the
-    # joint PD yields a few cm to the human pulling up with up to K * 0.17 m, about 85 N per hand)
-    assert np.all(out["z_r"][2][above] < top + 0.05)
+    # joint PD yields a few cm to the human pulling up)
+    assert np.all(out["z_r"][2][above] < top + 0.06)
     assert np.max(out["z_h"][2] - out["z_r"][2]) > 0.08
+
+
+def test_motion_starts_at_the_range_low_end_for_every_design(setup):
+    prep, _, box, out, _ = setup
+    hz = float(box.params.joint_pos[box.topology.link_index("handle_human_left"), 2])
+    np.testing.assert_allclose(out["z_h"][:, 0], prep.heights.low + hz, atol=1e-12)
+    # the robot's hands start where the human's do (the plan's low end is the range's low end)
+    np.testing.assert_allclose(out["z_r"][:, 0], out["z_h"][:, 0], atol=1e-4)
 
 
 def test_tracking_error_small_for_slow_motion(setup):
@@ -67,12 +91,34 @@ def test_tracking_error_small_for_slow_motion(setup):
     assert out["z_r"][0, -1] - out["z_r"][0, 0] > 0.05
 
 
-def test_loaded_box_less_back_torque_with_robot(setup):
+def test_robot_lowers_the_peak_and_the_flag_says_so(setup):
     _, _, _, out, m = setup
-    assert float(m["l5s1_peak_with"][1]) < float(m["l5s1_peak_without"][1])
+    for i in (0, 1, 3):
+        assert float(m["l5s1_peak_with"][i]) < float(m["l5s1_peak_without"][i])
+        assert float(m["l5s1_change"][i]) < 0 and not bool(m["worse"][i])
     assert float(m["l5s1_mean_with"][1]) < float(m["l5s1_mean_without"][1])
     # heavier box: more torque when alone
     assert float(m["l5s1_peak_without"][1]) > float(m["l5s1_peak_without"][0])
+    # the human carries about its share (half the box) plus what the lag adds
+    carried = out["carried"][1] / out["box_mass"][1]
+    assert 0.4 < np.median(carried) < 0.7
+
+
+def test_metrics_flag_and_fitness_on_known_series():
+    """The comparison's sign and flag, and the constrained fitness, on hand-made series."""
+    out = {
+        "z_h": np.zeros((3, 4)), "z_r": np.array([[0.0] * 4, [0.02] * 4, [0.0] * 4]),
+        "l5s1_with": np.array([[1.0, -5.0, 2, 0], [3.0, 1, 1, 1], [9.0, 0, 0, 0]]),
+        "l5s1_alone": np.array([[6.0, 0, 0, 0], [-4.0, 0, 0, 0], [8.0, 0, 0, 0]]),
+        "tau_norm": np.ones((3, 4)), "nonfinite": np.array([False, False, True]),
+    }  # fmt: skip
+    m = {k: np.asarray(v) for k, v in rollout_metrics(out).items()}
+    np.testing.assert_allclose(m["l5s1_change"], [-1.0, -1.0, 1.0])
+    np.testing.assert_array_equal(m["worse"], [False, False, True])
+    f = np.asarray(search_fitness(out))
+    assert f[0] == 5.0 and np.isinf(f[2])
+    assert f[1] > 1e3 > f[0]  # 0.02 m > 0.0084 m: behind every feasible rollout, by the excess
+    assert np.asarray(search_fitness({**out, "z_r": 2 * out["z_r"]}))[1] > f[1]
 
 
 def _pin_l5s1_with_forces(human, q, forces):
@@ -100,27 +146,77 @@ def _pin_l5s1_with_forces(human, q, forces):
 
 
 def test_l5s1_along_motion_matches_pinocchio(setup):
-    """Human L5-S1 with the robot (simulated hand forces) and alone (the whole moving box) vs pinocchio."""
+    """Human L5-S1 with the robot (simulated hand forces, the posture for the load carried) and alone (the whole
+    moving box, the posture for the whole box) against pinocchio at the same postures."""
     import pinocchio  # noqa: F401
 
     prep, human, box, out, _ = setup
     post = jax.tree_util.tree_map(lambda x: x[0], prep.scenario.postures)
-    hz = float(box.params.joint_pos[box.topology.link_index("handle_human_left"), 2])  # handle above box centre
+    task = prep.scenes[2]
+    hz = float(box.params.joint_pos[box.topology.link_index("handle_human_left"), 2])
     every, dt = prep.cfg.l5s1_every, prep.cfg.dt
     for b in (1, 2):
         for k in (3, len(out["t_l5s1"]) // 2, len(out["t_l5s1"]) - 2):
             i = k * every
-            h = out["z_h"][b, i] - hz
-            q = np.asarray(human_configuration(post, jnp.asarray(h)))
-            ref = _pin_l5s1_with_forces(human, q, -out["force"][b, i])
-            np.testing.assert_allclose(out["l5s1_with"][b, k], ref, rtol=1e-6, atol=1e-6)
+            F = out["force"][b, i]
+            # with the robot: where the hands hold the box, for the weight they carry there
+            h, m = out["z_hold"][b, i] - hz, F[:, 2].sum() / 9.81
+            q, violation = human_configuration(task, human, box, post, jnp.asarray(h), jnp.asarray(m))
+            assert float(violation) < 1e-6  # a lifting posture: hands on the handles, soles flat
+            np.testing.assert_allclose(out["l5s1_with"][b, k], _pin_l5s1_with_forces(human, np.asarray(q), -F), rtol=1e-6, atol=1e-6)  # fmt: skip
             # alone: the hands carry the box's weight and inertia along the same motion (acceleration by
             # finite differences of the hand height)
             a_z = (out["z_h"][b, i + 1] - 2 * out["z_h"][b, i] + out["z_h"][b, i - 1]) / dt**2
+            m_box = float(out["box_mass"][b])
             F_alone = np.zeros((2, 3))
-            F_alone[:, 2] = out["box_mass"][b] * (9.81 + a_z) / 2
-            ref = _pin_l5s1_with_forces(human, q, -F_alone)
+            F_alone[:, 2] = m_box * (9.81 + a_z) / 2
+            q, _ = human_configuration(task, human, box, post, jnp.asarray(out["z_h"][b, i] - hz), jnp.asarray(m_box))
+            ref = _pin_l5s1_with_forces(human, np.asarray(q), -F_alone)
             np.testing.assert_allclose(out["l5s1_alone"][b, k], ref, rtol=1e-4, atol=1e-4)
+
+
+def test_posture_grid_is_one_branch_and_projection_holds_the_handles(setup):
+    prep, human, box, _, _ = setup
+    post = jax.tree_util.tree_map(lambda x: x[0], prep.scenario.postures)
+    assert float(jnp.max(post.violation)) < 1e-3
+    v = interpolation_violation(human, box, post)
+    assert v["projected"] < 1e-6 < v["interpolated"]
+    # at a node the projection leaves the solved posture alone
+    task = prep.scenes[2]
+    h, m = post.heights[3], post.masses[1]
+    q, _ = human_configuration(task, human, box, post, h, m)
+    np.testing.assert_allclose(np.asarray(q[7:]), np.asarray(post.z[1, 3, 6:]), atol=1e-6)
+    np.testing.assert_allclose(posture_at(post, h, m), post.z[1, 3], atol=1e-12)
+
+
+def test_a_rollout_does_not_depend_on_what_shares_its_batch(setup):
+    """The same (design, gains, motion) at another batch position beside other designs: the same numbers;
+    another design changes the robot's help but not the human alone."""
+    prep, _, _, out, _ = setup
+    g = _gains([5.0, 5.0, 5.0, 5.0])
+    mo = motions([0.95, 0.95, 0.95, 1.45], [0.1, 0.1, 0.1, 0.6], [2.0, 2.0, 0.0, 0.0], 1.0)
+    again = jax.tree_util.tree_map(np.asarray, simulate(prep, g, mo, duration=DURATION, design_index=[1, 0, 1, 0]))
+    for k in ("l5s1_with", "l5s1_alone", "z_r", "psi"):
+        np.testing.assert_allclose(again[k][1], out[k][1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(again["l5s1_alone"][0], out["l5s1_alone"][1], rtol=1e-12)
+    assert np.max(np.abs(again["z_r"][0] - again["z_r"][1])) > 1e-4  # the longer arms follow differently
+
+
+def test_gain_search_lock_step_improves_each_design(setup):
+    """Two designs' populations of 1 x 2 motions: one batched call per generation, the shapes of the
+    fixture's simulation (no new compile); the elite never get worse and the default gains are member 0."""
+    from codesign_jax.collab.optimize import optimize_gains
+    from codesign_jax.optim.genetic import GeneticSettings
+
+    prep, _, _, _, _ = setup
+    mo = motions(0.95, [0.1, 0.1], [0.0, 2.0], 1.0)
+    seen = []
+    res = optimize_gains(
+        prep, mo, duration=DURATION, settings=GeneticSettings(population=2, generations=1, elite=1),
+        callback=lambda gen, r: seen.append(gen), human_indices=[0],
+    )  # fmt: skip
+    assert seen == [0, 1] and res.best.shape == (2, 6) and res.history.shape == (2, 2)
+    assert np.all(np.diff(res.history, axis=1) <= 0) and np.all(np.isfinite(res.best_fitness))
 
 
 def test_feedforward_equals_coupled_statics(robot):
@@ -147,6 +243,15 @@ def test_feedforward_equals_coupled_statics(robot):
     np.testing.assert_allclose(tau, ref, rtol=1e-7, atol=1e-7)
 
 
+def test_design_c_as_built_shares_the_default_topology(robot):
+    from conftest import reference_path
+
+    reference_path("robot", "model_C.urdf")
+    c = collab_design("C", str(reference_path()))
+    assert c.topology == robot.topology
+    assert abs(float(c.params.mass.sum()) - 62.57) < 0.01  # the file's own masses (62.6 kg), not recomputed
+
+
 def test_bad_inputs(setup, robot):
     prep, _, box, _, _ = setup
     with pytest.raises(CollabError, match="0 < low < high"):
@@ -160,11 +265,17 @@ def test_bad_inputs(setup, robot):
     from codesign_jax.collab.optimize import GainBounds
 
     lo, hi = GainBounds().arrays()  # the defaults are a valid search box
-    assert np.all(lo < hi)
+    assert np.all(lo <= hi)
     with pytest.raises(CollabError, match="psi_lo's upper bound"):
         GainBounds(upper=(20.0, 3.0, 3.0, 2.0, 0.5, 1.0)).arrays()
     with pytest.raises(CollabError, match="human_index"):
         simulate(prep, Gains.default(), motions(1.0, 0.1, 0.0), human_index=[3], duration=0.1)
+    with pytest.raises(CollabError, match="design_index"):
+        simulate(prep, Gains.default(), motions(1.0, 0.1, 0.0), design_index=[2], duration=0.1)
+    with pytest.raises(CollabError, match="expected 8 multipliers"):
+        collab_design("1,1")
+    with pytest.raises(CollabError, match="effort model"):
+        PostureGrid(effort="laziness")
     # a range far above the robot's reach: the posture solver does not converge (same compiled solver)
     with pytest.raises(CollabError, match="outside the robot's reach"):
         plan_endpoints(robot, None, box, HeightRange(1.9, 2.1), restarts=1)

@@ -1,85 +1,259 @@
-"""Benchmark: batched gain evaluation (gain sets x humans x motions per second), compile apart; MuJoCo C reference."""
+"""Benchmark and batched gain search of the collaboration: one command for a GPU, ``--quick`` for the CPU.
+
+``codesign bench collab --out DIR`` (a GPU job):
+
+1. plans every design (original, C as built) with every reference subject in one batched posture
+   solve and solves each subject's posture grid (timed: first call with compile, second call after);
+2. searches each design's gains in lock step (population x generations; every generation one batched
+   MJX rollout of designs x population x humans x speeds x payloads), writing ``collab_search.json``
+   after every generation; its evaluations are the benchmark row (rollouts per second, planning
+   included, after compile);
+3. compares the human alone against with each design for every subject, speed and payload with the
+   best gains (``collab_comparison.json``, the payload the results pages render, and ``traces.png``);
+4. times the same rollouts on the CPU in the same run (a process with ``JAX_PLATFORMS=cpu`` started at
+   the beginning, a few rollouts) for the GPU / CPU ratio;
+
+and writes ``collab_<device>.json`` (the benchmark row) after each part, so a run stopped by its time
+limit keeps what it finished. ``--budget-s`` bounds the search (default 330 s for the whole command).
+``--quick``: a CPU-sized variant of the same parts (two small designs, one generated human, population 4).
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
 
-from ._common import time_compile_and_run, write_json
+from ._common import device_name, write_json
 
 
-def _mujoco_c_steps_per_s(mj, steps: int) -> float:
-    """Plain MuJoCo C stepping of the same model (zero torques, welds at their compiled poses)."""
-    import mujoco
+@dataclasses.dataclass(frozen=True)
+class Preset:
+    """What the command runs (see the module docstring)."""
 
-    d = mujoco.MjData(mj)
-    mujoco.mj_forward(mj, d)
+    designs: tuple[str, ...]
+    subjects: tuple[int, ...]  # reference subjects; () = one generated human (1.82 m, 72.7 kg)
+    search_subjects: tuple[int, ...]  # the subjects the search runs over (a subset of ``subjects``)
+    population: int
+    generations: int
+    search_speeds: tuple[float, ...]
+    search_payloads: tuple[float, ...]
+    search_cycles: float
+    speeds: tuple[float, ...]
+    payloads: tuple[float, ...]
+    cycles: float
+    grid_step: float
+    grid_mass_step: float
+    cpu_rollouts: int
+
+
+GPU = Preset(
+    designs=("original", "C"), subjects=tuple(range(1, 9)), search_subjects=(4,), population=256, generations=20,
+    search_speeds=(0.1, 0.2), search_payloads=(0.0, 2.0), search_cycles=0.5, speeds=(0.1, 0.2),
+    payloads=(0.0, 1.0, 2.0), cycles=1.0, grid_step=0.02, grid_mass_step=1.0, cpu_rollouts=8,
+)  # fmt: skip
+QUICK = Preset(
+    designs=("original", "1.1,1,1,1,1,1,1,1"), subjects=(), search_subjects=(), population=4, generations=2,
+    search_speeds=(0.3,), search_payloads=(0.0, 2.0), search_cycles=0.25, speeds=(0.3,), payloads=(0.0, 2.0),
+    cycles=0.25, grid_step=0.05, grid_mass_step=2.5, cpu_rollouts=2,
+)  # fmt: skip
+
+
+def _study(preset: Preset, search: bool):
+    from ..collab import PostureGrid
+    from ..collab.pipeline import Study
+
+    grid = PostureGrid(step=preset.grid_step, mass_step=preset.grid_mass_step, restarts=4 if preset is GPU else 2)
+    if search:
+        return Study(
+            speeds=preset.search_speeds, payloads=preset.search_payloads, cycles=preset.search_cycles, grid=grid
+        )
+    return Study(speeds=preset.speeds, payloads=preset.payloads, cycles=preset.cycles, grid=grid)
+
+
+def _models(preset: Preset, reference_dir):
+    from ..collab import collab_design
+    from ..robots import generate_human, reference_human
+
+    designs = {d if len(d) < 20 else "design 2": collab_design(d, reference_dir) for d in preset.designs}
+    if preset.subjects:
+        humans = {f"subject {n:02d}": reference_human(n, reference_dir=reference_dir) for n in preset.subjects}
+    else:
+        humans = {"1.82 m, 72.7 kg": generate_human(1.82, 72.7)}
+    return designs, humans
+
+
+def _timed_plans(prep, study, designs, humans, box) -> dict:
+    """Plan and posture-grid seconds of a second call (compiled): what a repeated evaluation pays."""
+    from ..collab import human_postures, plan_batch
+    from ..model import stack_models
+
     t0 = time.perf_counter()
-    for _ in range(steps):
-        mujoco.mj_step(mj, d)
-    return steps / (time.perf_counter() - t0)
+    jax.block_until_ready(plan_batch(stack_models(list(designs.values())), stack_models(list(humans.values())), box))
+    t1 = time.perf_counter()
+    post = prep.scenario.postures
+    jax.block_until_ready(
+        human_postures(
+            stack_models(list(humans.values())), box, np.asarray(post.heights[0]), np.asarray(post.masses[0])
+        )
+    )
+    return {"plan_s": t1 - t0, "postures_s": time.perf_counter() - t1}
+
+
+def cpu_reference(out_dir: str, preset_name: str, reference_dir) -> dict:
+    """The same collaboration on this process's device (the CPU), a few rollouts: timings for the ratio."""
+    from ..collab import Gains, prepare, simulate
+    from ..robots import box_load
+
+    preset = GPU if preset_name == "gpu" else QUICK
+    study = _study(preset, search=True)
+    designs, humans = _models(dataclasses.replace(preset, designs=preset.designs[:1]), reference_dir)
+    humans = dict(list(humans.items())[:1])
+    box = box_load()
+    t0 = time.perf_counter()
+    prep = prepare(list(designs.values()), box, list(humans.values()), study.heights, study.sim, grid=study.grid,
+                   motion_top=study.top, max_payload=max(study.payloads))  # fmt: skip
+    first = time.perf_counter() - t0
+    again = _timed_plans(prep, study, designs, humans, box)
+    B = preset.cpu_rollouts
+    mo = study.motions()
+    idx = np.arange(B) % int(np.shape(mo.top)[0])
+    mo = type(mo)(*(np.asarray(x)[idx] for x in mo))
+    timing = {}
+    simulate(prep, Gains.default(), mo, duration=study.duration(), log=_clock(timing), alone=False)
+    row = {"device": device_name(), "rollouts": B, "simulated_s": study.duration(), "prepare_first_s": first,
+           **again, **timing, "pairs": 1, "humans": 1}  # fmt: skip
+    row["rollouts_per_s"] = B / row["run_s"]
+    Path(out_dir, "collab_cpu_reference.json").write_text(json.dumps(row, indent=1))
+    return row
+
+
+def _clock(into: dict):
+    """A ``simulate`` log that records the compile and run seconds."""
+    t = [time.perf_counter()]
+
+    def log(message: str) -> None:
+        now = time.perf_counter()
+        if message.startswith("compiled"):
+            into["compile_s"] = now - t[0]
+        elif message.startswith("simulated"):
+            into["run_s"] = now - t[0]
+        t[0] = now
+
+    return log
 
 
 def main(args) -> None:
-    from ..collab import ObjectiveWeights, prepare
-    from ..collab.controller import GAIN_NAMES, Gains
-    from ..collab.optimize import GainBounds, batched_fitness
-    from ..collab.run import motions
-    from ..robots import box_load, generate_human, stickbot
+    from ..collab.pipeline import search_payload, study_payload
+    from ..collab.report import plot_traces
+    from ..optim.genetic import GeneticSettings
+    from ..robots import box_load
+    from ._common import reference_dir
 
-    quick = args.quick
-    humans = [generate_human(1.82, 72.7)] if quick else [generate_human(h, m) for h, m in ((1.82, 72.7), (1.68, 55.0))]
+    t_start = time.perf_counter()
+    preset = QUICK if args.quick else GPU
+    budget = 330.0 if args.budget_s is None else float(args.budget_s)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    ref = None if args.quick else reference_dir(args)
+    on_gpu = jax.devices()[0].platform != "cpu"
+    cpu = None
+    if on_gpu:  # the CPU reference in the same run, beside the GPU work
+        env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_ENABLE_X64="1")
+        code = f"from codesign_jax.bench.collab import cpu_reference; cpu_reference({str(out)!r}, 'gpu', {str(ref)!r})"
+        cpu = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=open(out / "collab_cpu_reference.log", "w"), stderr=subprocess.STDOUT)  # fmt: skip
+    row: dict = {"benchmark": "collaboration: plan + posture grid + batched MJX rollouts (designs x gains x humans x motions)",
+                 "preset": dataclasses.asdict(preset), "budget_s": budget}  # fmt: skip
+
+    def save() -> None:
+        write_json(out, "collab", row)
+
+    designs, humans = _models(preset, ref)
+    names = list(humans)
+    search_humans = [names.index(f"subject {n:02d}") for n in preset.search_subjects] or [0]
+    box = box_load()
+    search_study = _study(preset, search=True)
+    settings = GeneticSettings(population=preset.population, generations=preset.generations)
+    log = _printer(t_start)
+
+    def on_generation(gen, res):
+        rec = search_payload(res, settings, preset.search_cycles, device_name())
+        rec |= {"designs": list(designs), "humans": [names[i] for i in search_humans],
+                "speeds": list(preset.search_speeds), "payloads": list(preset.search_payloads)}  # fmt: skip
+        (out / "collab_search.json").write_text(json.dumps(rec, indent=1))
+        gs = res.generation_s
+        rollouts = len(designs) * preset.population * len(search_humans) * len(preset.search_speeds) * len(preset.search_payloads)  # fmt: skip
+        row["search"] = {"rollouts_per_generation": rollouts, "first_generation_s": gs[0], "generations_run": gen,
+                         "generation_s": gs[1:], "simulated_s": search_study.duration(), "best_fitness": rec["best_fitness"]}  # fmt: skip
+        if len(gs) > 1:
+            g = float(np.median(gs[1:]))
+            row["search"]["rollouts_per_s"] = rollouts / g
+            plan = row.get("after_compile", {})
+            total = g + plan.get("plan_s", 0.0) + plan.get("postures_s", 0.0)
+            row["evaluation_after_compile_s"] = total
+            row["rollouts_per_s_planning_included"] = rollouts / total
+        log(f"generation {gen}: best {', '.join(f'{v:.2f}' for v in rec['best_fitness'])} ({gs[-1]:.1f} s)")
+        save()
+
+    # parts 1-3 share one prepare: the search reads its subjects from the planned ones
+    from ..collab import prepare
+
     t0 = time.perf_counter()
-    prep = prepare(stickbot(), box_load(), humans, plan_with_human=not quick, restarts=1)
-    prepare_s = time.perf_counter() - t0
-    speeds = [0.2] if quick else [0.1, 0.2, 0.3]
-    payloads = [0.0, 2.0] if quick else [0.0, 1.0, 2.0]
-    sp, pl = np.meshgrid(speeds, payloads, indexing="ij")
-    mo = motions(1.15, sp.ravel(), pl.ravel(), 1.0)
-    duration = 0.5 if quick else 4.0
-    sizes = [2, 4] if quick else [16, 64, 256]
-    if args.max_batch:
-        sizes = [n for n in sizes if n <= args.max_batch] or [args.max_batch]
-    lo, hi = GainBounds().arrays()
-    f = jax.jit(batched_fitness(prep, mo, duration, ObjectiveWeights()))
-    rows = []
-    steps_per_rollout = int(np.ceil(duration / prep.cfg.dt)) * prep.cfg.substeps
-    for n in sizes:
-        rng = np.random.default_rng(0)
-        pop = lo + rng.uniform(size=(n, len(GAIN_NAMES))) * (hi - lo)
-        pop[0] = np.asarray(Gains.default().vector())
-        timing = time_compile_and_run(f, pop, repeats=1, min_time=0.0)
-        rollouts = n * len(humans) * len(mo.top)
-        rows.append(
-            {
-                "gain_sets": n,
-                "rollouts": rollouts,
-                "simulated_s": duration,
-                **timing,
-                "gain_sets_per_s": n / timing["run_s"],
-                "rollouts_per_s": rollouts / timing["run_s"],
-                "physics_steps_per_s": rollouts * steps_per_rollout / timing["run_s"],
-                "finite_fitness": int(np.isfinite(np.asarray(f(pop))).sum()),
-            }
-        )
-        print(rows[-1])
-    from ..collab.sim import build_mj
+    prep = prepare(list(designs.values()), box, list(humans.values()), search_study.heights, search_study.sim,
+                   grid=search_study.grid, motion_top=search_study.top, max_payload=max(preset.payloads), log=log)  # fmt: skip
+    row["prepare_first_s"] = time.perf_counter() - t0
+    row["prepare_timings"] = prep.timings
+    row["after_compile"] = _timed_plans(prep, search_study, designs, humans, box)
+    row["pairs"], row["humans"] = len(designs) * len(humans), len(humans)
+    save()
+    from ..collab.optimize import optimize_gains
 
-    mj, _ = build_mj(prep.scenario.robot, prep.scenario.box, prep.cfg)
-    mj_ref = _mujoco_c_steps_per_s(mj, 2000 if quick else 20000)
-    for r in rows:
-        r["ratio_vs_mujoco_c_one_core"] = r["physics_steps_per_s"] / mj_ref
-    write_json(
-        args.out,
-        "collab",
-        {
-            "benchmark": "batched gain evaluation: gain sets x humans x motions in one vmapped MJX rollout + human statics",
-            "humans": len(humans),
-            "motions": len(mo.top),
-            "prepare_s": prepare_s,
-            "mujoco_c_steps_per_s": mj_ref,
-            "rows": rows,
-        },
-    )
+    spent = time.perf_counter() - t_start
+    res = optimize_gains(
+        prep, search_study.motions(), duration=search_study.duration(), settings=settings, callback=on_generation,
+        budget_s=max(budget - spent - (30 if args.quick else 90), 0.0), human_indices=search_humans,
+    )  # fmt: skip
+    from ..collab import Gains
+    from ..collab.compare import compare
+
+    gains = Gains(*(res.best[:, i] for i in range(res.best.shape[1])))
+    study = _study(preset, search=False)
+    t0 = time.perf_counter()
+    comparison = compare(prep, study.motions(), gains, duration=study.duration(), design_labels=list(designs),
+                         human_labels=names, log=log)  # fmt: skip
+    row["comparison_s"] = time.perf_counter() - t0
+    found = search_payload(res, settings, preset.search_cycles, device_name())
+    payload = study_payload(study, designs, humans, prep, comparison, found, device_name())
+    payload["timings"] = {**prep.timings, "search_s": res.seconds, "simulate_s": row["comparison_s"]}
+    payload["command"] = "codesign bench collab" + (" --quick" if args.quick else "")
+    payload["figure"] = "traces.png"
+    (out / "collab_comparison.json").write_text(json.dumps(payload, indent=1))
+    plot_traces(payload, out / "traces.png")
+    save()
+    if cpu is None:  # on the CPU the run itself is the reference: time a few rollouts alike
+        row["cpu"] = cpu_reference(str(out), "quick" if args.quick else "gpu", ref)
+    else:
+        try:
+            cpu.wait(timeout=max(budget + 60 - (time.perf_counter() - t_start), 5))
+            row["cpu"] = json.loads((out / "collab_cpu_reference.json").read_text())
+        except (subprocess.TimeoutExpired, FileNotFoundError, json.JSONDecodeError):
+            cpu.kill()
+            row["cpu"] = None
+    if row.get("cpu") and row.get("search", {}).get("rollouts_per_s"):
+        row["ratio_rollouts_per_s_vs_cpu"] = row["search"]["rollouts_per_s"] / row["cpu"]["rollouts_per_s"]
+    row["total_s"] = time.perf_counter() - t_start
+    save()
+
+
+def _printer(t0: float):
+    def log(message: str) -> None:
+        print(f"bench collab {time.perf_counter() - t0:7.1f} s  {message}", file=sys.stderr, flush=True)
+
+    return log

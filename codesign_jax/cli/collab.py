@@ -6,22 +6,23 @@ import argparse
 
 from ._common import add_reference_dir, positive_int
 
-PAPER = {
-    "tracking_mean": 0.0084,
-    "tracking_max_mean": 0.0339,
-    "l5s1_peak": {"0": (43.95, 24.88), "1": (50.66, 25.77), "2": (44.88, 31.82)},
-}
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "collab",
         help="simulate human-robot collaborative lifting (MJX) and compare the human's L5-S1 torque with/without the robot",
         description="Plan the robot's range ends with the posture solver, simulate the psi-following controller with "
-        "the human's hands as a driven partner, and report tracking error and the human's L5-S1 torque with and "
-        "without the robot for each payload. With --optimize-gains, search the controller gains (genetic search).",
+        "the human's hands as a driven partner, and compare the human's peak L5-S1 torque lifting the box alone "
+        "(the same for every design) with the peak with each design, per speed and payload; rollouts where the "
+        "robot makes it worse are flagged. With --optimize-gains, search each design's gains first (batched).",
     )
-    p.add_argument("--design", default="original", help="'original' or 8 comma-separated length multipliers")
+    p.add_argument(
+        "--design",
+        action="append",
+        default=None,
+        help="'original', 'C' (model_C.urdf as built, from the reference folder) or 8 comma-separated length "
+        "multipliers; repeat to compare several designs in one batch (default: original)",
+    )
     p.add_argument("--human-height", type=float, default=1.82, help="m (generated human)")
     p.add_argument("--human-mass", type=float, default=72.7, help="kg (generated human)")
     add_reference_dir(p, "human/ for --subject")
@@ -30,6 +31,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=int,
         default=None,
         help="use reference subject N (1-8) instead of the generated human (default with --reference-dir: 4)",
+    )
+    p.add_argument(
+        "--subjects",
+        default=None,
+        help="compare over several reference subjects, e.g. '1-8' or '2,4' (needs the reference folder)",
+    )
+    p.add_argument(
+        "--effort",
+        default="torque",
+        choices=("torque", "strength", "discomfort"),
+        help="the human's effort model: how it picks its own posture, alone and with the robot (default: torque)",
     )
     p.add_argument("--low", type=float, default=0.8, help="low end of the collaboration range (load height, m)")
     p.add_argument("--high", type=float, default=1.2, help="high end of the collaboration range (m)")
@@ -53,33 +65,37 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--population", type=positive_int, default=8, help="gain search: gain vectors per generation (default 8)"
     )
     p.add_argument("--generations", type=positive_int, default=4, help="gain search: generations (default 4)")
+    p.add_argument(
+        "--search-cycles",
+        type=float,
+        default=0.5,
+        help="gain search: cycles of each motion it simulates (default 0.5: the lift up; the comparison runs --cycles)",
+    )
     p.add_argument("--out", default="results/collab", help="output folder (JSON)")
     p.set_defaults(func=run, force_x64=True)  # the posture solver and the statics run in float64
 
 
 def run(args: argparse.Namespace) -> int:
     import json
-    import time
     from pathlib import Path
 
     import numpy as np
-    from rich.table import Table
 
-    from ..bench._common import device_name
-    from ..collab import CollabError, Gains, HeightRange, motions, prepare, rollout_metrics, simulate
-    from ..collab.metrics import summary
-    from ..collab.report import render as render_report
-    from ..collab.sim import motion_duration
+    from ..collab import CollabError, Gains, HeightRange, collab_design
+    from ..collab.pipeline import Study, run_study
+    from ..collab.report import plot_traces, render
     from ..errors import ConfigError
-    from ..robots import box_load, generate_human, reference_human, stickbot, stickbot_design_space
-    from ._common import check_number, console, parse_design, parse_numbers, stage_logger
+    from ..robots import box_load, generate_human, reference_human, stickbot_design_space
+    from ._common import check_number, parse_design, parse_numbers, stage_logger
 
-    out_console = console()
     log = stage_logger("collab")
     # Every input is checked before the planner compiles (minutes): same messages as the other commands.
+    names = args.design or ["original"]
     ds = stickbot_design_space()
-    design = parse_design(args.design, ds, check_bounds=False)
-    for flag in ("human_height", "human_mass", "box_mass", "cycles", "threshold", "top", "k_psi"):
+    for name in names:
+        if name not in ("original", "C"):
+            parse_design(name, ds, check_bounds=False)
+    for flag in ("human_height", "human_mass", "box_mass", "cycles", "threshold", "top", "k_psi", "search_cycles"):
         check_number(getattr(args, flag), "--" + flag.replace("_", "-"))
     for flag in ("kp_scale", "kd_scale", "k_i"):
         check_number(getattr(args, flag), "--" + flag.replace("_", "-"), strict=False)
@@ -89,80 +105,103 @@ def run(args: argparse.Namespace) -> int:
         height_range = HeightRange(args.low, args.high)
     except CollabError as e:
         raise ConfigError(f"--low {args.low:g} / --high {args.high:g}: {e}") from None
-    sp, pl = np.meshgrid(speeds, payloads, indexing="ij")
-    mo = motions(args.top, sp.ravel(), pl.ravel(), args.cycles)
-    robot = stickbot() if args.design == "original" else ds.apply_model(design)
-    if args.reference_dir is not None or args.subject is not None:
+    try:
+        designs = {name if len(name) < 20 else f"design {i + 1}": collab_design(name, args.reference_dir) for i, name in enumerate(names)}  # fmt: skip
+    except CollabError as e:
+        raise ConfigError(f"--design: {e}") from None
+    if args.subjects is not None:
+        subjects = _subjects(args.subjects)
+        humans = {f"subject {n:02d}": reference_human(n, reference_dir=args.reference_dir) for n in subjects}
+    elif args.reference_dir is not None or args.subject is not None:
         subject = 4 if args.subject is None else args.subject
-        human, hlabel = reference_human(subject, reference_dir=args.reference_dir), f"subject {subject:02d}"
+        humans = {f"subject {subject:02d}": reference_human(subject, reference_dir=args.reference_dir)}
     else:
-        human = generate_human(args.human_height, args.human_mass)
-        hlabel = f"{args.human_height} m, {args.human_mass} kg"
-        log(f"human: generated, {hlabel} (--subject N uses a reference subject instead)")
-    box = box_load(mass=args.box_mass)
-    t0 = time.perf_counter()
-    log(f"planning the range ends {args.low}-{args.high} m and the human's postures (compile included)")
-    prep = prepare(robot, box, [human], height_range, plan_with_human=not args.plan_robot_only)
-    plan_s = time.perf_counter() - t0
-    log(f"planned in {plan_s:.1f} s")
-    start = float(prep.plans[0].heights[0])
-    duration = max(motion_duration(start, args.top, s, args.cycles) for s in speeds) + 0.5
+        label = f"{args.human_height} m, {args.human_mass} kg"
+        humans = {label: generate_human(args.human_height, args.human_mass)}
+        log(f"human: generated, {label} (--subject N uses a reference subject instead)")
+    study = Study(
+        heights=height_range, top=args.top, speeds=tuple(speeds), payloads=tuple(payloads), cycles=args.cycles,
+        box_mass=args.box_mass, effort=args.effort, threshold=args.threshold, plan_with_human=not args.plan_robot_only,
+    )  # fmt: skip
     gains = Gains(*(np.asarray(v, float) for v in (args.k_psi, args.kp_scale, args.kd_scale, args.k_i, 0.0, 1.0)))
     search = None
     if args.optimize_gains:
-        from ..collab.optimize import optimize_gains
         from ..optim.genetic import GeneticSettings
 
-        res = optimize_gains(
-            prep, mo, duration=duration, progress=True,
-            settings=GeneticSettings(population=args.population, generations=args.generations),
-        )  # fmt: skip
-        gains = Gains(*res.best)
-        search = {"best": res.best.tolist(), "fitness": res.best_fitness, "history": res.history.tolist(),
-                  "evaluations": res.evaluations, "seconds": res.seconds}  # fmt: skip
-    t0 = time.perf_counter()
-    out = simulate(prep, gains, mo, duration=duration, log=log)
-    sim_s = time.perf_counter() - t0
-    m = {k: np.asarray(v) for k, v in rollout_metrics(out, args.threshold).items()}
-    table = Table(title=f"collaborative lifting: design {args.design}, human {hlabel}, range {args.low}-{args.high} m")
-    for c in ("speed m/s", "payload kg", "track mean m", "track max m", "L5-S1 peak alone", "L5-S1 peak with robot",
-              "L5-S1 mean alone", "L5-S1 mean with", "robot |tau| mean", "high stress with", "paper peak alone→with"):  # fmt: skip
-        table.add_column(c)
-    rows = []
-    for i, (s, p) in enumerate(zip(sp.ravel(), pl.ravel())):
-        ref = PAPER["l5s1_peak"].get(f"{p:g}")
-        table.add_row(
-            f"{s:g}", f"{p:g}", f"{m['tracking_mean'][i]:.4f}", f"{m['tracking_max'][i]:.4f}",
-            f"{m['l5s1_peak_without'][i]:.1f}", f"{m['l5s1_peak_with'][i]:.1f}", f"{m['l5s1_mean_without'][i]:.1f}",
-            f"{m['l5s1_mean_with'][i]:.1f}", f"{m['robot_torque_mean'][i]:.1f}",
-            f"{100 * m['high_stress_fraction_with'][i]:.0f} %", f"{ref[0]}→{ref[1]}" if ref else "",
-        )  # fmt: skip
-        rows.append({"speed": float(s), "payload": float(p), **{k: v[i].tolist() for k, v in m.items() if v.ndim == 1}})
-    out_console.print(table)
-    out_console.print(
-        f"mean tracking error {np.mean(m['tracking_mean']):.4f} m (paper 0.0084), mean max "
-        f"{np.mean(m['tracking_max']):.4f} m (paper 0.0339); plan {plan_s:.1f} s, simulation {sim_s:.1f} s"
-    )
+        search = GeneticSettings(population=args.population, generations=args.generations)
+    payload = run_study(
+        study, designs, humans, box_load(mass=args.box_mass), gains=gains, search=search,
+        search_cycles=args.search_cycles, log=log,
+    )  # fmt: skip
+    payload["command"] = " ".join(["codesign collab", *_argv()])
+    _print(payload)
     if args.out:
         outdir = Path(args.out)
         outdir.mkdir(parents=True, exist_ok=True)
-        plan = prep.plans[0]
-        payload = {
-            "design": args.design, "multipliers": np.asarray(design).tolist(), "human": hlabel,
-            "range": [args.low, args.high], "planned_hand_heights": np.asarray(plan.hand_heights).tolist(),
-            "top": args.top, "box_mass": args.box_mass, "cycles": args.cycles, "duration_s": duration,
-            "gains": dict(zip(("k_psi", "kp_scale", "kd_scale", "k_i", "psi_lo", "psi_hi"),
-                              (float(np.asarray(g)) for g in gains))),
-            "sim": {k: getattr(prep.cfg, k) for k in prep.cfg.__dataclass_fields__},
-            "threshold": args.threshold, "rollouts": rows, "summary": summary({k: v for k, v in m.items()}),
-            "search": search, "paper": PAPER, "plan_s": plan_s, "simulate_s": sim_s, "device": device_name(),
-            "command": " ".join(["codesign collab", *_argv()]),
-        }  # fmt: skip
-        name = "collab_gain_search" if args.optimize_gains else "collab"
-        (outdir / f"{name}.json").write_text(json.dumps(payload, indent=1))
-        (outdir / f"{name}.md").write_text(render_report(payload))
-        out_console.print(f"wrote {outdir / name}.json and .md")
+        payload["figure"] = "traces.png"
+        payload["render_command"] = f"python -m codesign_jax.reports {outdir / 'README.md'}"
+        (outdir / "collab.json").write_text(json.dumps(payload, indent=1))
+        (outdir / "README.md").write_text(render(payload))
+        plot_traces(payload, outdir / "traces.png")
+        print(f"wrote {outdir}/collab.json, README.md and traces.png")
     return 0
+
+
+def _subjects(text: str) -> list[int]:
+    """'1-8' or '2,4' -> subject numbers (1 to 8)."""
+    from ..errors import ConfigError
+
+    try:
+        if "-" in text:
+            a, b = (int(v) for v in text.split("-"))
+            out = list(range(a, b + 1))
+        else:
+            out = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise ConfigError(f"--subjects '{text}': expected a range like 1-8 or a list like 2,4") from None
+    if not out or min(out) < 1 or max(out) > 8:
+        raise ConfigError(f"--subjects '{text}': subjects are numbered 1 to 8")
+    return out
+
+
+def _print(payload: dict) -> None:
+    """The comparison table, and every rollout where the robot makes the human's peak worse than alone."""
+    from rich.table import Table
+
+    from ._common import console
+
+    c = payload["comparison"]
+    out = console()
+    table = Table(title=f"human peak L5-S1 alone vs with the robot: {', '.join(c['humans'])}")
+    for col in (
+        "design",
+        "human",
+        "speed m/s",
+        "payload kg",
+        "alone N m",
+        "with robot N m",
+        "change",
+        "track mean m",
+        "",
+    ):
+        table.add_column(col)
+    for r in c["rollouts"]:
+        table.add_row(
+            r["design"], r["human"], f"{r['speed']:g}", f"{r['payload']:g}", f"{r['l5s1_peak_without']:.1f}",
+            f"{r['l5s1_peak_with']:.1f}", f"{r['l5s1_change']:+.1f} ({100 * r['l5s1_change_fraction']:+.0f} %)",
+            f"{r['tracking_mean']:.4f}", "[bold red]WORSE[/]" if r["worse"] else "",
+        )  # fmt: skip
+    out.print(table)
+    worse = [r for r in c["rollouts"] if r["worse"]]
+    for r in worse:
+        out.print(
+            f"[bold red]worse than alone[/]: {r['design']}, {r['human']}, {r['speed']:g} m/s, {r['payload']:g} kg: "
+            f"{r['l5s1_peak_without']:.1f} -> {r['l5s1_peak_with']:.1f} N m"
+        )
+    if not worse:
+        out.print("no rollout where the robot makes the human's peak L5-S1 worse than alone")
+    t = payload["timings"]
+    out.print("times: " + ", ".join(f"{k} {v:.1f} s" for k, v in t.items()))
 
 
 def _argv() -> list[str]:

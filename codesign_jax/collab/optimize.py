@@ -1,27 +1,37 @@
-"""Controller-gain search: every candidate gain set x humans x motions in one batched (vmapped) MJX rollout.
+"""Controller-gain search: every design's population x humans x motions in one batched MJX rollout per generation.
 
 Genes (:data:`~codesign_jax.collab.controller.GAIN_NAMES`): the following gain
 ``k_psi``, the joint stiffness and damping multipliers, the integral gain and
-the used part ``[psi_lo, psi_hi]`` of the planned height range (the range is
-searched inside the planned one, so no posture problem is solved per
-candidate). Fitness: the mean over humans x motions of the weighted objective
-(:class:`~codesign_jax.collab.metrics.ObjectiveWeights`), minimized with the
-project's :func:`~codesign_jax.optim.genetic_search`. The default bounds keep
-``psi_lo <= 0.4 < 0.5 <= psi_hi``; a narrow range stops the robot early, which the
-tracking term penalizes.
+the used part ``[psi_lo, psi_hi]`` of the planned height range (searched inside
+the planned one, so no posture problem is solved per candidate; every motion
+starts at the range's low end, so the default bounds hold ``psi_lo`` at 0).
+
+Objective (minimized): the mean over humans x motions of the human's peak
+|L5-S1| with the robot, under the constraint that every rollout's mean hand
+tracking error stays within the paper's 0.0084 m
+(:func:`~codesign_jax.collab.metrics.search_fitness`: an infeasible rollout
+ranks behind every feasible one). The searches of all designs advance in lock
+step: each generation evaluates every design's population in one batched call
+(designs x population x humans x motions rollouts), with the project's genetic
+operators (:func:`~codesign_jax.optim.genetic.next_generation`) applied to each
+design's population.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
+from collections.abc import Callable
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..optim.genetic import GeneticResult, GeneticSettings, genetic_search
+from ..optim.genetic import GeneticSettings, check_bounds, next_generation
 from . import controller as ctl
 from . import sim
-from .metrics import ObjectiveWeights, objective, rollout_metrics
+from .metrics import PAPER_TRACKING_MEAN, search_fitness
+from .motion import Motion, check_motions
 from .plan import CollabError
 from .run import Prepared
 
@@ -31,7 +41,7 @@ class GainBounds:
     """Search box of the genes, in GAIN_NAMES order."""
 
     lower: tuple[float, ...] = (0.5, 0.3, 0.3, 0.0, 0.0, 0.5)
-    upper: tuple[float, ...] = (20.0, 3.0, 3.0, 2.0, 0.4, 1.0)
+    upper: tuple[float, ...] = (30.0, 3.0, 3.0, 2.0, 0.0, 1.0)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.lower, float), np.asarray(self.upper, float)
@@ -46,42 +56,112 @@ class GainBounds:
 
 
 def batched_fitness(
-    prep: Prepared, motion: sim.Motion, duration: float, weights: ObjectiveWeights, threshold: float = 30.0
+    prep: Prepared,
+    motion: Motion,
+    duration: float,
+    tracking_limit: float = PAPER_TRACKING_MEAN,
+    human_indices=None,
 ):
-    """``f(P x 6 gain vectors) -> (P,)`` mean objective over every human x motion (one batched rollout)."""
+    """``f(pop (R, P, 6)) -> (R, P)``: each design's gain vectors, mean fitness over its humans x motions,
+    all R x P x H x M rollouts in one batched call (``human_indices``: the prepared humans searched over,
+    default all)."""
     M = int(np.shape(motion.top)[0])
-    H = prep.num_humans
+    R = prep.num_designs
+    humans = np.arange(prep.num_humans) if human_indices is None else np.asarray(human_indices, np.int32)
+    if humans.ndim != 1 or humans.size == 0 or humans.min() < 0 or humans.max() >= prep.num_humans:
+        raise CollabError(f"human_indices must index the {prep.num_humans} prepared humans, got {humans.tolist()}")
+    H = humans.size
     n = sim.n_ticks_for(prep.cfg, duration)
     fn = sim.simulator(prep.cfg, prep.idx, n, prep.scenes)
-    hidx = np.repeat(np.arange(H, dtype=np.int32), M)  # (H*M,) human-major
-    tile = lambda x: jnp.tile(jnp.asarray(x), H)  # noqa: E731
+    per = H * M  # rollouts per gain vector, human-major
+    hidx = np.repeat(humans.astype(np.int32), M)
 
     def f(pop):
         pop = jnp.asarray(pop, motion.top.dtype)
-        P = pop.shape[0]
-        g = ctl.Gains.from_vector(jnp.repeat(pop, H * M, axis=0))
-        mo = sim.Motion(*(jnp.tile(tile(x), P) for x in motion))
-        out = fn(prep.scenario, prep.mx, jnp.asarray(np.tile(hidx, P)), g, mo)
-        obj = objective(rollout_metrics(out, threshold), weights).reshape(P, H * M)
-        return jnp.mean(obj, -1)
+        P = pop.shape[1]
+        g = ctl.Gains.from_vector(jnp.repeat(pop.reshape(R * P, -1), per, axis=0))
+        mo = Motion(*(jnp.tile(jnp.asarray(x), R * P * H) for x in motion))
+        didx = jnp.asarray(np.repeat(np.arange(R, dtype=np.int32), P * per))
+        out = fn(prep.scenario, prep.mx, didx, jnp.asarray(np.tile(hidx, R * P)), g, mo)
+        return jnp.mean(search_fitness(out, tracking_limit).reshape(R, P, per), -1)
 
     return f
 
 
+@dataclasses.dataclass
+class SearchResult:
+    """Per design (leading axis R): best gains (R, 6), best fitness (R,), history (R, G + 1), final
+    populations (R, P, 6) sorted best first with their fitness (R, P); evaluations per design; seconds."""
+
+    best: np.ndarray
+    best_fitness: np.ndarray
+    history: np.ndarray
+    population: np.ndarray
+    fitness: np.ndarray
+    evaluations: int
+    seconds: float
+    generation_s: list
+
+
 def optimize_gains(
     prep: Prepared,
-    motion: sim.Motion,
+    motion: Motion,
     *,
     duration: float = 6.0,
-    weights: ObjectiveWeights = ObjectiveWeights(),
+    tracking_limit: float = PAPER_TRACKING_MEAN,
     bounds: GainBounds = GainBounds(),
     settings: GeneticSettings = GeneticSettings(population=8, generations=4),
     initial: np.ndarray | None = None,
-    progress: bool = False,
-) -> GeneticResult:
-    """Genetic search of the gains; the default gains are placed in the first population."""
-    sim.check_motions(motion)
-    lo, hi = bounds.arrays()
-    f = batched_fitness(prep, motion, duration, weights)
+    callback: Callable[[int, SearchResult], None] | None = None,
+    budget_s: float | None = None,
+    human_indices=None,
+) -> SearchResult:
+    """Genetic search of every design's gains in lock step; the default gains are in each first population.
+
+    ``callback(generation, result_so_far)`` runs after each generation (0: the initial population), e.g. to
+    write the result as it goes. ``budget_s``: stop after the generation that passes this many seconds
+    (the result says how many generations ran).
+    """
+    check_motions(motion)
+    lo_np, hi_np = check_bounds(*bounds.arrays())
+    lo, hi = jnp.asarray(lo_np), jnp.asarray(hi_np)
+    f = batched_fitness(prep, motion, duration, tracking_limit, human_indices)
+    R, P = prep.num_designs, settings.population
     init = np.asarray(ctl.Gains.default().vector(), float)[None] if initial is None else np.atleast_2d(initial)
-    return genetic_search(f, lo, hi, settings, initial=np.clip(init, lo, hi), progress=progress)
+    t0 = time.perf_counter()
+    key = jax.random.PRNGKey(settings.seed)
+    key, k0 = jax.random.split(key)
+    pop = lo + jax.random.uniform(k0, (R, P, lo.shape[0]), dtype=lo.dtype) * (hi - lo)
+    k = min(len(init), P)
+    pop = pop.at[:, :k].set(jnp.clip(jnp.asarray(init[:k], lo.dtype), lo, hi))
+    step = jax.jit(jax.vmap(lambda kk, p, fi: next_generation(kk, p, fi, lo, hi, settings)))
+    sanitize = lambda x: jnp.where(jnp.isfinite(x), x, jnp.inf)  # noqa: E731
+    fit = sanitize(jax.block_until_ready(f(pop)))
+    gen_s = [time.perf_counter() - t0]
+    history = [np.asarray(jnp.min(fit, 1))]
+    evaluations = P
+
+    def result() -> SearchResult:
+        order = jnp.argsort(fit, axis=1)
+        sp = np.asarray(jnp.take_along_axis(pop, order[..., None], 1))
+        sf = np.asarray(jnp.take_along_axis(fit, order, 1))
+        return SearchResult(sp[:, 0], sf[:, 0], np.stack(history, 1), sp, sf, evaluations, time.perf_counter() - t0, list(gen_s))  # fmt: skip
+
+    if callback is not None:
+        callback(0, result())
+    for gen in range(settings.generations):
+        if budget_s is not None and time.perf_counter() - t0 > budget_s:
+            break
+        t1 = time.perf_counter()
+        key, kg = jax.random.split(key)
+        children = step(jax.random.split(kg, R), pop, fit)
+        child_fit = sanitize(jax.block_until_ready(f(children)))
+        # elitism: the elite keep their known fitness (the whole population is evaluated: one shape)
+        elite_fit = jnp.sort(fit, axis=1)[:, : settings.elite]
+        pop, fit = children, jnp.concatenate([elite_fit, child_fit[:, settings.elite :]], 1)
+        evaluations += P - settings.elite
+        history.append(np.asarray(jnp.min(fit, 1)))
+        gen_s.append(time.perf_counter() - t1)
+        if callback is not None:
+            callback(gen + 1, result())
+    return result()

@@ -10,9 +10,9 @@ and keep each robot hand's orientation the same at both heights, because the
 grasp is rigid (the simulation welds the box to the hands: a grasp that turned
 between the ends would twist the box against the arms along the path).
 
-The human's own postures along the motion come from the human-only problem
-(the human lifting the box alone, both hands gripping its handles) solved on a
-grid of load heights (:func:`human_postures`).
+Every (design, human) pair of a batch is solved in one flat ``vmap``
+(:func:`plan_batch`). The human's own postures along the motion are in
+:mod:`codesign_jax.collab.postures`.
 """
 
 from __future__ import annotations
@@ -27,11 +27,10 @@ import numpy as np
 
 from ..errors import CodesignError
 from ..kinematics import forward_kinematics
-from ..model import Model
+from ..model import Model, index_model
 from ..optim.least_squares import SolverSettings, best_of, solve
 from ..tasks.lifting import LiftingWeights, PostureData, lifting_task, nominal_posture
-from ..tasks.posture import posture_to_q
-from ..tasks.posture_solve import perturbed_starts, solve_postures
+from ..tasks.posture_solve import perturbed_starts
 from ..tasks.symmetry import concatenate
 
 SOLES = ("l_sole", "r_sole")
@@ -75,15 +74,14 @@ class Plan(NamedTuple):
     converged: jax.Array
 
 
-def _two_end_problem(task, data_lo: PostureData, data_hi: PostureData):
-    """Residual/constraint function of both ends with the robot's soles shared."""
+def _two_end_problem(task):
+    """Residual/constraint function of both ends with the robot's soles shared (data: both ends' PostureData)."""
     n = task.size
-    robot = data_lo.robot
-    soles = np.asarray([robot.topology.link_index(f) for f in SOLES])
+    topo = task.scene.agent("robot").topology
+    soles = np.asarray([topo.link_index(f) for f in SOLES])
+    hands = np.asarray([topo.link_index(h) for h in task.hands["robot"]])
 
-    hands = np.asarray([robot.topology.link_index(h) for h in task.hands["robot"]])
-
-    def sole_and_grasp(z, height):
+    def sole_and_grasp(robot, z, height):
         kin = forward_kinematics(robot, task.configurations(z, height)["robot"])
         # ground position and heading of each sole; the hands' orientation (the load is level and unrotated
         # at both ends, so this is the grasp relative to the load: the simulation welds it)
@@ -93,8 +91,8 @@ def _two_end_problem(task, data_lo: PostureData, data_hi: PostureData):
         lo, hi = data
         r1, c1 = task.residual_and_constraint(zz[:n], lo)
         r2, c2 = task.residual_and_constraint(zz[n:], hi)
-        p1, h1, g1 = sole_and_grasp(zz[:n], lo.height)
-        p2, h2, g2 = sole_and_grasp(zz[n:], hi.height)
+        p1, h1, g1 = sole_and_grasp(lo.robot, zz[:n], lo.height)
+        p2, h2, g2 = sole_and_grasp(hi.robot, zz[n:], hi.height)
         link = jnp.concatenate([(p1 - p2).reshape(-1), (h1 - h2).reshape(-1), (g1 - g2).reshape(-1)])
         return jnp.concatenate([r1, r2]), jnp.concatenate([c1, c2, link])
 
@@ -102,14 +100,89 @@ def _two_end_problem(task, data_lo: PostureData, data_hi: PostureData):
 
 
 @functools.partial(jax.jit, static_argnames=("task", "restarts", "settings"))
-def _solve_two_ends(task, data_lo, data_hi, key, restarts: int, settings: SolverSettings):
-    fun = _two_end_problem(task, data_lo, data_hi)
-    z0 = jnp.concatenate([nominal_posture(task, data_lo), nominal_posture(task, data_hi)])
+def _solve_two_ends(task, robots, humans, load, heights, didx, hidx, keys, restarts: int, settings: SolverSettings):
+    """Best two-end solve of each (design didx[i], human hidx[i]) pair: one flat vmap of pairs x restarts."""
+    fun = _two_end_problem(task)
+    n = task.size
     lo, hi = np.concatenate([task.lower, task.lower]), np.concatenate([task.upper, task.upper])
     mirror = None if task.mirror is None else concatenate([task.mirror, task.mirror])  # each end on its own
-    starts = perturbed_starts(z0, lo, hi, key, restarts, 0.3, mirror)
-    res = jax.vmap(lambda s: solve(fun, None, s, lo, hi, (data_lo, data_hi), settings))(starts)
-    return best_of(res)
+    take = lambda m, i: None if m is None else index_model(m, i)  # noqa: E731
+
+    def ends(d, h):
+        robot, human = take(robots, d), take(humans, h)
+        return PostureData(robot, human, load, heights[0]), PostureData(robot, human, load, heights[1])
+
+    def starts(d, h, k):
+        a, b = ends(d, h)
+        z0 = jnp.concatenate([nominal_posture(task, a), nominal_posture(task, b)])
+        return perturbed_starts(z0, lo, hi, k, restarts, 0.3, mirror)
+
+    P = didx.shape[0]
+    z0 = jax.vmap(starts)(didx, hidx, keys).reshape(P * restarts, 2 * n)
+    rd, rh = jnp.repeat(didx, restarts), jnp.repeat(hidx, restarts)
+    res = jax.vmap(lambda d, h, s: solve(fun, None, s, lo, hi, ends(d, h), settings))(rd, rh, z0)
+    best = best_of(jax.tree_util.tree_map(lambda a: a.reshape((P, restarts) + a.shape[1:]), res), 1)
+
+    def plan_of(d, h, x, violation, converged):
+        a, b = ends(d, h)
+        q = jnp.stack([task.configurations(x[:n], a.height)["robot"], task.configurations(x[n:], b.height)["robot"]])
+        kin = jax.vmap(lambda qi: forward_kinematics(a.robot, qi))(q)
+        ls = a.robot.topology.link_index(SOLES[0])
+        hands = np.asarray([a.robot.topology.link_index(f) for f in task.hands["robot"]])
+        return Plan(
+            q[:, 7:], q, kin.p[0, ls], kin.R[0, ls], heights, jnp.mean(kin.p[:, hands, 2], 1), violation, converged
+        )
+
+    return jax.vmap(plan_of)(didx, hidx, best.x, best.violation, best.converged)
+
+
+def plan_batch(
+    robots: Model,
+    humans: Model | None,
+    load: Model,
+    heights: HeightRange = HeightRange(),
+    *,
+    pairs: tuple[np.ndarray, np.ndarray] | None = None,
+    key: jax.Array | None = None,
+    restarts: int = 2,
+    settings: SolverSettings = SolverSettings(),
+    check: bool = True,
+) -> Plan:
+    """Plans of (design, human) pairs in one batched solve: Plan with a leading (P,) axis.
+
+    Args:
+        robots: stacked designs (R,) of one topology; humans: stacked humans (H,), or None to
+            plan the robot alone (then ``pairs`` indexes designs only).
+        pairs: (design indices (P,), human indices (P,)); default every design x human
+            (design-major).
+
+    Raises:
+        CollabError: ``check`` and a pair did not converge (named by its indices).
+    """
+    if not isinstance(heights, HeightRange):
+        raise CollabError(f"heights must be a HeightRange, got {heights!r}")
+    R = robots.batch_shape[0]
+    H = 1 if humans is None else humans.batch_shape[0]
+    if pairs is None:
+        d, h = np.meshgrid(np.arange(R), np.arange(H), indexing="ij")
+        pairs = (d.ravel(), h.ravel())
+    didx, hidx = (np.asarray(p, np.int32) for p in pairs)
+    key = jax.random.PRNGKey(0) if key is None else key
+    task = _task(robots, humans, load, 3 if humans is not None else 6)
+    dtype = robots.params.mass.dtype
+    keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(didx.size))
+    hs = jnp.asarray([heights.low, heights.high], dtype)
+    plan = _solve_two_ends(
+        task, robots, humans, load, hs, jnp.asarray(didx), jnp.asarray(hidx), keys, restarts, settings
+    )
+    if check and not bool(jnp.all(plan.converged)):
+        bad = [(int(a), int(b)) for a, b, c in zip(didx, hidx, np.asarray(plan.converged)) if not c]
+        raise CollabError(
+            f"no feasible robot posture for the collaboration range [{heights.low}, {heights.high}] m "
+            f"for (design, human) {bad} (posture solver did not converge, constraint violation "
+            f"{float(jnp.max(plan.violation)):.3g}): the range is outside the robot's reach"
+        )
+    return plan
 
 
 def plan_endpoints(
@@ -128,134 +201,34 @@ def plan_endpoints(
     With a human, the cost is the paper's ``W1 ||tau_R||^2 + W2 ||tau_H||^2`` of
     the coupled scene and hands hold the handles with point contacts; the robot
     alone grips its handles (6D contacts, it carries the whole box in the plan).
+    One pair of :func:`plan_batch`.
 
     Raises:
-        CollabError: ``check`` and the solver did not converge (the range is
-            outside the robot's reach, or the problem is infeasible for this design).
+        CollabError: ``check`` and the solver did not converge (the range is outside the robot's reach,
+            or the problem is infeasible for this design).
     """
-    if not isinstance(heights, HeightRange):
-        raise CollabError(f"heights must be a HeightRange, got {heights!r}")
-    key = jax.random.PRNGKey(0) if key is None else key
-    task = _task(robot, human, load, 3 if human is not None else 6)
-    dtype = robot.params.mass.dtype
-    data_lo = PostureData(robot, human, load, jnp.asarray(heights.low, dtype))
-    data_hi = PostureData(robot, human, load, jnp.asarray(heights.high, dtype))
-    best = _solve_two_ends(task, data_lo, data_hi, key, restarts, settings)
-    n = task.size
-    q = jnp.stack(
-        [
-            task.configurations(best.x[:n], data_lo.height)["robot"],
-            task.configurations(best.x[n:], data_hi.height)["robot"],
-        ]
-    )
-    kin = jax.vmap(lambda qi: forward_kinematics(robot, qi))(q)
-    ls = robot.topology.link_index(SOLES[0])
-    hands = np.asarray([robot.topology.link_index(h) for h in task.hands["robot"]])
-    plan = Plan(
-        s=q[:, 7:],
-        q=q,
-        sole_p=kin.p[0, ls],
-        sole_R=kin.R[0, ls],
-        heights=jnp.stack([data_lo.height, data_hi.height]),
-        hand_heights=jnp.mean(kin.p[:, hands, 2], axis=1),
-        violation=best.violation,
-        converged=best.converged,
-    )
-    if check and not bool(plan.converged):
-        raise CollabError(
-            f"no feasible robot posture for the collaboration range [{heights.low}, {heights.high}] m "
-            f"(posture solver did not converge, constraint violation {float(plan.violation):.3g}): "
-            "the range is outside the robot's reach"
-        )
-    return plan
+    one = lambda m: None if m is None else jax.tree_util.tree_map(lambda x: x[None], m)  # noqa: E731
+    plan = plan_batch(one(robot), one(human), load, heights, key=key, restarts=restarts, settings=settings, check=check)
+    return jax.tree_util.tree_map(lambda x: x[0], plan)
 
 
 _TASKS: dict = {}
 
 
-def _signature(model: Model | None):
+def model_signature(model: Model | None):
+    """What a compiled posture task depends on (hashable): topology, joint limits of the first member, dtype."""
     if model is None:
         return None
     p = model.params
-    return model.topology, np.asarray(p.lower).tobytes(), np.asarray(p.upper).tobytes(), str(p.mass.dtype)
+    D = model.topology.num_dofs
+    first = lambda a: np.asarray(a).reshape(-1, D)[0].tobytes() if D else b""  # noqa: E731
+    return model.topology, first(p.lower), first(p.upper), str(p.mass.dtype)
 
 
 def _task(robot, human, load, hand_dim: int, weights: LiftingWeights = LiftingWeights()):
     """One lifting task per structure (topologies, joint limits, dtype), so that its jitted solvers are reused
     across designs and humans of one structure (tasks hash by identity)."""
-    key = (_signature(robot), _signature(human), _signature(load), hand_dim, weights)
+    key = (model_signature(robot), model_signature(human), model_signature(load), hand_dim, weights)
     if key not in _TASKS:
         _TASKS[key] = lifting_task(robot, human, load, weights=weights, hand_dim=hand_dim)
     return _TASKS[key]
-
-
-class HumanPostures(NamedTuple):
-    """The human lifting the box alone on a grid of load heights.
-
-    Attributes:
-        heights: (G,) load heights (m, increasing); z: (G, n) posture vectors;
-        converged: (G,) bool; quat0: (4,) the human's reference base orientation.
-    """
-
-    heights: jax.Array
-    z: jax.Array
-    converged: jax.Array
-    quat0: jax.Array
-
-
-def human_postures(
-    human: Model,
-    load: Model,
-    heights,
-    *,
-    key: jax.Array | None = None,
-    restarts: int = 4,
-    settings: SolverSettings = SolverSettings(outer_iterations=10, inner_iterations=12),
-) -> HumanPostures:
-    """Human-only lifting postures (both hands gripping the human-side handles, 6D) at each load height.
-
-    The human's torque cost alone is minimized (Appendix B of the paper).
-
-    Raises:
-        CollabError: heights not increasing, or a posture that did not converge.
-    """
-    hs = np.asarray(heights, dtype=float)
-    if hs.ndim != 1 or hs.size < 2 or np.any(np.diff(hs) <= 0):
-        raise CollabError(f"human posture heights must be >= 2 increasing values, got {hs}")
-    task = _task(None, human, load, 6, LiftingWeights(robot=0.0, human=1.0, com=0.0))
-    key = jax.random.PRNGKey(1) if key is None else key
-    dtype = human.params.mass.dtype
-    keys = jax.random.split(key, hs.size)
-    sol = _solve_human(task, human, load, jnp.asarray(hs, dtype), keys, restarts, settings, None)
-    for _ in range(2):  # continuation: a height that failed restarts from its nearest converged neighbour
-        ok = np.asarray(sol.converged)
-        if ok.all() or not ok.any():
-            break
-        good = np.flatnonzero(ok)
-        nearest = good[np.argmin(np.abs(hs[:, None] - hs[good][None]), axis=1)]
-        retry = _solve_human(task, human, load, jnp.asarray(hs, dtype), keys, restarts, settings, sol.z[nearest])
-        take = jnp.asarray(~ok & np.asarray(retry.converged))
-        sol = jax.tree_util.tree_map(
-            lambda a, b, t=take: jnp.where(t.reshape((-1,) + (1,) * (a.ndim - 1)), b, a), sol, retry
-        )
-    if not bool(jnp.all(sol.converged)):
-        bad = hs[~np.asarray(sol.converged)]
-        raise CollabError(f"human-only lifting posture did not converge at load heights {bad.tolist()} m")
-    return HumanPostures(jnp.asarray(hs, dtype), sol.z, sol.converged, jnp.asarray(task.quat0[0], dtype))
-
-
-@functools.partial(jax.jit, static_argnames=("task", "restarts", "settings"))
-def _solve_human(task, human, load, hs, keys, restarts, settings, starts):
-    """All heights in one vmap; ``starts`` (G, n) warm starts or None for the nominal posture."""
-
-    def one(h, k, z0):
-        data = PostureData(None, human, load, h)
-        return solve_postures(task, data, k, restarts=restarts, settings=settings, start=z0)
-
-    return jax.vmap(one, in_axes=(0, 0, None if starts is None else 0))(hs, keys, starts)
-
-
-def human_configuration(post: HumanPostures, load_height: jax.Array) -> jax.Array:
-    """Human configuration (nq,) at a load height: postures linearly interpolated on the grid (clamped)."""
-    z = jax.vmap(lambda col: jnp.interp(load_height, post.heights, col), in_axes=1)(post.z)
-    return posture_to_q(z, post.quat0)

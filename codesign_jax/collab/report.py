@@ -1,4 +1,4 @@
-"""Markdown reports of ``codesign collab`` runs, rendered from their JSON (beside the paper's ergoCub figures)."""
+"""Pages and the traces figure of ``codesign collab`` runs, rendered from their JSON (beside the paper's figures)."""
 
 from __future__ import annotations
 
@@ -6,110 +6,156 @@ import json
 from pathlib import Path
 
 
+def _pct(x: float) -> str:
+    return f"{100 * x:+.0f} %"
+
+
+def _paper(payload_kg: float, paper: dict) -> str:
+    ref = paper["l5s1_peak"].get(f"{payload_kg:g}")
+    if not ref:
+        return ""
+    return f"{ref[0]} -> {ref[1]} ({_pct((ref[1] - ref[0]) / ref[0])})"
+
+
+def _flag(row: dict) -> str:
+    return "**worse**" if row["worse"] else ("non-finite" if row["nonfinite"] else "")
+
+
 def render(p: dict) -> str:
-    """One run's table next to the paper's figures (the paper: real ergoCub, one human, empty box 0/1/2 kg).
+    """The comparison page of one run: per rollout (one human) or per motion over humans (mean and worst).
 
     ``p`` is the JSON ``codesign collab --out`` writes, including ``command``.
     """
-    g = p["gains"]
+    c = p["comparison"]
+    designs, humans = c["designs"], c["humans"]
     lines = [
-        f"# Collaborative lifting: design {p['design']}, human {p['human']}",
+        f"# Collaborative lifting: the human alone against with {' and '.join(designs)}",
         "",
-        f"Reproduce: `{p['command']}`",
+        f"Reproduce: `{p['command']}` (this page: `{p['render_command']}`)",
         "",
-        f"Range {p['range'][0]}-{p['range'][1]} m (planned hand heights "
-        f"{', '.join(f'{h:.3f}' for h in p['planned_hand_heights'])} m), motion to {p['top']} m, "
-        f"{p['cycles']:g} cycle(s), box {p['box_mass']} kg + payload; gains "
-        + ", ".join(f"{k} {v:.3g}" for k, v in g.items())
-        + f"; L5-S1 stress threshold {p['threshold']} N m. Simulated in MJX (float64) on {p['device']}; "
-        f"plan {p['plan_s']:.0f} s, simulation {p['simulate_s']:.0f} s (compile included).",
+        f"Human{'s' if len(humans) > 1 else ''} {', '.join(humans)}; box {p['box_mass']} kg + payload, from the "
+        f"range's low end {p['range'][0]} m to {p['top']} m and back ({p['cycles']:g} cycle), robot range "
+        f"{p['range'][0]}-{p['range'][1]} m. **Alone** is the human lifting the box along the same motion by itself "
+        f"in its own least-{p['effort']}-effort posture (the same for every design); **with** is the simulated "
+        "collaboration, the human in its least-effort posture for the load it carries. Peak |L5-S1| in N m; change = "
+        "with - alone (negative: the robot helps). The paper's figures are ergoCub's (design C) hardware experiment "
+        f"with one person. Simulated in MJX (float64) on {p['device']}.",
         "",
-        "| speed m/s | payload kg | tracking mean m | tracking max m | L5-S1 peak alone N m | L5-S1 peak with robot N m "
-        "| L5-S1 mean alone | L5-S1 mean with | robot mean torque norm N m | paper peak alone -> with |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in p["rollouts"]:
-        ref = p["paper"]["l5s1_peak"].get(f"{r['payload']:g}")
+        "Gains: " + "; ".join(f"{d}: " + ", ".join(f"{k} {v:.3g}" for k, v in c["gains"][d].items()) for d in designs)
+        + ".",
+        "",
+    ]  # fmt: skip
+    if len(humans) == 1:
+        lines += [
+            "| design | speed m/s | payload kg | alone N m | with robot N m | change N m | change | paper alone -> with "
+            "| tracking mean m | tracking max m | |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in c["rollouts"]:
+            lines.append(
+                f"| {r['design']} | {r['speed']:g} | {r['payload']:g} | {r['l5s1_peak_without']:.1f} "
+                f"| {r['l5s1_peak_with']:.1f} | {r['l5s1_change']:+.1f} | {_pct(r['l5s1_change_fraction'])} "
+                f"| {_paper(r['payload'], p['paper'])} | {r['tracking_mean']:.4f} | {r['tracking_max']:.4f} | {_flag(r)} |"
+            )
+    else:
+        lines += [
+            f"Over the {len(humans)} humans, per motion: the mean of the peaks alone and with the robot, the mean "
+            "change and the worst (the human the robot helps least).",
+            "",
+            "| design | speed m/s | payload kg | alone mean N m | with mean N m | change mean | change worst "
+            "| worst human | paper alone -> with | tracking mean m |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for d in designs:
+            for m in c["summary"][d]["by_motion"].values():
+                lines.append(
+                    f"| {d} | {m['speed']:g} | {m['payload']:g} | {m['alone_mean']:.1f} | {m['with_mean']:.1f} "
+                    f"| {m['change_mean']:+.1f} N m ({_pct(m['change_fraction_mean'])}) "
+                    f"| {m['change_worst']:+.1f} N m ({_pct(m['change_fraction_worst'])}) | {m['worst_human']} "
+                    f"| {_paper(m['payload'], p['paper'])} | {m['tracking_mean']:.4f} |"
+                )
+    worse = [r for r in c["rollouts"] if r["worse"]]
+    lines += ["", "| design | rollouts | mean change | rollouts worse than alone | tracking mean m | tracking max m |"]
+    lines.append("|---|---|---|---|---|---|")
+    for d in designs:
+        s = c["summary"][d]
         lines.append(
-            f"| {r['speed']:g} | {r['payload']:g} | {r['tracking_mean']:.4f} | {r['tracking_max']:.4f} "
-            f"| {r['l5s1_peak_without']:.1f} | {r['l5s1_peak_with']:.1f} | {r['l5s1_mean_without']:.1f} "
-            f"| {r['l5s1_mean_with']:.1f} | {r['robot_torque_mean']:.1f} | {f'{ref[0]} -> {ref[1]}' if ref else ''} |"
+            f"| {d} | {s['rollouts']} | {s['l5s1_change']:+.1f} N m ({_pct(s['l5s1_change_fraction'])}) "
+            f"| {s['worse_count']} | {s['tracking_mean']:.4f} | {s['tracking_max']:.4f} |"
         )
-    s = p["summary"]
+    lines.append(
+        f"| paper (design C, hardware) | 3 | | | {p['paper']['tracking_mean']} | {p['paper']['tracking_max_mean']} |"
+    )
+    w = c["worst"]["rollout"]
     lines += [
         "",
-        f"Mean tracking error {s['tracking_mean']:.4f} m (paper {p['paper']['tracking_mean']}), mean of the maxima "
-        f"{s['tracking_max']:.4f} m (paper {p['paper']['tracking_max_mean']}). Human peak L5-S1 with / without the "
-        f"robot: {s['l5s1_peak_with']:.1f} / {s['l5s1_peak_without']:.1f} N m (mean over rollouts).",
+        "**Flagged**: "
+        + (
+            "; ".join(f"{r['design']}, {r['human']}, {r['speed']:g} m/s, {r['payload']:g} kg" for r in worse)
+            + " (the robot raises the human's peak)."
+            if worse
+            else "no rollout where the robot raises the human's peak above alone."
+        ),
+        "",
+        f"The rollout where the robot helps least: {w['design']}, {w['human']}, {w['speed']:g} m/s, "
+        f"{w['payload']:g} kg ({w['l5s1_peak_without']:.1f} -> {w['l5s1_peak_with']:.1f} N m). "
+        f"Its ψ, each agent's share of the box weight, the human's L5-S1 and the hand heights: "
+        f"[{p['figure']}]({p['figure']}).",
     ]
+    h = p["human_postures"]
+    lines += [
+        "",
+        f"Human postures: {h['heights']} load heights x {h['masses']} carried masses, solved by continuation; "
+        f"halfway between nodes the interpolated posture is off its constraints by up to "
+        f"{h['midpoint_violation_m']['interpolated']:.2g} m, projected back to {h['midpoint_violation_m']['projected']:.1e} "
+        f"(the rollouts' postures: up to {p['comparison']['posture_violation']:.1e}). "
+        f"Times: " + ", ".join(f"{k.removesuffix('_s')} {v:.0f} s" for k, v in p["timings"].items()) + " (compile included).",
+    ]  # fmt: skip
     if p.get("search"):
+        s = p["search"]
         lines += [
             "",
-            f"Gain search: best fitness {p['search']['fitness']:.4g} after {p['search']['evaluations']} "
-            f"evaluations in {p['search']['seconds']:.0f} s.",
+            f"Gain search: population {s['population']} x {s['generations']} generations on {s['device']}, best "
+            "fitness (mean peak L5-S1 with the robot, tracking within the paper's 0.0084 m) "
+            + ", ".join(f"{d} {v:.2f} N m" for d, v in zip(designs, s["best_fitness"]))
+            + ".",
         ]
     return "\n".join(lines) + "\n"
 
 
-def render_comparison(runs: dict[str, dict], render_command: str) -> str:
-    """Designs side by side (same human, motions and gains) next to the paper's ergoCub experiment.
-
-    ``runs`` maps a design label to its ``codesign collab`` JSON. The paper's figures come
-    from the built robot (design C) with one person; the rows here are simulations.
-    """
-    labels = list(runs)
-    first = runs[labels[0]]
-    paper = first["paper"]
-    lines = [
-        f"# Collaborative lifting: designs {' and '.join(labels)} beside the paper's ergoCub experiment",
-        "",
-        f"Rendered from the JSON of each run (`{render_command}`; a test re-renders it). The runs:",
-        "",
-    ]
-    for label, p in runs.items():
-        lines.append(f"- {label}: `{p['command']}`")
-    lines += [
-        "",
-        f"Human {first['human']}, range {first['range'][0]}-{first['range'][1]} m, motion to {first['top']} m, "
-        f"box {first['box_mass']} kg + payload. The paper's hardware experiment used the built robot (design C). "
-        '"Alone" is the human in the posture planned together with each design, without the robot\'s support: '
-        "the plan differs between designs, so that column does too.",
-        "",
-        "| speed m/s | payload kg | "
-        + " | ".join(f"{lab}: L5-S1 peak alone -> with robot N m" for lab in labels)
-        + " | paper (design C, hardware) alone -> with | "
-        + " | ".join(f"{lab}: tracking mean m" for lab in labels)
-        + " |",
-        "|---|---|" + "---|" * (2 * len(labels) + 1),
-    ]
-    keyed = {lab: {(r["speed"], r["payload"]): r for r in p["rollouts"]} for lab, p in runs.items()}
-    for key in sorted(set.intersection(*(set(k) for k in keyed.values()))):
-        rows = [keyed[lab][key] for lab in labels]
-        ref = paper["l5s1_peak"].get(f"{key[1]:g}")
-        lines.append(
-            f"| {key[0]:g} | {key[1]:g} | "
-            + " | ".join(f"{r['l5s1_peak_without']:.1f} -> {r['l5s1_peak_with']:.1f}" for r in rows)
-            + f" | {f'{ref[0]} -> {ref[1]}' if ref else ''} | "
-            + " | ".join(f"{r['tracking_mean']:.4f}" for r in rows)
-            + " |"
-        )
-    lines += ["", "| design | mean tracking error m | mean of the maxima m | L5-S1 peak with / without robot N m |"]
-    lines.append("|---|---|---|---|")
-    for lab, p in runs.items():
-        s = p["summary"]
-        lines.append(
-            f"| {lab} | {s['tracking_mean']:.4f} | {s['tracking_max']:.4f} | "
-            f"{s['l5s1_peak_with']:.1f} / {s['l5s1_peak_without']:.1f} |"
-        )
-    lines.append(f"| paper (design C, hardware) | {paper['tracking_mean']} | {paper['tracking_max_mean']} | |")
-    return "\n".join(lines) + "\n"
-
-
-def render_file(json_path: str | Path) -> str:
+def render_file(json_path: str | Path, render_command: str = "") -> str:
     """:func:`render` of a JSON file."""
-    return render(json.loads(Path(json_path).read_text()))
+    p = json.loads(Path(json_path).read_text())
+    p.setdefault("render_command", render_command)
+    return render(p)
 
 
-def render_comparison_files(render_command: str, **json_paths: str | Path) -> str:
-    """:func:`render_comparison` of JSON files (label=path)."""
-    return render_comparison({k: json.loads(Path(v).read_text()) for k, v in json_paths.items()}, render_command)
+def plot_traces(p: dict, path: str | Path) -> None:
+    """PNG of the worst rollout's traces: psi, each agent's load share, the human's L5-S1 (with, alone), hand heights."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    w = p["comparison"]["worst"]
+    tr, r = w["traces"], w["rollout"]
+    fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    ax[0].plot(tr["t"], tr["psi"])
+    ax[0].set_ylabel("ψ")
+    ax[1].plot(tr["t"], tr["human_share"], label="human")
+    ax[1].plot(tr["t"], tr["robot_share"], label="robot")
+    ax[1].set_ylabel("share of m g")
+    ax[1].legend()
+    ax[2].plot(tr["t"], tr["l5s1_with"], label="with robot")
+    ax[2].plot(tr["t"], tr["l5s1_alone"], "--", label="alone")
+    ax[2].set_ylabel("human L5-S1 N m")
+    ax[2].legend()
+    ax[3].plot(tr["t"], tr["z_human"], label="human (target)")
+    ax[3].plot(tr["t"], tr["z_robot"], "--", label="robot")
+    ax[3].set_ylabel("hand height m")
+    ax[3].set_xlabel("t s")
+    ax[3].legend()
+    fig.suptitle(f"{r['design']}, {r['human']}, {r['speed']:g} m/s, {r['payload']:g} kg")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)

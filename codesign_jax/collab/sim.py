@@ -13,9 +13,14 @@ are stiff vertically and soft horizontally. ``F`` is applied
 as an external force on the box, so the load the human carries is known
 exactly; ``-F`` acts on the human's hands for the human statics.
 
-Per rollout (traced, ``vmap``-ed): the plan of its human, the gains, the
-motion and the payload; the stacked MJX model is shared and the weld poses,
-box mass and joint damping are replaced per rollout.
+Per rollout (traced, ``vmap``-ed): its design (an index into the stacked
+designs and their stacked MJX models), its human (an index into the stacked
+humans and their plans with that design), the gains, the motion and the
+payload; the weld poses, box mass and joint damping are replaced per rollout.
+The human's L5-S1 torque with the robot is evaluated along the rollout at the
+human's own least-effort posture for the load it carries
+(:mod:`codesign_jax.collab.postures`); the human alone is
+:mod:`codesign_jax.collab.alone`, which needs no simulation.
 """
 
 from __future__ import annotations
@@ -31,13 +36,15 @@ import numpy as np
 from mujoco import mjx
 
 from ..kinematics import forward_kinematics
-from ..model import Model
+from ..model import Model, index_model
 from ..spatial import quat_to_matrix
 from ..walking import batch as batch_lib
 from ..walking import mjcf
 from . import controller as ctl
 from .loads import hand_indices, human_l5s1_with_forces, robot_feedforward, standing_scene
-from .plan import SOLES, CollabError, HumanPostures, human_configuration
+from .motion import Motion, check_motions, motion_duration, trajectory
+from .plan import SOLES, CollabError
+from .postures import HumanPostures, human_configuration, human_task
 
 G = 9.81
 WELDS = ("l_hand", "r_hand", "l_ankle_2", "r_ankle_2")  # body1 of each weld (body2: box, box, world, world)
@@ -84,30 +91,6 @@ class SimConfig:
     @property
     def dt(self) -> float:
         return self.timestep * self.substeps
-
-
-class Motion(NamedTuple):
-    """A lifting motion of the human (arrays; batch them).
-
-    Attributes: top: load height at the top of each cycle (m; the motion starts at the
-    robot's start height); speed: peak vertical hand speed (m/s); payload: kg added to the box;
-    cycles: number of up/down cycles (after them the hands rest at the start height).
-    """
-
-    top: jax.Array
-    speed: jax.Array
-    payload: jax.Array
-    cycles: jax.Array
-
-
-def check_motions(m: Motion) -> None:
-    a = {k: np.asarray(v, float) for k, v in m._asdict().items()}
-    if not np.all(np.isfinite(a["speed"]) & (a["speed"] > 0)):
-        raise CollabError(f"motion speed must be positive, got {a['speed'].tolist()}")
-    if not np.all(a["payload"] >= 0) or not np.all(a["cycles"] >= 0):
-        raise CollabError("motion payload and cycles must be >= 0")
-    if not np.all(np.isfinite(a["top"]) & (a["top"] > 0)):
-        raise CollabError(f"motion top height must be positive, got {a['top'].tolist()}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -176,36 +159,39 @@ def weld_data(mx_eq_data: jax.Array, robot: Model, q: jax.Array, p_box: jax.Arra
 
 
 class Scenario(NamedTuple):
-    """Everything traced about one batch: the design, the box, the humans and their plans."""
+    """Everything traced about one batch: the designs, the box, the humans and their plans."""
 
-    robot: Model
+    robots: Model  # stacked (R,) designs of one topology
     box: Model
     humans: Model  # stacked (H,)
-    postures: HumanPostures  # stacked (H,): the human's lifting postures on a grid of load heights
-    setups: ctl.RobotSetup  # stacked (H,) plan of the robot with each human
+    postures: HumanPostures  # stacked (H,): each human's least-effort postures on heights x carried masses
+    setups: ctl.RobotSetup  # stacked (R, H): the plan of each design with each human
+    start: jax.Array  # load height (m) where every motion starts: the range's low end
 
 
-def _handles(box: Model) -> jax.Array:
+def handle_offsets(box: Model) -> jax.Array:
     """(4, 3) handle offsets in the box frame: robot left, robot right, human left, human right."""
     kin = forward_kinematics(box, jnp.array([0.0, 0, 0, 1, 0, 0, 0], box.params.mass.dtype))
     names = ("handle_robot_left", "handle_robot_right", "handle_human_left", "handle_human_right")
     return kin.p[np.asarray([box.topology.link_index(n) for n in names])]
 
 
-def _rollout(sc: Scenario, mx: mjx.Model, hidx, gains: ctl.Gains, motion: Motion, *, cfg, idx, n_ticks, scenes):
-    robot, setup = sc.robot, jax.tree_util.tree_map(lambda x: x[hidx], sc.setups)
-    human = jax.tree_util.tree_map(lambda x: x[hidx], sc.humans)
+def _rollout(sc: Scenario, mxs: mjx.Model, didx, hidx, gains: ctl.Gains, motion: Motion, *, cfg, idx, n_ticks, scenes):
+    robot = index_model(sc.robots, didx)
+    mx = batch_lib.take(mxs, didx)
+    setup = jax.tree_util.tree_map(lambda x: x[didx, hidx], sc.setups)
+    human = index_model(sc.humans, hidx)
     post = jax.tree_util.tree_map(lambda x: x[hidx], sc.postures)
     dtype = setup.s1.dtype
     qj, vj, aj = (np.asarray(x) for x in (idx.qpos_joint, idx.qvel_joint, idx.actuator_joint))
     hands = hand_indices(robot)
-    rscene, hscene = scenes
+    rscene, hscene, htask = scenes
     ds = setup.s2 - setup.s1
     # initial state: psi at the low end of the used range, the box level in the robot's hands
     psi0 = jnp.asarray(gains.psi_lo, dtype)
     q0 = ctl.reference_configuration(robot, setup.s1 + psi0 * ds, setup.sole_p, setup.sole_R)
     kin0 = forward_kinematics(robot, q0)
-    off = _handles(sc.box)
+    off = handle_offsets(sc.box)
     z_r0 = jnp.mean(kin0.p[hands, 2])
     p_box = jnp.mean(kin0.p[hands], 0) - jnp.mean(off[:2], 0)
     m_box = jnp.sum(sc.box.params.mass) + motion.payload
@@ -220,23 +206,9 @@ def _rollout(sc: Scenario, mx: mjx.Model, hidx, gains: ctl.Gains, motion: Motion
     qpos = mx.qpos0.at[:7].set(q0[:7]).at[qj].set(q0[7:])
     qpos = qpos.at[bq : bq + 3].set(p_box).at[bq + 3 : bq + 7].set(jnp.array([1.0, 0, 0, 0], dtype))
     d = mjx.make_data(mx).replace(qpos=qpos)
-    # the human's hand targets: the human-side handles moved vertically by the cosine cycles
-    h_start = p_box[2]
-    amp = jnp.abs(motion.top - h_start) / 2
-    omega = motion.speed / jnp.maximum(amp, 1e-6)
-    t_end = motion.cycles * 2 * jnp.pi / omega
-    sgn = jnp.sign(motion.top - h_start)
-
-    def target(t):
-        on = t < t_end
-        dz = jnp.where(on, sgn * amp * (1 - jnp.cos(omega * t)), 0.0)
-        vz = jnp.where(on, sgn * amp * omega * jnp.sin(omega * t), 0.0)
-        return dz, vz
-
-    def target_acceleration(t):
-        return jnp.where(t < t_end, sgn * amp * omega**2 * jnp.cos(omega * t), 0.0)
-
-    p_h0 = p_box + off[2:]  # (2, 3) human handles at the start
+    # the human's hand targets: the human-side handles where the robot holds them at the start, moved
+    # vertically along the motion from the range's low end (the same path for every design)
+    p_h0 = (p_box + off[2:]).at[:, 2].set(sc.start + off[2:, 2])  # (2, 3)
     w_h = cfg.human_share * m_box * G / 2
     # per-axis stiffness (x, y horizontal; z vertical) and damping (the damping scales with it)
     K = jnp.asarray([cfg.human_stiffness_horizontal] * 2 + [cfg.human_stiffness], dtype)
@@ -246,7 +218,7 @@ def _rollout(sc: Scenario, mx: mjx.Model, hidx, gains: ctl.Gains, motion: Motion
         bpos, R = d.qpos[bq : bq + 3], quat_to_matrix(d.qpos[bq + 3 : bq + 7])
         p = bpos + off[2:] @ R.T
         v = (p - prev) / cfg.timestep
-        dz, vz = target(t)
+        dz, vz, _ = trajectory(motion, sc.start, t)
         p_t = p_h0.at[:, 2].add(dz)
         F = K * (p_t - p) + D * (jnp.zeros_like(p).at[:, 2].set(vz) - v)
         F = F.at[:, 2].add(w_h)
@@ -266,7 +238,7 @@ def _rollout(sc: Scenario, mx: mjx.Model, hidx, gains: ctl.Gains, motion: Motion
     def tick(carry, tick_i):
         d, state, prev, bad = carry
         t = tick_i * cfg.dt
-        dz, _ = target(t)
+        dz, _, _ = trajectory(motion, sc.start, t)
         z_h = jnp.mean(p_h0[:, 2]) + dz
         # MuJoCo's body poses lag the state by one step and are empty before the first one
         z_r = jnp.where(tick_i > 0, jnp.mean(d.xpos[np.asarray(idx.hand_bodies), 2]), z_r0)
@@ -287,41 +259,49 @@ def _rollout(sc: Scenario, mx: mjx.Model, hidx, gains: ctl.Gains, motion: Motion
         # freeze a rollout whose state went non-finite (its metrics are flagged, others untouched)
         d = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), d_new, d)
         prev = jnp.where(ok, prev_new, prev)
-        rec = dict(z_h=z_h, z_r=z_r, psi=psi, force=jnp.where(ok, F, 0.0), tau_norm=jnp.where(ok, tau_n, 0.0))
+        rec = dict(
+            z_h=z_h, z_r=z_r, z_hold=jnp.mean(prev[:, 2]), psi=psi, force=jnp.where(ok, F, 0.0),
+            tau_norm=jnp.where(ok, tau_n, 0.0),
+        )  # fmt: skip
         return (d, ctl.ControlState(psi, integral), prev, bad | ~ok), rec
 
     state0 = ctl.ControlState(psi0, jnp.zeros_like(setup.s1))
-    (_, _, _, bad), rec = jax.lax.scan(tick, (d, state0, p_h0, jnp.zeros((), bool)), jnp.arange(n_ticks, dtype=dtype))
-    # Human statics along the motion (every l5s1_every ticks), at the human's posture for the hand height:
-    # with the robot the hands carry the simulated forces; alone they carry the whole box moving along the
-    # same motion, m (g + a_z) / 2 per hand. Same posture, same contacts: only the load sharing differs.
+    p_start = p_box + off[2:]
+    carry0 = (d, state0, p_start, jnp.zeros((), bool))
+    (_, _, _, bad), rec = jax.lax.scan(tick, carry0, jnp.arange(n_ticks, dtype=dtype))
+    # Human statics with the robot (every l5s1_every ticks): the human's own least-effort posture at the
+    # height where its hands hold the box for the weight it carries there, the simulated forces on its hands.
     sub = slice(0, n_ticks, cfg.l5s1_every)
-    load_h = rec["z_h"][sub] - off[2, 2]
-    t_sub = jnp.arange(n_ticks, dtype=dtype)[sub] * cfg.dt
+    load_h = rec["z_hold"][sub] - off[2, 2]
+    carried = jnp.sum(rec["force"][sub][:, :, 2], -1) / G
 
-    def l5(h, F, t):
-        q = human_configuration(post, h)
-        F_alone = jnp.zeros((2, 3), dtype).at[:, 2].set(m_box * (G + target_acceleration(t)) / 2)
-        return human_l5s1_with_forces(hscene, human, q, -F), human_l5s1_with_forces(hscene, human, q, -F_alone)
+    def l5(h, m, F):
+        q, violation = human_configuration(htask, human, sc.box, post, h, m)
+        return human_l5s1_with_forces(hscene, human, q, -F), violation
 
-    with_r, alone = jax.vmap(l5)(load_h, rec["force"][sub], t_sub)
-    return dict(**rec, l5s1_with=with_r, l5s1_alone=alone, nonfinite=bad, box_mass=m_box)
+    with_r, violation = jax.vmap(l5)(load_h, carried, rec["force"][sub])
+    return dict(
+        **rec, l5s1_with=with_r, carried=carried, posture_violation=jnp.max(violation), nonfinite=bad, box_mass=m_box
+    )
 
 
-def make_scenes(robot: Model, human: Model) -> tuple:
-    """Static scenes (host side, concrete models): the robot standing, the human standing."""
-    return standing_scene(robot, "robot"), standing_scene(human, "human")
+def make_scenes(robot: Model, human: Model, box: Model, effort: str = "torque") -> tuple:
+    """Static structures (host side, concrete models): the robot standing, the human standing, and the
+    human-only lifting task whose constraints the human's interpolated postures are projected on."""
+    return standing_scene(robot, "robot"), standing_scene(human, "human"), human_task(human, box, effort)
 
 
 @functools.lru_cache(maxsize=8)
 def simulator(cfg: SimConfig, idx: Indices, n_ticks: int, scenes: tuple):
-    """Jitted batched rollout ``(scenario, mx, human_index (B,), gains (B,), motions (B,)) -> dict``."""
+    """Jitted batched rollout ``(scenario, mxs, design_index (B,), human_index (B,), gains (B,), motions (B,))
+    -> dict`` of (B, ...) arrays (``mxs``: the designs' stacked MJX models)."""
     one = functools.partial(_rollout, cfg=cfg, idx=idx, n_ticks=n_ticks, scenes=scenes)
-    return jax.jit(jax.vmap(one, in_axes=(None, None, 0, 0, 0)))
+    return jax.jit(jax.vmap(one, in_axes=(None, None, 0, 0, 0, 0)))
 
 
-def put_model(mj: mujoco.MjModel) -> mjx.Model:
-    return batch_lib.put(mj)
+def put_models(mjs) -> mjx.Model:
+    """The designs' MuJoCo models stacked into one batched MJX model (leading axis: design)."""
+    return batch_lib.stack_compiled(list(mjs))
 
 
 def n_ticks_for(cfg: SimConfig, duration: float) -> int:
@@ -330,10 +310,4 @@ def n_ticks_for(cfg: SimConfig, duration: float) -> int:
     return int(np.ceil(duration / cfg.dt))
 
 
-def motion_duration(start: float, motion_top: float, speed: float, cycles: float) -> float:
-    """Seconds of ``cycles`` up/down cycles from ``start`` to ``motion_top`` at peak ``speed``."""
-    amp = abs(motion_top - start) / 2
-    return float(cycles * 2 * np.pi * amp / speed) if amp > 0 else 0.0
-
-
-__all__ = ["SimConfig", "Motion", "Scenario", "build_mj", "simulator", "SOLES"]
+__all__ = ["SimConfig", "Motion", "Scenario", "build_mj", "simulator", "SOLES", "check_motions", "motion_duration"]

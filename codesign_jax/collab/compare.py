@@ -1,0 +1,134 @@
+"""The paper's comparison: the human's peak L5-S1 alone against with each design, per rollout, in one batch.
+
+Every design x human x motion is one rollout of one batched simulation; the
+human alone (:mod:`codesign_jax.collab.alone`) is the same for every design.
+The result is a JSON-ready dict (``rollouts``, per-design ``summary`` with the
+mean and the worst over humans, and the traces of the worst rollout) that
+:mod:`codesign_jax.collab.report` renders.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import controller as ctl
+from .metrics import rollout_metrics
+from .motion import Motion
+from .run import Prepared, simulate
+
+#: The paper's ergoCub experiment (design C, one person, empty box + 0/1/2 kg): mean and mean-maximum
+#: hand-tracking error (m) and the human's peak L5-S1 alone and with the robot (N m) per payload (kg).
+PAPER = {
+    "tracking_mean": 0.0084,
+    "tracking_max_mean": 0.0339,
+    "l5s1_peak": {"0": (43.95, 24.88), "1": (50.66, 25.77), "2": (44.88, 31.82)},
+}
+SCALARS = (
+    "tracking_mean", "tracking_max", "l5s1_peak_without", "l5s1_peak_with", "l5s1_change", "l5s1_change_fraction",
+    "l5s1_mean_without", "l5s1_mean_with", "robot_torque_mean", "robot_torque_peak", "high_stress_fraction_with",
+    "high_stress_fraction_without",
+)  # fmt: skip
+
+
+def per_design_gains(gains, R: int) -> ctl.Gains:
+    """Gains (R,) from one set (scalars) or one per design ((R,) fields)."""
+    return ctl.Gains(*(jnp.broadcast_to(jnp.asarray(g, float), (R,)) for g in gains))
+
+
+def compare(
+    prep: Prepared,
+    motion: Motion,
+    gains,
+    *,
+    duration: float,
+    design_labels: Sequence[str],
+    human_labels: Sequence[str],
+    threshold: float = 30.0,
+    log=None,
+) -> dict:
+    """Simulate every design x human x motion (design-major, then human) and compare with the human alone.
+
+    Args:
+        gains: one gain set, or per design ((R,) fields).
+
+    Returns:
+        dict: ``rollouts`` (one row per rollout: design, human, speed, payload and the
+        :data:`SCALARS` metrics, ``worse``, ``nonfinite``), ``summary`` (per design: means over its
+        rollouts, ``worse_count``; ``by_motion``: mean and worst over humans of each motion),
+        ``worst`` (the rollout where the robot helps least, with its traces), ``gains``.
+    """
+    R, H, M = prep.num_designs, prep.num_humans, int(np.shape(motion.top)[0])
+    g = per_design_gains(gains, R)
+    B = R * H * M
+    didx = np.repeat(np.arange(R), H * M)
+    hidx = np.tile(np.repeat(np.arange(H), M), R)
+    midx = np.tile(np.arange(M), R * H)
+    gb = ctl.Gains(*(x[didx] for x in g))
+    mo = Motion(*(jnp.asarray(x)[midx] for x in motion))
+    out = simulate(prep, gb, mo, human_index=hidx, design_index=didx, duration=duration, log=log)
+    out = jax.tree_util.tree_map(np.asarray, out)
+    m = {k: np.asarray(v) for k, v in rollout_metrics(out, threshold).items()}
+    speeds, payloads = np.asarray(motion.speed)[midx], np.asarray(motion.payload)[midx]
+    rows = []
+    for i in range(B):
+        row = {"design": design_labels[didx[i]], "human": human_labels[hidx[i]], "speed": float(speeds[i])}
+        row |= {"payload": float(payloads[i]), **{k: float(m[k][i]) for k in SCALARS}}
+        row |= {"worse": bool(m["worse"][i]), "nonfinite": bool(m["nonfinite"][i])}
+        rows.append(row)
+    worst = int(np.argmax(np.where(m["nonfinite"], -np.inf, m["l5s1_change"])))
+    return {
+        "designs": list(design_labels),
+        "humans": list(human_labels),
+        "gains": {lab: dict(zip(ctl.GAIN_NAMES, (float(x[r]) for x in g))) for r, lab in enumerate(design_labels)},
+        "rollouts": rows,
+        "summary": {lab: design_summary([r for r in rows if r["design"] == lab]) for lab in design_labels},
+        "worst": {"rollout": rows[worst], "traces": traces(out, worst)},
+        "posture_violation": float(max(np.max(out["posture_violation"]), np.max(out["posture_violation_alone"]))),
+    }
+
+
+def design_summary(rows: list[dict]) -> dict:
+    """Means over a design's rollouts; per motion (speed, payload) the mean and the worst over humans."""
+    s = {k: float(np.mean([r[k] for r in rows])) for k in SCALARS}
+    s["worse_count"] = int(sum(r["worse"] for r in rows))
+    s["rollouts"] = len(rows)
+    by = {}
+    for key in sorted({(r["speed"], r["payload"]) for r in rows}):
+        sel = [r for r in rows if (r["speed"], r["payload"]) == key]
+        ch = [r["l5s1_change"] for r in sel]
+        by[f"{key[0]:g}/{key[1]:g}"] = {
+            "speed": key[0], "payload": key[1], "humans": len(sel),
+            "alone_mean": float(np.mean([r["l5s1_peak_without"] for r in sel])),
+            "with_mean": float(np.mean([r["l5s1_peak_with"] for r in sel])),
+            "change_mean": float(np.mean(ch)), "change_worst": float(np.max(ch)),
+            "change_fraction_mean": float(np.mean([r["l5s1_change_fraction"] for r in sel])),
+            "change_fraction_worst": float(np.max([r["l5s1_change_fraction"] for r in sel])),
+            "worst_human": sel[int(np.argmax(ch))]["human"],
+            "tracking_mean": float(np.mean([r["tracking_mean"] for r in sel])),
+        }  # fmt: skip
+    s["by_motion"] = by
+    return s
+
+
+def traces(out: dict, i: int) -> dict:
+    """Rollout ``i``'s time series at the human-statics samples (lists, JSON-ready): psi, each agent's share
+    of the box weight (the human's vertical hand force over m g; the robot's the rest), the human's L5-S1
+    with the robot and alone (N m), the human's target and the robot's hand heights (m)."""
+    sub = np.round(np.asarray(out["t_l5s1"]) / (out["t"][1] - out["t"][0])).astype(int)
+    mg = float(out["box_mass"][i]) * 9.81
+    human = out["force"][i, sub, :, 2].sum(-1) / mg
+    r = lambda a: [round(float(v), 5) for v in a]  # noqa: E731
+    return {
+        "t": r(out["t_l5s1"]),
+        "psi": r(out["psi"][i, sub]),
+        "human_share": r(human),
+        "robot_share": r(1 - human),
+        "l5s1_with": r(out["l5s1_with"][i]),
+        "l5s1_alone": r(out["l5s1_alone"][i]),
+        "z_human": r(out["z_h"][i, sub]),
+        "z_robot": r(out["z_r"][i, sub]),
+    }
