@@ -20,7 +20,7 @@ from codesign_jax.collab import (
     PostureGrid,
     collab_design,
     motions,
-    plan_endpoints,
+    plan_batch,
     prepare,
     rollout_metrics,
     simulate,
@@ -29,7 +29,7 @@ from codesign_jax.collab.metrics import search_fitness
 from codesign_jax.collab.postures import human_configuration, interpolation_violation, posture_at
 
 DURATION = 1.5
-GRID = PostureGrid(step=0.05, mass_step=2.5, restarts=1)
+GRID = PostureGrid(step=0.05, mass_step=2.5)
 LONGER = "1.1,1,1,1,1,1,1,1"  # a second design: longer upper arms
 
 
@@ -62,7 +62,7 @@ def test_psi_in_range_and_robot_stops_above_it(setup):
     assert np.all(np.isfinite(psi)) and not out["nonfinite"].any()
     assert psi.min() >= 0.0 and psi.max() <= 1.0
     top = float(prep.plans.hand_heights[0, 0, 1])
-    above = out["z_h"][2] > top + 0.05
+    above = out["z_h"][2] > top + 0.1  # beyond the range by more than the lag (0.6 m/s / 10 1/s)
     assert above.sum() > 10, "the fast motion must leave the range"
     assert np.all(psi[2][above] == 1.0)
     # the robot's hands stay near the range's top while the human goes higher (the reference stops; the
@@ -121,6 +121,14 @@ def test_metrics_flag_and_fitness_on_known_series():
     assert np.asarray(search_fitness({**out, "z_r": 2 * out["z_r"]}))[1] > f[1]
 
 
+@pytest.fixture(scope="module")
+def configuration(setup):
+    """The rollouts' human configuration at (load height, carried mass), jitted once: (q, residual)."""
+    prep, human, box, _, _ = setup
+    post = jax.tree_util.tree_map(lambda x: x[0], prep.scenario.postures)
+    return jax.jit(lambda h, m: human_configuration(prep.scenes[2], human, box, post, h, m))
+
+
 def _pin_l5s1_with_forces(human, q, forces):
     """N_Lambda statics with pinocchio terms and hand forces (independent of the project's kinematics)."""
     import pinocchio as pin
@@ -145,14 +153,12 @@ def _pin_l5s1_with_forces(human, q, forces):
     return tau[human.topology.dof_index("jL5S1_roty")]
 
 
-def test_l5s1_along_motion_matches_pinocchio(setup):
+def test_l5s1_along_motion_matches_pinocchio(setup, configuration):
     """Human L5-S1 with the robot (simulated hand forces, the posture for the load carried) and alone (the whole
     moving box, the posture for the whole box) against pinocchio at the same postures."""
     import pinocchio  # noqa: F401
 
     prep, human, box, out, _ = setup
-    post = jax.tree_util.tree_map(lambda x: x[0], prep.scenario.postures)
-    task = prep.scenes[2]
     hz = float(box.params.joint_pos[box.topology.link_index("handle_human_left"), 2])
     every, dt = prep.cfg.l5s1_every, prep.cfg.dt
     for b in (1, 2):
@@ -161,7 +167,7 @@ def test_l5s1_along_motion_matches_pinocchio(setup):
             F = out["force"][b, i]
             # with the robot: where the hands hold the box, for the weight they carry there
             h, m = out["z_hold"][b, i] - hz, F[:, 2].sum() / 9.81
-            q, violation = human_configuration(task, human, box, post, jnp.asarray(h), jnp.asarray(m))
+            q, violation = configuration(h, m)
             assert float(violation) < 1e-6  # a lifting posture: hands on the handles, soles flat
             np.testing.assert_allclose(out["l5s1_with"][b, k], _pin_l5s1_with_forces(human, np.asarray(q), -F), rtol=1e-6, atol=1e-6)  # fmt: skip
             # alone: the hands carry the box's weight and inertia along the same motion (acceleration by
@@ -170,22 +176,21 @@ def test_l5s1_along_motion_matches_pinocchio(setup):
             m_box = float(out["box_mass"][b])
             F_alone = np.zeros((2, 3))
             F_alone[:, 2] = m_box * (9.81 + a_z) / 2
-            q, _ = human_configuration(task, human, box, post, jnp.asarray(out["z_h"][b, i] - hz), jnp.asarray(m_box))
+            q, _ = configuration(out["z_h"][b, i] - hz, m_box)
             ref = _pin_l5s1_with_forces(human, np.asarray(q), -F_alone)
             np.testing.assert_allclose(out["l5s1_alone"][b, k], ref, rtol=1e-4, atol=1e-4)
 
 
-def test_posture_grid_is_one_branch_and_projection_holds_the_handles(setup):
+def test_posture_grid_is_one_branch_and_projection_holds_the_handles(setup, configuration):
     prep, human, box, _, _ = setup
     post = jax.tree_util.tree_map(lambda x: x[0], prep.scenario.postures)
     assert float(jnp.max(post.violation)) < 1e-3
     v = interpolation_violation(human, box, post)
     assert v["projected"] < 1e-6 < v["interpolated"]
-    # at a node the projection leaves the solved posture alone
-    task = prep.scenes[2]
+    # at a node the projection moves the solved posture by no more than its residual (the solver's tolerance)
     h, m = post.heights[3], post.masses[1]
-    q, _ = human_configuration(task, human, box, post, h, m)
-    np.testing.assert_allclose(np.asarray(q[7:]), np.asarray(post.z[1, 3, 6:]), atol=1e-6)
+    q, _ = configuration(h, m)
+    np.testing.assert_allclose(np.asarray(q[7:]), np.asarray(post.z[1, 3, 6:]), atol=1e-4)
     np.testing.assert_allclose(posture_at(post, h, m), post.z[1, 3], atol=1e-12)
 
 
@@ -199,20 +204,21 @@ def test_a_rollout_does_not_depend_on_what_shares_its_batch(setup):
     for k in ("l5s1_with", "l5s1_alone", "z_r", "psi"):
         np.testing.assert_allclose(again[k][1], out[k][1], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(again["l5s1_alone"][0], out["l5s1_alone"][1], rtol=1e-12)
-    assert np.max(np.abs(again["z_r"][0] - again["z_r"][1])) > 1e-4  # the longer arms follow differently
+    # the longer arms need other torques for the same motion
+    assert np.max(np.abs(again["tau_norm"][0] - again["tau_norm"][1])) > 1e-3 * np.max(again["tau_norm"][1])
 
 
 def test_gain_search_lock_step_improves_each_design(setup):
-    """Two designs' populations of 1 x 2 motions: one batched call per generation, the shapes of the
+    """Two designs' populations of 2 over one motion: one batched call per generation, the shapes of the
     fixture's simulation (no new compile); the elite never get worse and the default gains are member 0."""
     from codesign_jax.collab.optimize import optimize_gains
     from codesign_jax.optim.genetic import GeneticSettings
 
     prep, _, _, _, _ = setup
-    mo = motions(0.95, [0.1, 0.1], [0.0, 2.0], 1.0)
+    mo = motions(0.95, [0.1], [2.0], 1.0)  # 2 designs x 2 gains x 1 motion: the fixture's batch of 4
     seen = []
     res = optimize_gains(
-        prep, mo, duration=DURATION, settings=GeneticSettings(population=2, generations=1, elite=1),
+        prep, mo, duration=DURATION, settings=GeneticSettings(population=2, generations=1, elite=1, tournament=2),
         callback=lambda gen, r: seen.append(gen), human_indices=[0],
     )  # fmt: skip
     assert seen == [0, 1] and res.best.shape == (2, 6) and res.history.shape == (2, 2)
@@ -276,6 +282,7 @@ def test_bad_inputs(setup, robot):
         collab_design("1,1")
     with pytest.raises(CollabError, match="effort model"):
         PostureGrid(effort="laziness")
-    # a range far above the robot's reach: the posture solver does not converge (same compiled solver)
+    # a range far above the robot's reach: the posture solver does not converge (the fixture's two designs:
+    # the same compiled solver)
     with pytest.raises(CollabError, match="outside the robot's reach"):
-        plan_endpoints(robot, None, box, HeightRange(1.9, 2.1), restarts=1)
+        plan_batch(prep.scenario.robots, None, box, HeightRange(1.9, 2.1), restarts=1)

@@ -25,6 +25,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -57,7 +58,7 @@ class Preset:
 GPU = Preset(
     designs=("original", "C"), subjects=tuple(range(1, 9)), search_subjects=(4,), population=256, generations=20,
     search_speeds=(0.1, 0.2), search_payloads=(0.0, 2.0), search_cycles=0.5, speeds=(0.1, 0.2),
-    payloads=(0.0, 1.0, 2.0), cycles=1.0, grid_step=0.02, grid_mass_step=1.0, cpu_rollouts=8,
+    payloads=(0.0, 1.0, 2.0), cycles=0.5, grid_step=0.02, grid_mass_step=1.0, cpu_rollouts=8,
 )  # fmt: skip
 QUICK = Preset(
     designs=("original", "1.1,1,1,1,1,1,1,1"), subjects=(), search_subjects=(), population=4, generations=2,
@@ -70,7 +71,7 @@ def _study(preset: Preset, search: bool):
     from ..collab import PostureGrid
     from ..collab.pipeline import Study
 
-    grid = PostureGrid(step=preset.grid_step, mass_step=preset.grid_mass_step, restarts=4 if preset is GPU else 2)
+    grid = PostureGrid(step=preset.grid_step, mass_step=preset.grid_mass_step)
     if search:
         return Study(
             speeds=preset.search_speeds, payloads=preset.search_payloads, cycles=preset.search_cycles, grid=grid
@@ -78,16 +79,36 @@ def _study(preset: Preset, search: bool):
     return Study(speeds=preset.speeds, payloads=preset.payloads, cycles=preset.cycles, grid=grid)
 
 
-def _models(preset: Preset, reference_dir):
+def _models(preset: Preset, reference_dir) -> tuple[dict, dict, str]:
+    """(designs, humans, source): the reference files where found, else design C from its published
+    multipliers and generated humans of the subjects' heights and masses (``source`` says which)."""
     from ..collab import collab_design
     from ..robots import generate_human, reference_human
+    from ..robots.human import REFERENCE_SUBJECTS
 
-    designs = {d if len(d) < 20 else "design 2": collab_design(d, reference_dir) for d in preset.designs}
-    if preset.subjects:
-        humans = {f"subject {n:02d}": reference_human(n, reference_dir=reference_dir) for n in preset.subjects}
-    else:
-        humans = {"1.82 m, 72.7 kg": generate_human(1.82, 72.7)}
-    return designs, humans
+    root = None if reference_dir is None else Path(reference_dir)
+    source = "reference files" if root is not None else "generated (no reference folder)"
+    designs = {}
+    for d in preset.designs:
+        if d == "C" and root is None:
+            designs["C (multipliers)"] = collab_design(",".join(map(str, C_MULTIPLIERS)))
+        else:
+            designs[d if len(d) < 20 else "design 2"] = collab_design(d, root)
+    if not preset.subjects:
+        return designs, {"1.82 m, 72.7 kg": generate_human(1.82, 72.7)}, source
+    humans = {}
+    for n in preset.subjects:
+        s = REFERENCE_SUBJECTS[n]
+        humans[f"subject {n:02d}"] = (
+            reference_human(n, reference_dir=root) if root else generate_human(s.height, s.mass)
+        )
+    return designs, humans, source
+
+
+#: Design C's length multipliers relative to the default robot (model_C.urdf, :func:`~codesign_jax.paper.
+#: paper_design_multipliers`), for a machine without the reference files.
+C_MULTIPLIERS = (0.919705331325531, 1.2449898719787598, 1.6153379678726196, 1.332519769668579,
+                 0.5826058983802795, 1.5939193964004517, 1.0011264085769653, 1.2084211111068726)  # fmt: skip
 
 
 def _timed_plans(prep, study, designs, humans, box) -> dict:
@@ -114,7 +135,7 @@ def cpu_reference(out_dir: str, preset_name: str, reference_dir) -> dict:
 
     preset = GPU if preset_name == "gpu" else QUICK
     study = _study(preset, search=True)
-    designs, humans = _models(dataclasses.replace(preset, designs=preset.designs[:1]), reference_dir)
+    designs, humans, _ = _models(dataclasses.replace(preset, designs=preset.designs[:1]), reference_dir)
     humans = dict(list(humans.items())[:1])
     box = box_load()
     t0 = time.perf_counter()
@@ -151,23 +172,32 @@ def _clock(into: dict):
 
 
 def main(args) -> None:
+    """Run the parts in float64 (the planner, the statics and the simulation of every collaboration page)."""
+    from ._common import precision
+
+    with precision("float64"):
+        _main(args)
+
+
+def _main(args) -> None:
     from ..collab.pipeline import search_payload, study_payload
     from ..collab.report import plot_traces
     from ..optim.genetic import GeneticSettings
+    from ..reference import find_reference_dir
     from ..robots import box_load
-    from ._common import reference_dir
 
     t_start = time.perf_counter()
     preset = QUICK if args.quick else GPU
     budget = 330.0 if args.budget_s is None else float(args.budget_s)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    ref = None if args.quick else reference_dir(args)
+    # the reference folder (flag, environment, default places); None: generated models (see _models)
+    ref = None if args.quick else find_reference_dir(getattr(args, "reference_dir", None))
     on_gpu = jax.devices()[0].platform != "cpu"
     cpu = None
     if on_gpu:  # the CPU reference in the same run, beside the GPU work
         env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_ENABLE_X64="1")
-        code = f"from codesign_jax.bench.collab import cpu_reference; cpu_reference({str(out)!r}, 'gpu', {str(ref)!r})"
+        code = f"from codesign_jax.bench.collab import cpu_reference; cpu_reference({str(out)!r}, 'gpu', {None if ref is None else str(ref)!r})"
         cpu = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=open(out / "collab_cpu_reference.log", "w"), stderr=subprocess.STDOUT)  # fmt: skip
     row: dict = {"benchmark": "collaboration: plan + posture grid + batched MJX rollouts (designs x gains x humans x motions)",
                  "preset": dataclasses.asdict(preset), "budget_s": budget}  # fmt: skip
@@ -175,7 +205,7 @@ def main(args) -> None:
     def save() -> None:
         write_json(out, "collab", row)
 
-    designs, humans = _models(preset, ref)
+    designs, humans, row["models"] = _models(preset, ref)
     names = list(humans)
     search_humans = [names.index(f"subject {n:02d}") for n in preset.search_subjects] or [0]
     box = box_load()
@@ -203,7 +233,8 @@ def main(args) -> None:
         save()
 
     # parts 1-3 share one prepare: the search reads its subjects from the planned ones
-    from ..collab import prepare
+    from ..collab import prepare, sim
+    from ..collab.run import alone_l5s1_of
 
     t0 = time.perf_counter()
     prep = prepare(list(designs.values()), box, list(humans.values()), search_study.heights, search_study.sim,
@@ -215,6 +246,16 @@ def main(args) -> None:
     save()
     from ..collab.optimize import optimize_gains
 
+    # the comparison's human-alone statics compile beside the search's first generation
+    study = _study(preset, search=False)
+    cmp_motions = study.motions()
+    M = int(np.shape(cmp_motions.top)[0])
+    hidx = np.tile(np.repeat(np.arange(len(humans)), M), len(designs))
+    cmp_mo = type(cmp_motions)(*(np.asarray(x)[np.tile(np.arange(M), len(designs) * len(humans))] for x in cmp_motions))
+    n = sim.n_ticks_for(prep.cfg, study.duration())
+    t_l5s1 = (np.arange(n) * prep.cfg.dt)[:: prep.cfg.l5s1_every]
+    warm = threading.Thread(target=lambda: jax.block_until_ready(alone_l5s1_of(prep, cmp_mo, t_l5s1, hidx)))
+    warm.start()
     spent = time.perf_counter() - t_start
     res = optimize_gains(
         prep, search_study.motions(), duration=search_study.duration(), settings=settings, callback=on_generation,
@@ -224,18 +265,24 @@ def main(args) -> None:
     from ..collab.compare import compare
 
     gains = Gains(*(res.best[:, i] for i in range(res.best.shape[1])))
-    study = _study(preset, search=False)
+    warm.join()
     t0 = time.perf_counter()
-    comparison = compare(prep, study.motions(), gains, duration=study.duration(), design_labels=list(designs),
-                         human_labels=names, log=log)  # fmt: skip
+    # in the search's batch size and duration: the compiled simulation serves again (same cycles)
+    same = study.duration() == search_study.duration()
+    comparison = compare(prep, cmp_motions, gains, duration=study.duration(), design_labels=list(designs),
+                         human_labels=names, pad_to=row["search"]["rollouts_per_generation"] if same else None)  # fmt: skip
     row["comparison_s"] = time.perf_counter() - t0
     found = search_payload(res, settings, preset.search_cycles, device_name())
     payload = study_payload(study, designs, humans, prep, comparison, found, device_name())
     payload["timings"] = {**prep.timings, "search_s": res.seconds, "simulate_s": row["comparison_s"]}
     payload["command"] = "codesign bench collab" + (" --quick" if args.quick else "")
     payload["figure"] = "traces.png"
+    payload["models"] = row["models"]
     (out / "collab_comparison.json").write_text(json.dumps(payload, indent=1))
-    plot_traces(payload, out / "traces.png")
+    try:
+        plot_traces(payload, out / "traces.png")
+    except ImportError:  # no matplotlib on this machine: the traces are in the JSON
+        pass
     save()
     if cpu is None:  # on the CPU the run itself is the reference: time a few rollouts alike
         row["cpu"] = cpu_reference(str(out), "quick" if args.quick else "gpu", ref)

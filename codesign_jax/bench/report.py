@@ -303,6 +303,36 @@ def walking_section(folder: Path) -> list[str]:
     return L + [""]
 
 
+def collab_section(folder: Path) -> list[str]:
+    """``codesign bench collab``: a generation of the batched gain search (designs x gains x humans x motions
+    of MJX rollouts), planning included after compile, against the same rollouts on the CPU in the same run."""
+    runs = [(n, pl) for n, pl in _load(folder, "collab_*.json") if "search" in pl]
+    if not runs:
+        return []
+    L = [
+        "## collab",
+        "",
+        "Command: `codesign bench collab` (the gain search's generations are the rows; planning = the batched plan "
+        "of every design x subject and every subject's posture grid, timed again after compile; CPU: the same "
+        "rollouts, a few at a time, in a process beside the GPU one).",
+        "",
+        "| device | time | rollouts / generation | simulated s | first generation s (compile) | generation s | rollouts/s "
+        "| planning s | evaluation s (planning included) | rollouts/s planning included | CPU rollouts/s | × CPU |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, pl in runs:
+        s, a, c = pl["search"], pl.get("after_compile", {}), pl.get("cpu") or {}
+        gen = sorted(s.get("generation_s", []))
+        L.append(
+            f"| {pl['device']} (`{name}`) | {pl['time']} | {s['rollouts_per_generation']} | {_fmt(s['simulated_s'])} "
+            f"| {_fmt(s['first_generation_s'])} | {_fmt(gen[len(gen) // 2] if gen else None)} | {_fmt(s.get('rollouts_per_s'))} "
+            f"| {_fmt(a.get('plan_s', 0) + a.get('postures_s', 0))} | {_fmt(pl.get('evaluation_after_compile_s'))} "
+            f"| {_fmt(pl.get('rollouts_per_s_planning_included'))} | {_fmt(c.get('rollouts_per_s'))} "
+            f"| {_fmt(pl.get('ratio_rollouts_per_s_vs_cpu'))} |"
+        )
+    return L + [""]
+
+
 def sweep_section(folder: Path) -> list[str]:
     L = ["## sweep engine", ""]
     for name, pl in _load(folder, "sweep_*.json"):
@@ -368,9 +398,11 @@ def render(folder: Path) -> str:
         processes_section,
         optim_section,
         walking_section,
+        collab_section,
     ):
         L += section(folder)
     rendered = {"gpu", "statics", "dynamics", "lifting", "genetic", "sweep", "processes", "optim", "walking"}
+    rendered |= {"collab"} if collab_section(folder) else set()
     other = sorted(
         p.relative_to(folder).as_posix()
         for p in folder.rglob("*")

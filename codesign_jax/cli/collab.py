@@ -49,7 +49,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speeds", default="0.1,0.2", help="peak hand speeds of the motions (m/s)")
     p.add_argument("--payloads", default="0,1,2", help="payloads added to the box (kg)")
     p.add_argument("--box-mass", type=float, default=5.0, help="empty box mass (kg)")
-    p.add_argument("--cycles", type=float, default=1.0, help="up/down cycles per motion")
+    p.add_argument(
+        "--cycles", type=float, default=0.5, help="up/down cycles per motion (default 0.5: the lift up, then hold)"
+    )
     p.add_argument("--threshold", type=float, default=30.0, help="L5-S1 high-stress threshold (N m)")
     p.add_argument("--k-psi", type=float, default=10.0, help="hand-height following gain (1/s)")
     p.add_argument(

@@ -11,14 +11,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from . import controller as ctl
 from .metrics import rollout_metrics
 from .motion import Motion
-from .run import Prepared, simulate
+from .run import Prepared, alone_l5s1_of, simulate
 
 #: The paper's ergoCub experiment (design C, one person, empty box + 0/1/2 kg): mean and mean-maximum
 #: hand-tracking error (m) and the human's peak L5-S1 alone and with the robot (N m) per payload (kg).
@@ -49,11 +48,14 @@ def compare(
     human_labels: Sequence[str],
     threshold: float = 30.0,
     log=None,
+    pad_to: int | None = None,
 ) -> dict:
     """Simulate every design x human x motion (design-major, then human) and compare with the human alone.
 
     Args:
         gains: one gain set, or per design ((R,) fields).
+        pad_to: run the rollouts in a batch of this size (repeats of the first, dropped after), so that a
+            simulation compiled for that batch (a gain search's generation) serves again.
 
     Returns:
         dict: ``rollouts`` (one row per rollout: design, human, speed, payload and the
@@ -67,10 +69,17 @@ def compare(
     didx = np.repeat(np.arange(R), H * M)
     hidx = np.tile(np.repeat(np.arange(H), M), R)
     midx = np.tile(np.arange(M), R * H)
-    gb = ctl.Gains(*(x[didx] for x in g))
     mo = Motion(*(jnp.asarray(x)[midx] for x in motion))
-    out = simulate(prep, gb, mo, human_index=hidx, design_index=didx, duration=duration, log=log)
-    out = jax.tree_util.tree_map(np.asarray, out)
+    pad = np.zeros(max((pad_to or B) - B, 0), int)
+    run = lambda a: np.concatenate([a, a[pad]])  # noqa: E731
+    gb = ctl.Gains(*(x[run(didx)] for x in g))
+    mo_run = Motion(*(jnp.asarray(x)[run(midx)] for x in motion))
+    out = simulate(
+        prep, gb, mo_run, human_index=run(hidx), design_index=run(didx), duration=duration, log=log, alone=False
+    )
+    out = {k: np.asarray(v) if k in ("t", "t_l5s1") else np.asarray(v)[:B] for k, v in out.items()}
+    alone, violation = alone_l5s1_of(prep, mo, out["t_l5s1"], hidx)
+    out["l5s1_alone"], out["posture_violation_alone"] = np.asarray(alone), np.asarray(violation)
     m = {k: np.asarray(v) for k, v in rollout_metrics(out, threshold).items()}
     speeds, payloads = np.asarray(motion.speed)[midx], np.asarray(motion.payload)[midx]
     rows = []

@@ -35,7 +35,7 @@ class Study:
     top: float = 1.15
     speeds: tuple[float, ...] = (0.1, 0.2)
     payloads: tuple[float, ...] = (0.0, 1.0, 2.0)
-    cycles: float = 1.0
+    cycles: float = 0.5
     box_mass: float = 5.0
     effort: str = "torque"
     threshold: float = 30.0

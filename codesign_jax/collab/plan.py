@@ -74,12 +74,26 @@ class Plan(NamedTuple):
     converged: jax.Array
 
 
-def _two_end_problem(task):
+#: Points of the joint path ``s1 + psi (s2 - s1)`` (besides its ends) where the plan holds the hands'
+#: orientation, relative to the soles, at the ends' (the box level). Without them the path tipped the box
+#: toward the human: mid-path the original design's hands turned by 7-9 degrees and the human's handles
+#: sat up to 3.2 cm below the robot's hands, so the human's arms (500 N/m) took up to 65 % more of the
+#: box than their half.
+LEVEL_POINTS = (0.25, 0.5, 0.75)
+
+
+def _two_end_problem(task, level_points=LEVEL_POINTS):
     """Residual/constraint function of both ends with the robot's soles shared (data: both ends' PostureData)."""
     n = task.size
     topo = task.scene.agent("robot").topology
     soles = np.asarray([topo.link_index(f) for f in SOLES])
     hands = np.asarray([topo.link_index(h) for h in task.hands["robot"]])
+    q_base = np.array([0.0, 0, 0, 1, 0, 0, 0])
+
+    def grasp_on_sole(robot, s):
+        """The hands' orientation relative to the left sole at joints ``s`` (the sole is where the plan puts it)."""
+        kin = forward_kinematics(robot, jnp.concatenate([jnp.asarray(q_base, s.dtype), s]))
+        return jnp.einsum("ji,kjl->kil", kin.R[soles[0]], kin.R[hands])[:, :, :2]
 
     def sole_and_grasp(robot, z, height):
         kin = forward_kinematics(robot, task.configurations(z, height)["robot"])
@@ -88,13 +102,23 @@ def _two_end_problem(task):
         return kin.p[soles, :2], kin.R[soles][:, :2, 0], kin.R[hands][:, :, :2]
 
     def fun(zz, data):
+        # both ends as one vmap of the task (the data differ in height only): one trace of the statics, and
+        # one batched LAPACK call per step instead of two concurrent ones (two concurrent batched triangular
+        # solves of jaxlib's CPU LAPACK, each waiting on the other's share of the small host thread pool,
+        # deadlocked the plan on the 2-core CPU)
         lo, hi = data
-        r1, c1 = task.residual_and_constraint(zz[:n], lo)
-        r2, c2 = task.residual_and_constraint(zz[n:], hi)
-        p1, h1, g1 = sole_and_grasp(lo.robot, zz[:n], lo.height)
-        p2, h2, g2 = sole_and_grasp(hi.robot, zz[n:], hi.height)
-        link = jnp.concatenate([(p1 - p2).reshape(-1), (h1 - h2).reshape(-1), (g1 - g2).reshape(-1)])
-        return jnp.concatenate([r1, r2]), jnp.concatenate([c1, c2, link])
+        z2 = zz.reshape(2, n)
+        h2 = jnp.stack([lo.height, hi.height])
+        r, c = jax.vmap(lambda z, h: task.residual_and_constraint(z, lo._replace(height=h)))(z2, h2)
+        p, hd, g = jax.vmap(lambda z, h: sole_and_grasp(lo.robot, z, h))(z2, h2)
+        link = [(p[0] - p[1]).reshape(-1), (hd[0] - hd[1]).reshape(-1), (g[0] - g[1]).reshape(-1)]
+        if level_points:
+            qs = jax.vmap(lambda z, h: task.configurations(z, h)["robot"][7:])(z2, h2)
+            psi = jnp.asarray(level_points, zz.dtype)[:, None]
+            end = grasp_on_sole(lo.robot, qs[0])
+            along = jax.vmap(lambda s_: grasp_on_sole(lo.robot, s_))(qs[0] + psi * (qs[1] - qs[0]))
+            link.append((along - end).reshape(-1))
+        return r.reshape(-1), jnp.concatenate([c.reshape(-1), *link])
 
     return fun
 

@@ -9,8 +9,8 @@ robot. These postures are solved once on a grid of load heights x carried
 masses and interpolated bilinearly.
 
 The grid is solved by **continuation**: restarts at the lowest height and the
-box's own mass pick a posture; the other masses at that height start from
-their neighbour's solution, and every next height from the one below. Each
+box's own mass pick a posture; every carried mass at that height starts from
+it, and every next height from the one below. Each
 node is then a local optimum on one continuous branch, so interpolating
 between nodes gives postures that still hold the handles (the interpolation's
 constraint residual is measured by :func:`interpolation_violation`).
@@ -31,11 +31,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..model import Model
-from ..optim.least_squares import SolverSettings, solve
+from ..optim.least_squares import SolverSettings, best_of, solve
 from ..tasks.effort import EFFORT_MODELS
 from ..tasks.lifting import LiftingWeights, PostureData, lifting_task, nominal_posture
 from ..tasks.posture import posture_to_q
-from ..tasks.posture_solve import best_posture, posture_starts, solve_posture_from
+from ..tasks.posture_solve import posture_starts
 from .plan import CollabError, model_signature
 
 #: Settings of each posture solve on the grid (continuation starts near the answer).
@@ -60,7 +60,8 @@ class PostureGrid:
             posture (a weightless box leaves the hands' grip forces undetermined).
         mass_factor: headroom above the heaviest box (the human pulls harder while the robot lags).
         effort: the human's effort model (:data:`~codesign_jax.tasks.effort.EFFORT_MODELS`).
-        restarts: restarts of the first node.
+
+    The first node is solved from one start per carried mass (the grid's lanes).
     """
 
     step: float = 0.02
@@ -68,15 +69,12 @@ class PostureGrid:
     mass_step: float = 1.0
     mass_factor: float = 1.4
     effort: str = "torque"
-    restarts: int = 4
 
     def __post_init__(self) -> None:
         if not (self.step > 0 and self.margin >= 0 and self.mass_step > 0 and self.mass_factor >= 1):
             raise CollabError("PostureGrid needs step > 0, margin >= 0, mass_step > 0 and mass_factor >= 1")
         if self.effort not in EFFORT_MODELS:
             raise CollabError(f"unknown effort model '{self.effort}'; choose one of {', '.join(EFFORT_MODELS)}")
-        if self.restarts < 1:
-            raise CollabError("PostureGrid.restarts must be >= 1")
 
     def heights(self, low: float, high: float) -> np.ndarray:
         """(G,) load heights covering [low - margin, high + margin] (m)."""
@@ -133,7 +131,6 @@ def human_postures(
     *,
     effort: str = "torque",
     key: jax.Array | None = None,
-    restarts: int = 4,
     settings: SolverSettings = GRID_SETTINGS,
     max_violation: float = 1e-3,
 ) -> HumanPostures:
@@ -162,9 +159,7 @@ def human_postures(
     dtype = humans.params.mass.dtype
     m_ref = float(np.sum(np.asarray(load.params.mass)))
     ref = int(np.argmin(np.abs(ms - m_ref)))
-    z, viol, conv = _solve_grid(
-        task, humans, load, jnp.asarray(hs, dtype), jnp.asarray(ms, dtype), key, ref, restarts, settings
-    )
+    z, viol, conv = _solve_grid(task, humans, load, jnp.asarray(hs, dtype), jnp.asarray(ms, dtype), key, ref, settings)
     bad = np.asarray(viol) > max_violation
     if bad.any():
         _, m, g = np.nonzero(bad)
@@ -179,54 +174,45 @@ def human_postures(
     return HumanPostures(tile(hs), tile(ms), z, conv, viol, quat0)
 
 
-@functools.partial(jax.jit, static_argnames=("task", "ref", "restarts", "settings"))
-def _solve_grid(task, humans, load, hs, ms, key, ref: int, restarts: int, settings: SolverSettings):
-    """(z (H, M, G, n), violation (H, M, G), converged (H, M, G)) by continuation (see the module docstring)."""
-    H = humans.batch_shape[0]
+@functools.partial(jax.jit, static_argnames=("task", "ref", "settings"))
+def _solve_grid(task, humans, load, hs, ms, key, ref: int, settings: SolverSettings):
+    """(z (H, M, G, n), violation (H, M, G), converged (H, M, G)) by continuation (see the module docstring).
+
+    One scan over G + 1 steps of one batched solve of M x H lanes (mass-major), so the solver is traced
+    once: step 0 solves the lowest height at the box's own mass from M perturbed starts per human and
+    hands each human's best to all of its lanes; step 1 solves each lane's mass at the lowest height;
+    step k > 1 the next height. Every solve starts from, and is anchored at, the lane's previous posture.
+    """
+    H, M = humans.batch_shape[0], ms.shape[0]
+    lane_h, lane_m = jnp.tile(jnp.arange(H), M), jnp.repeat(jnp.arange(M), H)  # (M*H,)
     human_i = lambda i: jax.tree_util.tree_map(lambda x: x[i], humans)  # noqa: E731
-    data = lambda human, h, m: PostureData(None, human, load_with_mass(load, m), h)  # noqa: E731
 
-    # first node (lowest height, the box's own mass): restarts, one flat vmap of humans x restarts
     def starts(i, k):
-        d = data(human_i(i), hs[0], ms[ref])
-        return posture_starts(task, d, k, restarts, 0.3, nominal_posture(task, d))
+        d = PostureData(None, human_i(i), load_with_mass(load, ms[ref]), hs[0])
+        return posture_starts(task, d, k, M, 0.3, nominal_posture(task, d))  # (M, n): one start per lane
 
-    z0 = jax.vmap(starts)(jnp.arange(H), jax.random.split(key, H))  # (H, R, n)
-    of = jnp.repeat(jnp.arange(H), restarts)
-    first = jax.vmap(lambda i, s: solve_posture_from(task, data(human_i(i), hs[0], ms[ref]), s, settings))(
-        of, z0.reshape(H * restarts, -1)
-    )
-    first = jax.tree_util.tree_map(lambda a: a.reshape((H, restarts) + a.shape[1:]), first)
-    best = best_posture(task, first, axis=1)  # (H, ...)
+    z0 = jax.vmap(starts)(jnp.arange(H), jax.random.split(key, H))  # (H, M, n)
+    z0 = jnp.moveaxis(z0, 0, 1).reshape(M * H, -1)
+    heights = jnp.concatenate([hs[:1], hs])  # step inputs: (G + 1,)
+    lane_mass = jnp.concatenate([jnp.full((1, M * H), ms[ref]), jnp.broadcast_to(ms[lane_m], (hs.shape[0], M * H))])
+    first = jnp.arange(hs.shape[0] + 1) == 0
 
-    def along_masses(z, m):
-        """Scan body: (H, n) postures at the lowest height -> the solves at mass m started from (and anchored at) them."""
-        r = jax.vmap(lambda i, s: proximal_solve(task, data(human_i(i), hs[0], m), s, settings))(jnp.arange(H), z)
-        return r.x, (r.x, r.violation, r.converged)
+    def body(z, step):
+        h, masses, pick = step
+        r = jax.vmap(
+            lambda i, m, s: proximal_solve(task, PostureData(None, human_i(i), load_with_mass(load, m), h), s, settings)
+        )(lane_h, masses, z)
+        best = best_of(jax.tree_util.tree_map(lambda a: a.reshape((M, H) + a.shape[1:]), r), 0)  # (H, ...)
+        z_next = jnp.where(pick, jnp.tile(best.x, (M, 1)), r.x)
+        return z_next, (r.x, r.violation, r.converged)
 
-    # masses at the lowest height: outward from the box's own mass
-    _, (zu, vu, cu) = jax.lax.scan(along_masses, best.z, ms[ref + 1 :])  # (M_up, H, ...)
-    _, (zd, vd, cd) = jax.lax.scan(along_masses, best.z, ms[:ref][::-1])
-    col = lambda a0, au, ad: jnp.concatenate([ad[::-1], a0[None], au], 0)  # noqa: E731  (M, H, ...)
-    z_col, v_col, c_col = col(best.z, zu, zd), col(best.violation, vu, vd), col(best.converged, cu, cd)
+    _, (zs, vs, cs) = jax.lax.scan(body, z0, (heights, lane_mass, first))
 
-    # every mass up the heights, all masses and humans as one flat batch
-    M = ms.shape[0]
-    flat_h = jnp.tile(jnp.arange(H), M)  # (M*H,) mass-major
-
-    def climb(z, h):
-        r = jax.vmap(lambda i, m, s: proximal_solve(task, data(human_i(i), h, m), s, settings))(
-            flat_h, jnp.repeat(ms, H), z
-        )
-        return r.x, (r.x, r.violation, r.converged)
-
-    _, (zg, vg, cg) = jax.lax.scan(climb, z_col.reshape(M * H, -1), hs[1:])  # (G-1, M*H, ...)
-
-    def grid(a0, ag):  # -> (H, M, G, ...)
-        a = jnp.concatenate([a0.reshape((1, M * H) + a0.shape[2:]), ag], 0).reshape((hs.shape[0], M, H) + a0.shape[2:])
+    def grid(a):  # (G + 1, M*H, ...) -> (H, M, G, ...) without step 0
+        a = a[1:].reshape((hs.shape[0], M, H) + a.shape[2:])
         return jnp.moveaxis(a, (0, 1, 2), (2, 1, 0))
 
-    return grid(z_col, zg), grid(v_col, vg), grid(c_col, cg)
+    return grid(zs), grid(vs), grid(cs)
 
 
 def proximal_solve(task, data: PostureData, anchor: jax.Array, settings: SolverSettings):
@@ -270,21 +256,20 @@ PROJECTION_STEPS = 3
 
 def project(task, data: PostureData, z: jax.Array, steps: int = PROJECTION_STEPS) -> tuple[jax.Array, jax.Array]:
     """``z`` moved onto the task's constraints (hands on the handles, soles flat on the floor) by
-    minimum-norm Gauss-Newton steps; returns (z, max |constraint| before the last step), an upper bound
-    of the final residual (m or unitless rotation entries; the steps converge quadratically)."""
+    minimum-norm Gauss-Newton steps; returns (z, its max |constraint|) (m or unitless rotation entries)."""
 
     def con(zz):
         return task.residual_and_constraint(zz, data)[1]  # the torque rows are not used (compiled away)
 
-    def step(_, carry):
-        zz, _ = carry
+    def step(_, zz):
         c, J = con(zz), jax.jacfwd(con)(zz)
         JJ = J @ J.T + 1e-12 * jnp.eye(c.shape[0], dtype=zz.dtype)
-        return zz - J.T @ jnp.linalg.solve(JJ, c), jnp.max(jnp.abs(c))
+        return zz - J.T @ jnp.linalg.solve(JJ, c)
 
     # a loop, not unrolled: the constraint function (with the task's whole statics before dead-code
-    # elimination) is traced once
-    return jax.lax.fori_loop(0, steps, step, (z, jnp.zeros((), z.dtype)))
+    # elimination) is traced once for the steps
+    z = jax.lax.fori_loop(0, steps, step, z)
+    return z, jnp.max(jnp.abs(con(z)))
 
 
 def human_configuration(task, human: Model, load: Model, post: HumanPostures, load_height, mass):

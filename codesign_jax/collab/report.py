@@ -17,6 +17,10 @@ def _paper(payload_kg: float, paper: dict) -> str:
     return f"{ref[0]} -> {ref[1]} ({_pct((ref[1] - ref[0]) / ref[0])})"
 
 
+def _cycles(c: float) -> str:
+    return "the lift up, then holding it" if c == 0.5 else f"{c:g} up/down cycle(s)"
+
+
 def _flag(row: dict) -> str:
     return "**worse**" if row["worse"] else ("non-finite" if row["nonfinite"] else "")
 
@@ -34,7 +38,7 @@ def render(p: dict) -> str:
         f"Reproduce: `{p['command']}` (this page: `{p['render_command']}`)",
         "",
         f"Human{'s' if len(humans) > 1 else ''} {', '.join(humans)}; box {p['box_mass']} kg + payload, from the "
-        f"range's low end {p['range'][0]} m to {p['top']} m and back ({p['cycles']:g} cycle), robot range "
+        f"range's low end {p['range'][0]} m to {p['top']} m ({_cycles(p['cycles'])}), robot range "
         f"{p['range'][0]}-{p['range'][1]} m. **Alone** is the human lifting the box along the same motion by itself "
         f"in its own least-{p['effort']}-effort posture (the same for every design); **with** is the simulated "
         "collaboration, the human in its least-effort posture for the load it carries. Peak |L5-S1| in N m; change = "

@@ -72,6 +72,7 @@ def prepare(
     settings: SolverSettings = SolverSettings(),
     seed: int = 0,
     log=None,
+    parallel: bool | None = None,
 ) -> Prepared:
     """Plan s1, s2 of every design with every human (one batched solve), solve each human's
     least-effort posture grid (one batched solve), build and stack the designs' MJX models.
@@ -82,6 +83,8 @@ def prepare(
         grid: the human posture grid; it spans the range (and ``motion_top`` when above it)
             and carried masses up to the box with ``max_payload``.
         log: ``log(message)`` gets each stage with its time.
+        parallel: plan and solve the posture grids in two threads at once (default: off the CPU, where
+            the host's compile threads are otherwise idle while the device solves).
 
     Raises:
         CollabError: no design or human, an unreachable range (see :func:`plan_batch`),
@@ -96,23 +99,40 @@ def prepare(
     R, H = len(robots), len(humans)
     robot_stack, human_stack = stack_models(robots), stack_models(humans)
     timings = {}
-    t0 = time.perf_counter()
-    log(f"planning {R} design(s) x {H} human(s) over {heights.low}-{heights.high} m (one batched solve)")
-    plans = plan_batch(
-        robot_stack, human_stack if plan_with_human else None, box, heights, key=k_plan, restarts=restarts,
-        settings=settings,
-    )  # fmt: skip
-    if not plan_with_human:  # one plan per design, the same with every human
-        plans = jax.tree_util.tree_map(lambda x: jnp.repeat(x, H, axis=0), plans)
-    plans = jax.tree_util.tree_map(lambda x: x.reshape((R, H) + x.shape[1:]), plans)
-    timings["plan_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
     top = heights.high if motion_top is None else max(heights.high, float(motion_top))
     hs = grid.heights(heights.low, top)
     ms = grid.masses(float(np.sum(np.asarray(box.params.mass))) + max_payload)
-    log(f"solving {H} human(s)' {grid.effort}-effort postures on {hs.size} heights x {ms.size} carried masses")
-    posts = human_postures(human_stack, box, hs, ms, effort=grid.effort, key=k_post, restarts=grid.restarts)
-    timings["postures_s"] = time.perf_counter() - t0
+
+    def plan():
+        t0 = time.perf_counter()
+        log(f"planning {R} design(s) x {H} human(s) over {heights.low}-{heights.high} m (one batched solve)")
+        out = plan_batch(
+            robot_stack, human_stack if plan_with_human else None, box, heights, key=k_plan, restarts=restarts,
+            settings=settings,
+        )  # fmt: skip
+        timings["plan_s"] = time.perf_counter() - t0
+        return out
+
+    def postures():
+        t0 = time.perf_counter()
+        log(f"solving {H} human(s)' {grid.effort}-effort postures on {hs.size} heights x {ms.size} carried masses")
+        out = human_postures(human_stack, box, hs, ms, effort=grid.effort, key=k_post)
+        timings["postures_s"] = time.perf_counter() - t0
+        return out
+
+    if parallel is None:
+        parallel = jax.default_backend() != "cpu"
+    if parallel:  # the two compiles (and solves) at once: XLA compiles on host threads, the device runs both
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(2) as pool:
+            p_plan, p_post = pool.submit(plan), pool.submit(postures)
+            plans, posts = p_plan.result(), p_post.result()
+    else:
+        plans, posts = plan(), postures()
+    if not plan_with_human:  # one plan per design, the same with every human
+        plans = jax.tree_util.tree_map(lambda x: jnp.repeat(x, H, axis=0), plans)
+    plans = jax.tree_util.tree_map(lambda x: x.reshape((R, H) + x.shape[1:]), plans)
     t0 = time.perf_counter()
     setup = jax.vmap(jax.vmap(lambda r, p: ctl.robot_setup(r, p.s[0], p.s[1], p.sole_p, p.sole_R, cfg.armature), (None, 0)), (0, 0))  # fmt: skip
     setups = setup(robot_stack, plans)
