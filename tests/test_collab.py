@@ -225,6 +225,38 @@ def test_gain_search_lock_step_improves_each_design(setup):
     assert np.all(np.diff(res.history, axis=1) <= 0) and np.all(np.isfinite(res.best_fitness))
 
 
+def test_plan_holds_the_box_level_along_the_path(setup):
+    """The hands' orientation at the path's midpoint equals the ends' (the plan's constraint), and the box carried
+    by the hands keeps the human's handles within a few millimetres of the robot's hands' height along the path."""
+    from codesign_jax.collab import controller as ctl
+    from codesign_jax.collab.loads import hand_indices
+    from codesign_jax.collab.sim import handle_offsets
+    from codesign_jax.kinematics import forward_kinematics
+    from codesign_jax.model import index_model
+
+    prep, _, box, _, _ = setup
+    off = np.asarray(handle_offsets(box))
+    for d in range(prep.num_designs):
+        robot = index_model(prep.scenario.robots, d)
+        plan = jax.tree_util.tree_map(lambda x, d=d: x[d, 0], prep.plans)
+        hands = hand_indices(robot)
+
+        def pose(psi, robot=robot, plan=plan, hands=hands):
+            q = ctl.reference_configuration(robot, plan.s[0] + psi * (plan.s[1] - plan.s[0]), plan.sole_p, plan.sole_R)
+            kin = forward_kinematics(robot, q)
+            return np.asarray(kin.R[hands]), np.asarray(kin.p[hands])
+
+        assert bool(plan.level) and bool(plan.converged)
+        R0, p0 = pose(0.0)
+        box0 = p0.mean(0) - off[:2].mean(0)  # the box centre in the hands at the start
+        np.testing.assert_allclose(pose(0.5)[0], R0, atol=1e-4)
+        for psi in (0.25, 0.75):
+            R, p = pose(psi)
+            # the human-side handles of the box carried rigidly by each hand, against the robot's hands' height
+            handles = [p[k] + (R[k] @ R0[k].T) @ (box0 + o - p0[k]) for k in range(2) for o in off[2:]]
+            assert abs(np.mean([h[2] for h in handles]) - p[:, 2].mean()) < 0.01, (d, psi)
+
+
 def test_feedforward_equals_coupled_statics(robot):
     """Robot feed-forward with hand forces = project statics of a scene whose load applies those forces."""
     from codesign_jax.collab.loads import robot_feedforward, standing_scene

@@ -113,7 +113,11 @@ def study_payload(study: Study, designs: dict, humans: dict, prep, comparison: d
         "top": study.top, "speeds": list(study.speeds), "payloads": list(study.payloads), "cycles": study.cycles,
         "box_mass": study.box_mass, "effort": study.effort, "threshold": study.threshold,
         "duration_s": study.duration(), "plan_with_human": study.plan_with_human,
-        "planned_hand_heights": {d: np.asarray(plans.hand_heights[i]).tolist() for i, d in enumerate(designs)},
+        "plans": {
+            d: {"hand_heights": np.asarray(plans.hand_heights[i]).tolist(), "level": np.asarray(plans.level[i]).tolist(),
+                "violation": np.asarray(plans.violation[i]).tolist()}
+            for i, d in enumerate(designs)
+        },
         "sim": dataclasses.asdict(study.sim),
         "human_postures": {
             "heights": int(post0.heights.shape[-1]), "masses": int(post0.masses.shape[-1]),

@@ -106,6 +106,18 @@ def render(p: dict) -> str:
         f"Its ψ, each agent's share of the box weight, the human's L5-S1 and the hand heights: "
         f"[{p['figure']}]({p['figure']}).",
     ]
+    unlevel = [
+        f"{d} with {p['humans'][j]}" for d, pl in p["plans"].items() for j, ok in enumerate(pl["level"]) if not ok
+    ]
+    lines += [
+        "",
+        "Plans: the robot's range ends with the box held level at the middle of the joint path too"
+        + (
+            f", except {', '.join(unlevel)} (ends only: the level solve did not converge)."
+            if unlevel
+            else " (every plan)."
+        ),
+    ]
     h = p["human_postures"]
     lines += [
         "",
