@@ -226,8 +226,8 @@ def test_gain_search_lock_step_improves_each_design(setup):
 
 
 def test_plan_holds_the_box_level_along_the_path(setup):
-    """The hands' orientation at the path's midpoint equals the ends' (the plan's constraint), and the box carried
-    by the hands keeps the human's handles within a few millimetres of the robot's hands' height along the path."""
+    """The box carried rigidly by each robot hand keeps its human-side handles level with the robot's hands at the
+    plan's level points (its constraint, within LEVEL_TOLERANCE) and within a centimetre between them."""
     from codesign_jax.collab import controller as ctl
     from codesign_jax.collab.loads import hand_indices
     from codesign_jax.collab.sim import handle_offsets
@@ -249,12 +249,16 @@ def test_plan_holds_the_box_level_along_the_path(setup):
         assert bool(plan.level) and bool(plan.converged)
         R0, p0 = pose(0.0)
         box0 = p0.mean(0) - off[:2].mean(0)  # the box centre in the hands at the start
-        np.testing.assert_allclose(pose(0.5)[0], R0, atol=1e-4)
-        for psi in (0.25, 0.75):
+        for psi, tol in ((0.25, 2e-3), (0.5, 2e-3), (0.75, 2e-3), (0.125, 0.01), (0.625, 0.01)):
             R, p = pose(psi)
             # the human-side handles of the box carried rigidly by each hand, against the robot's hands' height
-            handles = [p[k] + (R[k] @ R0[k].T) @ (box0 + o - p0[k]) for k in range(2) for o in off[2:]]
-            assert abs(np.mean([h[2] for h in handles]) - p[:, 2].mean()) < 0.01, (d, psi)
+            for k in range(2):
+                handles = [p[k] + (R[k] @ R0[k].T) @ (box0 + o - p0[k]) for o in off[2:]]
+                assert abs(np.mean([h[2] for h in handles]) - p[:, 2].mean()) < tol, (d, psi, k)
+    from codesign_jax.collab.compare import path_tip
+
+    tips = path_tip(prep)  # what the pages state: the same measure, per hand, at 9 points of the path
+    assert tips.shape == (prep.num_designs, prep.num_humans) and np.all(tips < 0.01)
 
 
 def test_feedforward_equals_coupled_statics(robot):

@@ -14,7 +14,8 @@
    the beginning, a few rollouts) for the GPU / CPU ratio;
 
 and writes ``collab_<device>.json`` (the benchmark row) after each part, so a run stopped by its time
-limit keeps what it finished. ``--budget-s`` bounds the search (default 330 s for the whole command).
+limit keeps what it finished. ``--budget-s`` (default 330) bounds the parts before the comparison; the
+command then waits for the CPU process until ``budget + 120`` s at most.
 ``--quick``: a CPU-sized variant of the same parts (two small designs, one generated human, population 4).
 """
 
@@ -273,6 +274,8 @@ def _main(args) -> None:
                          human_labels=names, pad_to=row["search"]["rollouts_per_generation"] if same else None)  # fmt: skip
     row["comparison_s"] = time.perf_counter() - t0
     found = search_payload(res, settings, preset.search_cycles, device_name())
+    found |= {"humans": [names[i] for i in search_humans], "speeds": list(preset.search_speeds),
+              "payloads": list(preset.search_payloads)}  # fmt: skip
     payload = study_payload(study, designs, humans, prep, comparison, found, device_name())
     payload["timings"] = {**prep.timings, "search_s": res.seconds, "simulate_s": row["comparison_s"]}
     payload["command"] = "codesign bench collab" + (" --quick" if args.quick else "")
@@ -288,13 +291,18 @@ def _main(args) -> None:
         row["cpu"] = cpu_reference(str(out), "quick" if args.quick else "gpu", ref)
     else:
         try:
-            cpu.wait(timeout=max(budget + 60 - (time.perf_counter() - t_start), 5))
+            cpu.wait(timeout=max(budget + 120 - (time.perf_counter() - t_start), 5))
             row["cpu"] = json.loads((out / "collab_cpu_reference.json").read_text())
         except (subprocess.TimeoutExpired, FileNotFoundError, json.JSONDecodeError):
             cpu.kill()
             row["cpu"] = None
-    if row.get("cpu") and row.get("search", {}).get("rollouts_per_s"):
-        row["ratio_rollouts_per_s_vs_cpu"] = row["search"]["rollouts_per_s"] / row["cpu"]["rollouts_per_s"]
+    c = row.get("cpu")
+    if c and row.get("search", {}).get("rollouts_per_s"):
+        row["ratio_rollouts_per_s_vs_cpu"] = row["search"]["rollouts_per_s"] / c["rollouts_per_s"]
+    if c:  # planning: seconds per (design, human) pair and per human's posture grid, after compile
+        a = row["after_compile"]
+        row["ratio_plan_per_pair_vs_cpu"] = (c["plan_s"] / c["pairs"]) / (a["plan_s"] / row["pairs"])
+        row["ratio_postures_per_human_vs_cpu"] = (c["postures_s"] / c["humans"]) / (a["postures_s"] / row["humans"])
     row["total_s"] = time.perf_counter() - t_start
     save()
 

@@ -317,8 +317,9 @@ def collab_section(folder: Path) -> list[str]:
         "rollouts, a few at a time, in a process beside the GPU one).",
         "",
         "| device | time | rollouts / generation | simulated s | first generation s (compile) | generation s | rollouts/s "
-        "| planning s | evaluation s (planning included) | rollouts/s planning included | CPU rollouts/s | × CPU |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| planning s | evaluation s (planning included) | rollouts/s planning included | CPU rollouts/s | × CPU "
+        "| × CPU plan per pair | × CPU postures per human |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, pl in runs:
         s, a, c = pl["search"], pl.get("after_compile", {}), pl.get("cpu") or {}
@@ -328,7 +329,8 @@ def collab_section(folder: Path) -> list[str]:
             f"| {_fmt(s['first_generation_s'])} | {_fmt(gen[len(gen) // 2] if gen else None)} | {_fmt(s.get('rollouts_per_s'))} "
             f"| {_fmt(a.get('plan_s', 0) + a.get('postures_s', 0))} | {_fmt(pl.get('evaluation_after_compile_s'))} "
             f"| {_fmt(pl.get('rollouts_per_s_planning_included'))} | {_fmt(c.get('rollouts_per_s'))} "
-            f"| {_fmt(pl.get('ratio_rollouts_per_s_vs_cpu'))} |"
+            f"| {_fmt(pl.get('ratio_rollouts_per_s_vs_cpu'))} | {_fmt(pl.get('ratio_plan_per_pair_vs_cpu'))} "
+            f"| {_fmt(pl.get('ratio_postures_per_human_vs_cpu'))} |"
         )
     return L + [""]
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -98,6 +99,45 @@ def compare(
         "worst": {"rollout": rows[worst], "traces": traces(out, worst)},
         "posture_violation": float(max(np.max(out["posture_violation"]), np.max(out["posture_violation_alone"]))),
     }
+
+
+def path_tip(prep: Prepared, points: int = 9) -> np.ndarray:
+    """(R, H) largest height (m) by which the box's human-side handles sit off the robot's hands along each
+    plan's joint path ``s1 + psi (s2 - s1)`` (``points`` values of psi), the box carried rigidly by each hand
+    from the low end: what the plan's level points hold near zero (:data:`~codesign_jax.collab.plan.LEVEL_POINTS`)."""
+    from ..kinematics import forward_kinematics
+    from ..model import index_model
+    from .loads import hand_indices
+    from .sim import handle_offsets
+
+    sc = prep.scenario
+    off = handle_offsets(sc.box)
+    psi = jnp.linspace(0.0, 1.0, points)
+
+    def one(d, setup):
+        robot = index_model(sc.robots, d)
+        hands = hand_indices(robot)
+
+        def pose(p):
+            q = ctl.reference_configuration(robot, setup.s1 + p * (setup.s2 - setup.s1), setup.sole_p, setup.sole_R)
+            kin = forward_kinematics(robot, q)
+            return kin.R[hands], kin.p[hands]
+
+        R0, p0 = pose(0.0)
+        box0 = jnp.mean(p0, 0) - jnp.mean(off[:2], 0)
+
+        def tip(p):
+            R, pp = pose(p)
+            rel = jnp.einsum("kij,klj->kil", R, R0)
+            handles = pp[:, None] + jnp.einsum("kij,kmj->kmi", rel, box0 + off[None, 2:] - p0[:, None])
+            return jnp.max(jnp.abs(jnp.mean(handles[..., 2], 1) - jnp.mean(pp[:, 2])))
+
+        return jnp.max(jax.vmap(tip)(psi))
+
+    R, H = prep.num_designs, prep.num_humans
+    d = jnp.repeat(jnp.arange(R), H)
+    setups = jax.tree_util.tree_map(lambda x: x.reshape((R * H,) + x.shape[2:]), sc.setups)
+    return np.asarray(jax.jit(jax.vmap(one))(d, setups)).reshape(R, H)
 
 
 def design_summary(rows: list[dict]) -> dict:

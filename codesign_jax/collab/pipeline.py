@@ -105,7 +105,10 @@ def run_study(
 
 def study_payload(study: Study, designs: dict, humans: dict, prep, comparison: dict, search, device: str) -> dict:
     """The JSON-ready record of a study (settings, plans, posture grid, ``comparison``, ``search``)."""
+    from .compare import path_tip
+
     plans = prep.plans
+    tips = path_tip(prep)
     post0 = jax.tree_util.tree_map(lambda x: x[0], prep.scenario.postures)
     violation = interpolation_violation(next(iter(humans.values())), prep.scenario.box, post0, study.effort)
     return {
@@ -115,7 +118,7 @@ def study_payload(study: Study, designs: dict, humans: dict, prep, comparison: d
         "duration_s": study.duration(), "plan_with_human": study.plan_with_human,
         "plans": {
             d: {"hand_heights": np.asarray(plans.hand_heights[i]).tolist(), "level": np.asarray(plans.level[i]).tolist(),
-                "violation": np.asarray(plans.violation[i]).tolist()}
+                "violation": np.asarray(plans.violation[i]).tolist(), "path_tip_m": tips[i].tolist()}
             for i, d in enumerate(designs)
         },
         "sim": dataclasses.asdict(study.sim),

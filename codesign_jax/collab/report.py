@@ -111,12 +111,15 @@ def render(p: dict) -> str:
     ]
     lines += [
         "",
-        "Plans: the robot's range ends with the box held level at the middle of the joint path too"
+        "Plans: the robot's range ends with the box kept from tipping toward the human along the joint path too"
         + (
-            f", except {', '.join(unlevel)} (ends only: the level solve did not converge)."
+            f", except {', '.join(unlevel)} (ends only: the level solve did not converge)"
             if unlevel
-            else " (every plan)."
-        ),
+            else " (every plan)"
+        )
+        + "; along the path the human-side handles of the box sit within "
+        + ", ".join(f"{1000 * max(pl['path_tip_m']):.1f} mm ({d})" for d, pl in p["plans"].items())
+        + " of the robot's hands' height.",
     ]
     h = p["human_postures"]
     lines += [
@@ -129,10 +132,16 @@ def render(p: dict) -> str:
     ]  # fmt: skip
     if p.get("search"):
         s = p["search"]
+        over = ""
+        if "speeds" in s:
+            over = (f" over {', '.join(s['humans'])} x speeds {', '.join(f'{v:g}' for v in s['speeds'])} m/s x payloads "
+                    f"{', '.join(f'{v:g}' for v in s['payloads'])} kg")  # fmt: skip
         lines += [
             "",
-            f"Gain search: population {s['population']} x {s['generations']} generations on {s['device']}, best "
-            "fitness (mean peak L5-S1 with the robot, tracking within the paper's 0.0084 m) "
+            f"Gain search: population {s['population']} x {s['generations_run']} of {s['generations']} generations"
+            f"{over} ({s['cycles']:g} cycle), every generation one batched MJX rollout of all designs, on "
+            f"{s['device']} in {s['seconds']:.0f} s; best fitness (mean peak L5-S1 with the robot, every rollout's "
+            "mean tracking within the paper's 0.0084 m) "
             + ", ".join(f"{d} {v:.2f} N m" for d, v in zip(designs, s["best_fitness"]))
             + ".",
         ]
