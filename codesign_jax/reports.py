@@ -97,18 +97,6 @@ register_report(
     "results/walking/original_vs_C.json",
 )
 register_report(
-    "results/collab/collab.md",
-    ("results/collab/collab.json",),
-    "codesign_jax.collab.report:render_file",
-    "results/collab/collab.json",
-)
-register_report(
-    "results/collab/collab_gain_search.md",
-    ("results/collab/collab_gain_search.json",),
-    "codesign_jax.collab.report:render_file",
-    "results/collab/collab_gain_search.json",
-)
-register_report(
     "results/hardware/README.md",
     ("results/hardware/paper_problem.json",),
     "codesign_jax.paper_pages:markdown_file",
@@ -155,20 +143,16 @@ register_fragment(
     "README.md", "paper-claim", REPORTS["results/hardware/claim.md"].sources, "codesign_jax.reports:claim_limitation"
 )
 
-register_report(
-    "results/collab/design_C/collab.md",
-    ("results/collab/design_C/collab.json",),
-    "codesign_jax.collab.report:render_file",
-    "results/collab/design_C/collab.json",
-)
-register_report(
-    "results/collab/README.md",
-    ("results/collab/collab.json", "results/collab/design_C/collab.json"),
-    "codesign_jax.collab.report:render_comparison_files",
-    _cmd("results/collab/README.md"),
-    original="results/collab/collab.json",
-    C="results/collab/design_C/collab.json",
-)
+
+def _register_collab() -> None:
+    """Every collaboration run under results/collab: its README.md beside its collab.json."""
+    for src in sorted((ROOT / "results/collab").glob("**/collab.json")):
+        rel = str(src.relative_to(ROOT))
+        page = rel.replace("collab.json", "README.md")
+        register_report(page, (rel,), "codesign_jax.collab.report:render_file", rel, _cmd(page))
+
+
+_register_collab()
 
 
 # ---- pages whose renderers read a whole folder ------------------------------------------

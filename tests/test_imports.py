@@ -222,9 +222,7 @@ def private_uses(mods: dict[str, tuple[Path, bool]], package: str = PACKAGE) -> 
 
 #: Private names still used across modules in files changed elsewhere at the same time
 #: (each to be made public or moved; this list only shrinks).
-KNOWN_PRIVATE_USES = {
-    "codesign_jax.cli.collab: imports codesign_jax.bench._common",
-}
+KNOWN_PRIVATE_USES: set[str] = set()
 
 
 def test_no_module_uses_another_modules_private_names():
