@@ -226,32 +226,7 @@ def paper_problem(config, reference_dir=None):
     :func:`codesign_jax.problem.build_problem`, with its ``task.l5s1_limits`` requirement."""
     from .problem import build_problem
 
-    problem = build_problem(config, reference_dir=reference_dir)
-    limits = config.task.l5s1_limits
-    if limits is None or problem.task.l5s1_limits == limits:
-        return problem
-    # The same problem under the requirement, where build_problem leaves task.l5s1_limits out.
-    from .model import index_model
-    from .problem import make_problem
-
-    humans = [(label, index_model(problem.humans, i)) for i, label in enumerate(problem.human_labels)]
-    return make_problem(
-        problem.space,
-        humans,
-        heights=problem.heights,
-        load_masses=problem.load_masses,
-        weights=problem.weights,
-        settings=problem.settings,
-        restarts=problem.restarts,
-        seed=problem.seed,
-        aggregation=problem.aggregation,
-        l5s1_limits=limits,
-        effort=config.task.effort,
-        dtype=problem.dtype,
-        vary=problem.vary,
-        base=problem.base,
-        config=config,
-    )
+    return build_problem(config, reference_dir=reference_dir)
 
 
 def score_rows(problem, designs: dict[str, tuple], batch: int | None = None) -> dict[str, dict]:

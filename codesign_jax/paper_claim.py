@@ -19,7 +19,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .paper import PROBLEMS, command_of
+from .paper import PROBLEMS
+from .paper_pages import command_of
 from .paper_report import EFFORTS, RUN_SETS, lowers_beyond_noise, run_paths
 
 RENDER = "python -m codesign_jax.reports results/hardware/claim.md"

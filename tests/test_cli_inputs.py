@@ -166,10 +166,11 @@ def test_collab_report_of_another_human_shows_no_paper_figures():
     from codesign_jax.collab.report import render
 
     run = json.loads((Path(__file__).resolve().parents[1] / "results" / "collab" / "collab.json").read_text())
-    assert "paper peak" in render(run) and "(paper 0.0084)" in render(run)
-    other = {**run, "human": "1.82 m, 72.7 kg", "paper": None}
+    page = render(run)  # the committed run is subject 04's: the paper's figures beside it
+    assert run["humans"] == ["subject 04"] and "43.95 -> 24.88" in page and "paper (design C, hardware)" in page
+    other = {**run, "humans": ["1.82 m, 72.7 kg"], "paper": None}
     text = render(other)
-    assert "(paper" not in text and "Not compared with the paper" in text
+    assert "paper (design C, hardware)" not in text and "Not compared with the paper" in text
     assert "43.95" not in text  # the paper's subject-04 peak
 
 

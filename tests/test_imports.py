@@ -271,14 +271,9 @@ def _calls_and_definitions(mods: dict[str, tuple[Path, bool]]):
     return calls, defs
 
 
-#: Callers of make_problem besides build_problem, in files changed elsewhere at the same time (only shrinks):
-#: paper_problem's requirement fallback, until build_problem passes task.l5s1_limits.
-KNOWN_MAKE_PROBLEM_CALLERS = {"codesign_jax.paper"}
-
-
 def test_one_builder_and_one_definition_of_each_robot_metric_and_verdict():
     calls, defs = _calls_and_definitions(modules())
-    assert calls["make_problem"] - KNOWN_MAKE_PROBLEM_CALLERS == {"codesign_jax.problem.core"}
+    assert calls["make_problem"] == {"codesign_jax.problem.core"}  # build_problem only
     assert calls["build_problem"] >= {"codesign_jax.viewer.solved", "codesign_jax.paper", "codesign_jax.sweep.lifting"}
     owners = {
         "robot_mass": "codesign_jax.robot_metrics",

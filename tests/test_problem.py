@@ -176,6 +176,7 @@ def test_aggregate_reductions_by_hand(problem):
         robot_torque_norm=cost,
         human_torque_norm=cost,
         restarts_converged=conv.astype(int),
+        hand_gap=np.where(conv, 0.0, 0.5),  # the failed problem's hands 0.5 m off: out of reach
         z=np.zeros((B, H, N, L, 1)),
         z_com0=np.array([0.5, 0.6]),
         com_cost=np.array([4.0, 1 / 0.36]),
@@ -193,6 +194,8 @@ def test_aggregate_reductions_by_hand(problem):
             )
         assert float(a["fitness"][b]) == pytest.approx(fit, rel=1e-12)
     assert bool(a["feasible"][0]) and not bool(a["feasible"][1]) and np.isinf(a["cost"][1])
+    assert np.asarray(a["unreachable"]).tolist() == [False, True] and not np.asarray(a["solver_failed"]).any()
+    assert np.argwhere(np.asarray(a["unreachable_hn"])).tolist() == [[1, 2, 1]]
     l5_0 = np.mean([max(max(abs(l5[0, h, n, m]) for m in range(L)) for n in range(N)) for h in range(H)])
     assert float(a["l5s1"][0]) == pytest.approx(l5_0, rel=1e-12) and np.isnan(a["l5s1"][1])
     assert np.isnan(a["l5s1_hn"][1, 2, 1]) and np.isfinite(a["l5s1_hn"][1, 2, 0])

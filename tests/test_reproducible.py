@@ -93,20 +93,33 @@ def test_a_human_alone_equals_its_row_beside_another(tmp_path, pair, full):
     _rows_equal(full, got, slice(0, 2), slice(None), (slice(None), slice(0, 1), slice(1, 2)))
 
 
-def test_out_of_reach_is_told_from_a_solver_failure(pair, full):
-    """At 1.6 m the hands of these designs (multipliers within 15 % of the original, whose hands top
-    out near 1.41 m) stop short of the handles by far more than REACH_GAP: infeasible as out of
-    reach, not as a solver failure; at 0.9 m every posture is within reach."""
+def test_out_of_reach_is_told_from_a_solver_failure(pair):
+    """The original design's reference solve (8 restarts, >= 30 x 20 iterations, polish passes):
+    at 0.9 m every posture converges with the hands on the handles; at 1.6 m (above the reach of
+    the original, whose hands top out near 1.41 m) none does and the hands stop short by far more
+    than REACH_GAP: infeasible as out of reach, not as a solver failure."""
+    from codesign_jax.problem import aggregate, reference_scores
+    from codesign_jax.problem.aggregate import REACH_GAP
+
+    ref = reference_scores(pair)
+    conv, gap = np.asarray(ref.converged)[0], np.asarray(ref.hand_gap)[0]
+    assert conv[0].all() and (gap[0] <= 1e-4).all()
+    assert not conv[1].any() and (gap[1] > 5 * REACH_GAP).all()
+    a = {k: np.asarray(v) for k, v in aggregate(ref).items()}
+    assert a["unreachable"].all() and not a["solver_failed"].any() and not a["feasible"].any()
+    assert not a["unreachable_hn"][0, 0].any() and a["unreachable_hn"][0, 1].all()
+
+
+def test_a_short_cold_solve_reads_as_out_of_reach(pair, full):
+    """The limit of the reading (REACH_GAP's note): 3 x 4 iterations from the nominal postures
+    converge nowhere, and at 0.9 m, which the reference reaches, the hands end centimetres to
+    decimetres off: counted out of reach. Answers are read with the solver settings that made them."""
     from codesign_jax.problem import aggregate
     from codesign_jax.problem.aggregate import REACH_GAP
 
-    a = {k: np.asarray(v) for k, v in aggregate(full).items()}
-    assert not full.converged[:, 1].any()
-    assert (full.hand_gap[:, 1] > 5 * REACH_GAP).all()
-    assert a["unreachable"].all() and not a["feasible"].any()
-    assert not a["unreachable_hn"][:, 0].any() and a["unreachable_hn"][:, 1].all()
-    ok = full.converged[:, 0]
-    assert ok.any() and (full.hand_gap[:, 0][ok] <= 1e-4).all()
+    assert not np.asarray(full.converged).any()
+    assert (np.asarray(full.hand_gap)[:, 0] > REACH_GAP).any()
+    assert np.asarray(aggregate(full)["unreachable"]).all()
 
 
 def test_blocked_vmap_is_vmap():
@@ -141,5 +154,9 @@ def test_warm_starts_are_the_reference_postures(pair):
     from codesign_jax.problem import reference_scores
 
     ref = reference_scores(pair)
-    np.testing.assert_array_equal(warm_starts(pair), ref.z[0])
     assert ref.cost.shape == (1, *pair.shape)
+    conv = np.asarray(ref.converged)[0]
+    assert conv[0].all() and not conv[1].any()  # 0.9 m reached, 1.6 m out of the original's reach
+    warm = warm_starts(pair)
+    np.testing.assert_array_equal(warm[0], ref.z[0][0])  # its own posture where it converged
+    np.testing.assert_array_equal(warm[1], ref.z[0][0])  # out of reach: the nearest reached height's

@@ -116,8 +116,17 @@ def test_summary_lines_say_whether_each_objective_ranks(swept):
     lines = noise_lines(summary.noise)
     assert lines[0].startswith("signal vs noise") and len(lines) == 4
     assert "z_com0" in lines[3] and "no restart noise" in lines[3]
-    for line in lines[1:3]:
-        assert "exceeds the noise" in line or "within the noise" in line or "not enough finite" in line
+    for line, (name, o) in zip(lines[1:], summary.noise["objectives"].items()):
+        assert line.startswith(f"  {name}:")
+        if o["noise"] is None:
+            assert "not enough finite" in line
+        elif o["noise"] == 0:
+            assert "no restart noise" in line
+        else:
+            assert ("exceeds the noise" in line) == bool(o["exceeds"]) and ("within the noise" in line) != bool(o["exceeds"])
+    # One restart per problem is the warm start itself (no random restart): every seed set gives the
+    # same posture, so the posture objectives carry no restart noise either.
+    assert summary.noise["objectives"]["human_l5s1_torque"]["noise"] == 0
     assert noise_lines(None)[0].startswith("noise floor: not measured")
 
 

@@ -122,3 +122,25 @@ def replace_readme_block(readme: Path, block: str, start: str, end: str) -> None
     else:
         text = text.rstrip("\n") + "\n\n" + block + "\n"
     readme.write_text(text)
+
+
+def lifting_config(ref, quick: bool, **solver):
+    """sweeps/random_large.toml, with generated humans where the reference subjects are absent."""
+    import dataclasses
+
+    from ..config import load_config
+
+    path = Path(__file__).resolve().parents[2] / "sweeps" / "random_large.toml"
+    cfg = load_config(path)
+    humans = cfg.humans
+    have_ref = all((Path(ref) / "human" / f"humanSubject{s:02d}_48dof.urdf").is_file() for s in humans.subjects)
+    if not have_ref:  # generated humans of the same (height, mass) pairs: no reference files needed
+        humans = dataclasses.replace(humans, subjects=(), generated=tuple(humans.subjects))
+    task = cfg.task
+    if quick:  # one height, one human: the CPU smoke run
+        humans = dataclasses.replace(humans, subjects=humans.subjects[:1], generated=humans.generated[:1])
+        task = dataclasses.replace(task, heights=task.heights[:1])
+    s = dataclasses.replace(cfg.solver, **solver) if solver else cfg.solver
+    return dataclasses.replace(cfg, humans=humans, task=task, solver=s), (
+        "reference subjects" if have_ref else "generated humans of the reference (height, mass) pairs"
+    )

@@ -200,28 +200,6 @@ def part_dynamics(out: Path, clock: Clock, quick: bool, ref) -> dict:
 # ---- lifting sweep ---------------------------------------------------------------------
 
 
-def lifting_config(ref, quick: bool, **solver):
-    """sweeps/random_large.toml, with generated humans where the reference subjects are absent."""
-    import dataclasses
-
-    from ..config import load_config
-
-    path = Path(__file__).resolve().parents[2] / "sweeps" / "random_large.toml"
-    cfg = load_config(path)
-    humans = cfg.humans
-    have_ref = all((Path(ref) / "human" / f"humanSubject{s:02d}_48dof.urdf").is_file() for s in humans.subjects)
-    if not have_ref:  # generated humans of the same (height, mass) pairs: no reference files needed
-        humans = dataclasses.replace(humans, subjects=(), generated=tuple(humans.subjects))
-    task = cfg.task
-    if quick:  # one height, one human: the CPU smoke run
-        humans = dataclasses.replace(humans, subjects=humans.subjects[:1], generated=humans.generated[:1])
-        task = dataclasses.replace(task, heights=task.heights[:1])
-    s = dataclasses.replace(cfg.solver, **solver) if solver else cfg.solver
-    return dataclasses.replace(cfg, humans=humans, task=task, solver=s), (
-        "reference subjects" if have_ref else "generated humans of the reference (height, mass) pairs"
-    )
-
-
 def _compile_evaluator(evaluator, batch: int):
     import jax
     import numpy as np
@@ -245,7 +223,7 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
 
     os.environ.setdefault("CODESIGN_REFERENCE_DIR", str(Path(ref) / "human"))
     rates = _roofline.peak()
-    cfg, humans_source = lifting_config(ref, quick)
+    cfg, humans_source = _common.lifting_config(ref, quick)
     # CODESIGN_BENCH_LIFTING_CHUNK: another chunk size (the CPU's default 256 is the evaluator's bound)
     chunk = (
         4
@@ -360,7 +338,7 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
         # One-iteration posture solver: XLA counts a loop body once, so with one multiplier update of
         # one quasi-Newton step its cost analysis is exact, and its time is measured on the same batch.
         if clock.fits(one_iteration_s()):
-            cfg1, _ = lifting_config(ref, quick, outer_iterations=1, inner_iterations=1)
+            cfg1, _ = _common.lifting_config(ref, quick, outer_iterations=1, inner_iterations=1)
             ev1 = make_evaluator(cfg1)
             from ..sweep.engine import evaluation_program
 
@@ -388,8 +366,9 @@ def _solver_variant(ref, quick: bool, first, conv0, cost0, jacobian_every: int) 
 
     from ..sweep.engine import evaluation_program
     from ..sweep.evaluators import make_evaluator
+    from . import _common
 
-    cfg1, _ = lifting_config(ref, quick, jacobian_every=jacobian_every)
+    cfg1, _ = _common.lifting_config(ref, quick, jacobian_every=jacobian_every)
     fn = evaluation_program(make_evaluator(cfg1))
     t0 = time.perf_counter()
     compiled = fn.lower(first).compile()
@@ -477,7 +456,7 @@ def part_float64(out: Path, clock: Clock, quick: bool, ref) -> dict:
     from . import _common
 
     os.environ.setdefault("CODESIGN_REFERENCE_DIR", str(Path(ref) / "human"))
-    cfg, humans_source = lifting_config(ref, quick)
+    cfg, humans_source = _common.lifting_config(ref, quick)
     chunk = 4 if quick else 512
     payload: dict = {"benchmark": "lifting_float64", "source": "codesign bench gpu", "chunk": chunk}
     with _common.precision("float64"):

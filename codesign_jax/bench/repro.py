@@ -40,7 +40,7 @@ def child(dest: str, chunk: int, quick: bool, ref: str, cache: str) -> None:
     from ..sweep.engine import evaluation_program
     from ..sweep.evaluators import make_evaluator
     from ..sweep.samplers import Sampler
-    from .gpu import lifting_config
+    from ._common import lifting_config
 
     os.environ.setdefault("CODESIGN_REFERENCE_DIR", str(Path(ref) / "human"))
     cfg, _ = lifting_config(ref, quick)

@@ -118,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
 
     if config.run.precision == "float64":
         jax.config.update("jax_enable_x64", True)
-    from ..bench._common import device_name
+    from ..devices import device_name
     from ..sensitivity.informative import run_informative
     from ..sensitivity.informative_report import FIGURE, RESULT, plot_comparison
     from ..sweep.store import atomic_write_bytes

@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
 
     if cfg.sweep.run.precision == "float64":
         jax.config.update("jax_enable_x64", True)
-    from ..bench._common import device_name
+    from ..devices import device_name
     from ..sensitivity.report import heatmap_name, plot_heatmap, screen_lines
     from ..sensitivity.run import run_sensitivity
     from ._common import stage_logger

@@ -20,9 +20,12 @@ import jax.numpy as jnp
 from ..errors import ConfigError
 
 INFEASIBLE_PENALTY = 1e6
-#: A posture problem whose best restart leaves a hand farther than this from its handle (m) did
-#: not fail for want of iterations: the hands stop short, the design cannot reach that height
-#: (with its joint limits and its feet flat). A failed problem with a smaller gap is a solver failure.
+#: A failed posture problem whose best restart leaves a hand farther than this from its handle (m)
+#: is read as out of reach (the hands stop short: the design cannot reach that height with its
+#: joint limits and its feet flat); a failed problem with a smaller gap is a solver failure. The
+#: reading is only as good as the solve: from a start near the answer (the sweep's warm starts,
+#: the reference solve) a reachable height ends within millimetres, but a few iterations from a
+#: poor start can leave the hands decimetres off at a reachable height too (tests/test_reproducible.py).
 REACH_GAP = 0.01
 
 #: Named reductions; "worst" is the largest value (costs and torque magnitudes), "best" the least.

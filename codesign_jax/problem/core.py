@@ -214,6 +214,7 @@ def build_problem(config, reference_dir=None) -> Problem:
         restarts=config.solver.restarts,
         seed=config.run.seed,
         aggregation=Aggregation(humans=config.task.aggregation_humans, heights=config.task.aggregation_heights),
+        l5s1_limits=config.task.l5s1_limits,
         effort=config.task.effort,
         dtype=dtype,
         vary=vary,
