@@ -269,6 +269,23 @@ class Scores(NamedTuple):
     robot_mass: Any
     robot_height: Any
 
+    #: Fields with one value per problem (B, H, N, L), and per design (B,).
+    PER_PROBLEM = (
+        "cost", "paper_cost", "converged", "violation", "l5s1", "robot_torque_norm", "human_torque_norm",
+        "restarts_converged", "hand_gap",
+    )  # fmt: skip
+    PER_DESIGN = ("z_com0", "com_cost", "robot_mass", "robot_height")
+
+    def check(self, shape: tuple[int, int, int]) -> Scores:
+        """Assert the documented shapes against a problem's (H, N, L); returns self."""
+        B = np.shape(self.design)[0]
+        for name in self.PER_PROBLEM:
+            assert np.shape(getattr(self, name)) == (B, *shape), (name, np.shape(getattr(self, name)), shape)
+        assert np.shape(self.z)[:4] == (B, *shape), ("z", np.shape(self.z), shape)
+        for name in self.PER_DESIGN:
+            assert np.shape(getattr(self, name)) == (B,), (name, np.shape(getattr(self, name)))
+        return self
+
     def row(self, i) -> Scores:
         """Design ``i``'s scores (numpy, without the batch axis)."""
         return Scores(*(np.asarray(v)[i] for v in self))
@@ -417,7 +434,7 @@ def score(problem: Problem, designs, starts=None, salts=None, *, restarts=None, 
         st = None if starts is None else jnp.asarray(starts[idx], problem.dtype)
         res = fn(jnp.asarray(designs[idx], problem.dtype), jnp.asarray(salts[idx]), st)
         out.append([np.asarray(v)[:m] for v in res])
-    return Scores(*(np.concatenate(parts) for parts in zip(*out)))
+    return Scores(*(np.concatenate(parts) for parts in zip(*out))).check(problem.shape)
 
 
 #: The reference solve (:func:`reference_scores`): restarts from the nominal postures, at least
