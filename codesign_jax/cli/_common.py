@@ -48,6 +48,18 @@ def finite_float(text: str) -> float:
     return value
 
 
+def add_joint_iterations(p: argparse.ArgumentParser, what: str) -> None:
+    """``--joint-iterations OUTER INNER`` (default 15 20) of the gradient method's joint design + postures solve."""
+    p.add_argument(
+        "--joint-iterations",
+        type=positive_int,
+        nargs=2,
+        default=(15, 20),
+        metavar=("OUTER", "INNER"),
+        help=f"outer and inner iterations of {what} (default 15 20)",
+    )
+
+
 def add_reference_dir(p: argparse.ArgumentParser, what: str) -> None:
     """The one ``--reference-dir`` flag: its help says what the command uses the files for and the search order."""
     p.add_argument(

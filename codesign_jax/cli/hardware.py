@@ -6,7 +6,7 @@ import argparse
 
 from ..choices import EFFORT_MODELS
 from ..paper import PROBLEMS
-from ._common import add_output, add_reference_dir, finite_float, positive_int
+from ._common import add_joint_iterations, add_output, add_reference_dir, finite_float, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -47,14 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="torque",
         help="the human's effort model (docs/ergonomics.md; default torque, the paper's)",
     )
-    p.add_argument(
-        "--joint-iterations",
-        type=positive_int,
-        nargs=2,
-        default=(15, 20),
-        metavar=("OUTER", "INNER"),
-        help="outer and inner iterations of the joint design + postures solve (default 15 20)",
-    )
+    add_joint_iterations(p, "the joint design + postures solve")
     p.add_argument(
         "--noise-seeds",
         type=int,

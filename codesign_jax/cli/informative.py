@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_output, add_reference_dir, positive_int
+from ._common import add_joint_iterations, add_output, add_reference_dir, positive_int
 
 EPILOG = """\
 examples:
@@ -45,14 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--methods", default="gradient,genetic,hybrid", help="search methods (default all three)")
     p.add_argument("--population", type=positive_int, default=8, metavar="N", help="genetic population (default 8)")
     p.add_argument("--generations", type=positive_int, default=3, metavar="N", help="genetic generations (default 3)")
-    p.add_argument(
-        "--joint-iterations",
-        type=positive_int,
-        nargs=2,
-        default=(15, 20),
-        metavar=("OUTER", "INNER"),
-        help="outer and inner iterations of the gradient method's joint solve (default 15 20)",
-    )
+    add_joint_iterations(p, "the gradient method's joint solve")
     p.add_argument("--seeds", type=positive_int, default=3, help="restart sets per design for the noise bars (>= 2)")
     p.add_argument("--no-walk", action="store_true", help="skip the MJX walking check")
     add_reference_dir(p, "robot/model_B.urdf, model_C.urdf and the reference subjects, required")
