@@ -123,7 +123,9 @@ def test_summary_lines_say_whether_each_objective_ranks(swept):
         elif o["noise"] == 0:
             assert "no restart noise" in line
         else:
-            assert ("exceeds the noise" in line) == bool(o["exceeds"]) and ("within the noise" in line) != bool(o["exceeds"])
+            assert ("exceeds the noise" in line) == bool(o["exceeds"]) and ("within the noise" in line) != bool(
+                o["exceeds"]
+            )
     # One restart per problem is the warm start itself (no random restart): every seed set gives the
     # same posture, so the posture objectives carry no restart noise either.
     assert summary.noise["objectives"]["human_l5s1_torque"]["noise"] == 0
