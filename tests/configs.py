@@ -15,10 +15,12 @@ def lifting_toml(
     outer_iterations: int = 4,
     inner_iterations: int = 5,
     restarts: int = 1,
-    tol: str = "1e-4",
+    tol: str | None = "1e-4",
+    broyden: bool = False,
 ) -> str:
     """A lifting sweep of ``n`` uniform candidates over ``parameters``, one generated human (subject 04's
-    size), the 5 kg box at ``heights``, short posture solves (``tol`` as written in TOML). ``{out}`` is left in for the output folder
+    size), the 5 kg box at ``heights``, short posture solves (``tol`` as written in TOML, None: the default;
+    ``broyden``: quasi-Newton inner steps). ``{out}`` is left in for the output folder
     (``text.format(out=...)``); so are any ``{...}`` given as values (``name="{name}"``)."""
     run = [f'name = "{name}"', 'output = "{out}"', f'precision = "{precision}"']
     if seed is not None:
@@ -44,7 +46,8 @@ def lifting_toml(
         f"outer_iterations = {outer_iterations}",
         f"inner_iterations = {inner_iterations}",
         f"restarts = {restarts}",
-        f"tol = {tol}",
+        *([f"tol = {tol}"] if tol is not None else []),
+        *(["broyden = true"] if broyden else []),
         "",
     ]
     return "\n".join(lines)

@@ -27,6 +27,16 @@ def modules(root: Path = ROOT, package: str = PACKAGE) -> dict[str, tuple[Path, 
     return out
 
 
+def imported_module(node: ast.ImportFrom, name: str, is_pkg: bool) -> str:
+    """The absolute module of ``from ... import`` in module ``name`` (relative levels resolved)."""
+    base = node.module or ""
+    if node.level:
+        parent = name.split(".") if is_pkg else name.split(".")[:-1]
+        parent = parent[: len(parent) - (node.level - 1)]
+        base = ".".join(parent + ([base] if base else []))
+    return base
+
+
 def import_graph(mods: dict[str, tuple[Path, bool]]) -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {m: set() for m in mods}
     for name, (path, is_pkg) in mods.items():
@@ -35,11 +45,7 @@ def import_graph(mods: dict[str, tuple[Path, bool]]) -> dict[str, set[str]]:
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:
-                    parent = name.split(".") if is_pkg else name.split(".")[:-1]
-                    parent = parent[: len(parent) - (node.level - 1)]
-                    base = ".".join(parent + ([base] if base else []))
+                base = imported_module(node, name, is_pkg)
                 targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in node.names]
             elif (
                 isinstance(node, ast.Call)
@@ -180,11 +186,7 @@ def private_uses(mods: dict[str, tuple[Path, bool]], package: str = PACKAGE) -> 
                         external.add((a.asname or a.name).split(".")[0])
                     targets.append((a.name, ""))
             elif isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:
-                    parent = name.split(".") if is_pkg else name.split(".")[:-1]
-                    parent = parent[: len(parent) - (node.level - 1)]
-                    base = ".".join(parent + ([base] if base else []))
+                base = imported_module(node, name, is_pkg)
                 if not base.startswith(package):
                     external.update(a.asname or a.name for a in node.names)
                     continue

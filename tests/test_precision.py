@@ -11,31 +11,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from configs import lifting_toml
 
 from codesign_jax.config import loads_config
 from codesign_jax.precision import count_products, precise_jit, reduced_precision_products
 
-CONFIG = """
-[run]
-name = "precision"
-output = "{out}"
-precision = "float32"
-[design]
-parameters = ["upper_arm", "thigh"]
-[sampler]
-kind = "uniform"
-n = 2
-[humans]
-generated = [4]
-[task]
-kind = "lifting"
-heights = [1.0]
-[solver]
-outer_iterations = 2
-inner_iterations = 2
-restarts = 1
-broyden = true
-"""
+CONFIG = lifting_toml(
+    name="precision", precision="float32", n=2, outer_iterations=2, inner_iterations=2, tol=None, broyden=True
+)
 PACKAGE = Path(__file__).resolve().parents[1] / "codesign_jax"
 # Programs with no matrix product of the scoring path: MJX physics (walking, collaboration
 # rollouts), the genetic operators, and the benchmarks' own reference timings.
