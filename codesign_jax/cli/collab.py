@@ -159,8 +159,6 @@ def run(args: argparse.Namespace) -> int:
         search_cycles=args.search_cycles, log=log,
     )  # fmt: skip
     payload["command"] = " ".join(["codesign collab", *_argv()])
-    if list(humans) != [f"subject {PAPER_SUBJECT:02d}"]:
-        payload["paper"] = None  # the paper's figures are of its own human: not set beside another's
     _print(payload)
     dest.mkdir(parents=True, exist_ok=True)
     payload["figure"] = "traces.png"
@@ -229,10 +227,6 @@ def _print(payload: dict) -> None:
     out.print("times: " + ", ".join(f"{k} {v:.1f} s" for k, v in t.items()))
 
 
-#: The paper's human (its collaboration figures are this subject's).
-PAPER_SUBJECT = 4
-
-
 @dataclasses.dataclass(frozen=True)
 class HumanChoice:
     """The human of a collab run: a reference subject, or a generated (height m, mass kg)."""
@@ -250,6 +244,7 @@ def resolve_human(args: argparse.Namespace) -> HumanChoice:
     required); neither: subject 04 where the reference folder is found, else a generated human of
     subject 04's height and mass (said so).
     """
+    from ..collab.compare import PAPER_SUBJECT, paper_human_label
     from ..errors import ConfigError
     from ..reference import find_reference_dir, part_dir
     from ..robots.human import REFERENCE_SUBJECTS
@@ -269,7 +264,7 @@ def resolve_human(args: argparse.Namespace) -> HumanChoice:
         return HumanChoice(args.subject, None, f"subject {args.subject:02d}", f"reference subject {args.subject:02d}")
     root = find_reference_dir(args.reference_dir, need="human")
     if root is not None and (part_dir(root, "human") / f"humanSubject{PAPER_SUBJECT:02d}_48dof.urdf").is_file():
-        label = f"subject {PAPER_SUBJECT:02d}"
+        label = paper_human_label()
         return HumanChoice(PAPER_SUBJECT, None, label, f"reference {label} (the paper's), from {root}")
     label = f"{s04.height_m:g} m, {s04.mass_kg:g} kg"
     note = (

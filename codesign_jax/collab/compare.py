@@ -28,6 +28,16 @@ PAPER = {
     "tracking_max_mean": 0.0339,
     "l5s1_peak": {"0": (43.95, 24.88), "1": (50.66, 25.77), "2": (44.88, 31.82)},
 }
+#: The paper's human: its collaboration figures are this reference subject's, and are set beside a run's
+#: only when that run's human is this one (labelled ``paper_human_label()``).
+PAPER_SUBJECT = 4
+
+
+def paper_human_label() -> str:
+    """The label of the paper's human among a run's humans (``"subject 04"``)."""
+    return f"subject {PAPER_SUBJECT:02d}"
+
+
 SCALARS = (
     "tracking_mean", "tracking_max", "l5s1_peak_without", "l5s1_peak_with", "l5s1_change", "l5s1_change_fraction",
     "l5s1_mean_without", "l5s1_mean_with", "robot_torque_mean", "robot_torque_peak", "high_stress_fraction_with",

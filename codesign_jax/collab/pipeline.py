@@ -11,7 +11,7 @@ import numpy as np
 
 from ..model import Model
 from ..optim.genetic import GeneticSettings
-from .compare import PAPER, compare
+from .compare import PAPER, compare, paper_human_label
 from .controller import GAIN_NAMES, Gains
 from .motion import motion_duration, motions
 from .plan import HeightRange
@@ -126,7 +126,9 @@ def study_payload(study: Study, designs: dict, humans: dict, prep, comparison: d
             "heights": int(post0.heights.shape[-1]), "masses": int(post0.masses.shape[-1]),
             "grid": dataclasses.asdict(prep.grid), "midpoint_violation_m": violation,
         },
-        "comparison": comparison, "search": search, "paper": PAPER, "timings": dict(prep.timings), "device": device,
+        "comparison": comparison, "search": search,
+        # the paper's figures are its own human's: beside no other
+        "paper": PAPER if list(humans) == [paper_human_label()] else None, "timings": dict(prep.timings), "device": device,
     }  # fmt: skip
 
 
