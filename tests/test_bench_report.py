@@ -68,3 +68,23 @@ def test_a_rate_above_the_bytes_bound_is_judged_against_the_flop_bound():
     assert above["bound_by"] == "flops (bytes cached)"
     assert above["fraction_of_bound"] == pytest.approx(0.4) == above["fraction_of_flops_bound"]
     assert judge(1e6, 1e5, 4e5, None)["fraction_of_bound"] is None
+
+
+def test_an_engine_sweep_cut_short_reads_its_rate_from_the_process_and_says_the_full_sweep_is_not_measured(tmp_path):
+    run = {"benchmark": "sweep_engine", "device": "GPU X", "command": "codesign sweep sweeps/random_large.toml",
+           "candidates_asked": 100_000, "candidates_done": 3000, "wall_s": 150.0, "timings": None,
+           "exit_status": "killed at the part's time limit (finished chunks kept)", "feasible_fraction": 0.4,
+           "problems_converged_fraction": 0.875, "converged_per_height": {"h0.8": 1.0, "h1.5": 0.5},
+           "full_sweep_run": False}  # fmt: skip
+    (tmp_path / "sweep_engine_gpu_x.json").write_text(json.dumps(run))
+    text = "\n".join(report.sweep_section(tmp_path))
+    row = next(line for line in text.splitlines() if line.startswith("| 100000 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1:4] == ["3000", "150", "20"]  # 3000 candidates in 150 s of the whole process
+    assert cells[4:6] == ["40 %", "87.5 %"] and cells[6] == "0.8 m 100 %, 1.5 m 50 %"
+    assert "killed" in cells[7] and "**not measured**" in text
+    whole = {**run, "candidates_done": 100_000, "full_sweep_run": True, "exit_status": 0,
+             "timings": {"candidates_per_s": 500.0}}  # fmt: skip
+    (tmp_path / "sweep_engine_gpu_x.json").write_text(json.dumps(whole))
+    text = "\n".join(report.sweep_section(tmp_path))
+    assert "| 100000 | 100000 | 150 | 500 |" in text and "not measured" not in text

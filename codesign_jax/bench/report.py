@@ -391,6 +391,9 @@ def collab_section(folder: Path) -> list[str]:
 def sweep_section(folder: Path) -> list[str]:
     L = ["## sweep engine", ""]
     for name, pl in _load(folder, "sweep_*.json"):
+        if pl.get("benchmark") == "sweep_engine":
+            L += engine_sweep_lines(name, pl)
+            continue
         if "screen" not in pl and "lifting" not in pl:
             continue
         L += [
@@ -418,6 +421,34 @@ def sweep_section(folder: Path) -> list[str]:
                 )
         L.append("")
     return L
+
+
+def engine_sweep_lines(name: str, pl: dict) -> list[str]:
+    """The ``sweep`` part of ``codesign bench gpu``: the engine's sweep as a user runs it, cut short or whole."""
+    t = pl.get("timings") or {}
+    done, wall = pl.get("candidates_done"), pl.get("wall_s")
+    # a sweep killed at its time limit writes no timings: its rate is that of the whole process
+    rate = t.get("candidates_per_s") or (done / wall if done and wall else None)
+    per_h = pl.get("converged_per_height") or {}
+    status = pl.get("exit_status")
+    return [
+        _title(name, pl),
+        "",
+        f"Command: `{pl.get('command', 'codesign sweep')}` (part `sweep` of `codesign bench gpu`: the engine with its"
+        " Parquet chunks, the float64 reference solve, compiles and process start included).",
+        "",
+        "| candidates asked | candidates done | wall s | candidates/s (whole process) | feasible | problems converged"
+        " | converged per height | exit |",
+        "|---|---|---|---|---|---|---|---|",
+        f"| {pl.get('candidates_asked')} | {done if done is not None else 'not measured'} | {_fmt(wall)} | {_fmt(rate)} "
+        f"| {_pct(pl.get('feasible_fraction'))} | {_pct(pl.get('problems_converged_fraction'))} "
+        f"| {', '.join(f'{h[1:]} m {_pct(v)}' for h, v in per_h.items()) or '-'} "
+        f"| {'0' if status == 0 else status} |",
+        "",
+        "The full 100 000-candidate sweep: "
+        + ("run." if pl.get("full_sweep_run") else "**not measured** (the part's time budget ended first)."),
+        "",
+    ]
 
 
 def processes_section(folder: Path) -> list[str]:
