@@ -253,6 +253,243 @@ def _tied(value: Array, like: Array) -> Array:
     return value + jnp.where(jnp.isfinite(like), 0.0 * like, 0.0).astype(value.dtype)
 
 
+def _paired(residual: Callable[[Array, Any], Array], constraint: Callable[[Array, Any], Array] | None):
+    """``both(x, args) -> (r, c)`` from the separate residual and constraint functions, or
+    ``residual`` itself when ``constraint`` is None (it already returns the pair)."""
+    if constraint is None:
+        return residual
+
+    def both(x, a):
+        return residual(x, a), constraint(x, a)
+
+    return both
+
+
+def _forward_jacobian(both: Callable[[Array, Any], tuple[Array, Array]]):
+    """``jacobian(x, args) -> (r, c, J_r, J_c)`` from one forward-mode pass through ``both``."""
+
+    def jacobian(x, a):
+        def f(x):
+            rc = both(x, a)
+            return rc, rc
+
+        (Jr, Jc), (r, c) = jax.jacfwd(f, has_aux=True)(x)
+        return r, c, Jr, Jc
+
+    return jacobian
+
+
+def _merit(r: Array, c: Array, lam: Array, rho: Array) -> Array:
+    """The augmented-Lagrangian subproblem's cost ``||r||^2 + rho ||c + lam / rho||^2``."""
+    return _sq(r) + rho * _sq(c + lam / rho)
+
+
+def _gram(J: Array) -> Array:
+    """``J^T J``, (n, n) for an (m, n) Jacobian."""
+    return J.T @ J
+
+
+def _violation(c: Array, dtype) -> Array:
+    """``max |c|``; zero without constraints (p = 0)."""
+    return jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
+
+
+def _free_variables(x: Array, g: Array, lower: Array, upper: Array, noise: float) -> Array:
+    """(n,) bool: the variables a step may move, i.e. not held at a bound by the gradient ``g``.
+
+    A variable at a bound is freed only when its gradient moves it inwards by more than
+    rounding: the sign of a gradient entry of rounding size (zero in exact arithmetic)
+    must not decide which variables move, or rounding alone picks the path.
+    """
+    pull = noise * jnp.max(jnp.abs(g))
+    at_low = (x <= lower) & (g > -pull)
+    at_high = (x >= upper) & (g < pull)
+    return ~(at_low | at_high)
+
+
+def _damped_step(st: _LMState, g: Array, free: Array, rho: Array, settings: SolverSettings, dtype) -> Array:
+    """(n,) Levenberg-Marquardt step of the subproblem on the ``free`` variables (zero elsewhere),
+    within the trust radius ``settings.max_step``; zero where the linear solve fails."""
+    H = (st.Hr + rho * st.Hc) * (free[:, None] & free[None, :])
+    diag = jnp.diagonal(H)
+    # Marquardt scaling plus a floor relative to the mean diagonal: keeps H + D positive
+    # definite and bounds its condition number (settings.damping_floor).
+    D = st.mu * (diag + settings.damping_floor * (jnp.mean(diag) + 1e-9))
+    A = H + jnp.diag(D + (~free).astype(dtype))
+    # A is symmetric positive definite (the damping floor; frozen variables get a unit
+    # diagonal): Cholesky costs about two thirds of a pivoted LU on the batched CPU path.
+    # A factorization that fails on a numerically indefinite A yields a non-finite step,
+    # which is zeroed below (the step is then rejected and the damping grows).
+    step = -cho_solve(cho_factor(A), (g * free)[:, None])[:, 0]
+    step = jnp.where(free & jnp.isfinite(step), step, 0.0)
+    if settings.max_step < float("inf"):
+        # Trust radius: a long step is shortened along its direction, so the iterate moves
+        # through the posture space in bounded steps rather than jumping across it.
+        longest = jnp.max(jnp.abs(step))
+        step = step * jnp.minimum(1.0, settings.max_step / jnp.where(longest > 0, longest, 1.0))
+    return step
+
+
+def _exact_trial(x_new: Array, evaluated: tuple[Array, Array, Array, Array], lam: Array, rho: Array):
+    """The trial point with its exact Jacobians ``evaluated = (r, c, J_r, J_c)`` at ``x_new``.
+
+    Returns ``(trial, finite)``: an :class:`_LMState` at ``x_new`` (its ``mu`` unused) and
+    whether its merit and Jacobians are finite.
+    """
+    r_new, c_new, Jr_new, Jc_new = evaluated
+    Hr_new, Hc_new = _gram(Jr_new), _gram(Jc_new)
+    f_new = _merit(r_new, c_new, lam, rho)
+    finite = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(Jr_new)) & jnp.all(jnp.isfinite(Jc_new))
+    trial = _LMState(x=x_new, r=r_new, c=c_new, Jr=Jr_new, Jc=Jc_new, Hr=Hr_new, Hc=Hc_new, mu=jnp.nan, f=f_new)
+    return trial, finite
+
+
+def _broyden_trial(st: _LMState, x_new: Array, residuals: tuple[Array, Array], lam: Array, rho: Array, noise: float):
+    """The trial point with Broyden-corrected Jacobians, from its residuals ``(r, c)`` at ``x_new``.
+
+    Returns ``(st, trial, finite)``: the current state with the corrected Jacobians (kept
+    whether the step is accepted or not), the trial :class:`_LMState` at ``x_new`` carrying
+    the same Jacobians (its ``mu`` unused), and whether its merit is finite.
+    """
+    x, r, c = st.x, st.r, st.c
+    r_new, c_new = residuals
+    f_new = _merit(r_new, c_new, lam, rho)
+    finite = jnp.isfinite(f_new)
+    # Secant correction of the Jacobian at x from the trial step, accepted or not:
+    # a rejected step still tells how the residuals change along it. The Gram
+    # matrices follow by the matching rank-two updates instead of being rebuilt:
+    # (J + u s^T)^T (J + u s^T) = J^T J + (J^T u) s^T + s (J^T u)^T + (u.u) s s^T.
+    s_ = x_new - x
+    ss = jnp.sum(s_ * s_)
+    # No secant update from a step shorter than the residuals' rounding can resolve:
+    # its residual differences are rounding, which the update would divide by |s|.
+    upd = finite & (jnp.sqrt(ss) > noise * (1.0 + jnp.max(jnp.abs(x))))
+    inv_ss = 1.0 / jnp.where(ss > 0, ss, 1.0)
+
+    def secant(J, Hm, new, old):
+        u = jnp.where(upd, new - old - J @ s_, 0.0) * inv_ss
+        Ju = J.T @ u
+        Hm = Hm + jnp.outer(Ju, s_) + jnp.outer(s_, Ju) + jnp.sum(u * u) * jnp.outer(s_, s_)
+        return J + jnp.outer(u, s_), Hm
+
+    Jr, Hr = secant(st.Jr, st.Hr, r_new, r)
+    Jc, Hc = secant(st.Jc, st.Hc, c_new, c)
+    st = st._replace(Jr=Jr, Jc=Jc, Hr=Hr, Hc=Hc)
+    trial = _LMState(x=x_new, r=r_new, c=c_new, Jr=Jr, Jc=Jc, Hr=Hr, Hc=Hc, mu=jnp.nan, f=f_new)
+    return st, trial, finite
+
+
+def _accept(st: _LMState, trial: _LMState, finite: Array, damping_min: float) -> _LMState:
+    """``trial`` where it is finite and lowers the merit, else ``st``; the damping shrinks
+    0.3x after an accepted step and grows 5x after a rejected one."""
+    ok = finite & (trial.f < st.f)
+    keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
+    return _LMState(
+        x=keep(trial.x, st.x),
+        r=keep(trial.r, st.r),
+        c=keep(trial.c, st.c),
+        Jr=keep(trial.Jr, st.Jr),
+        Jc=keep(trial.Jc, st.Jc),
+        Hr=keep(trial.Hr, st.Hr),
+        Hc=keep(trial.Hc, st.Hc),
+        mu=jnp.clip(jnp.where(ok, st.mu * 0.3, st.mu * 5.0), damping_min, 1e12),
+        f=keep(trial.f, st.f),
+    )
+
+
+def _refreshed(st: _LMState, evaluated: tuple[Array, Array, Array, Array], lam: Array, rho: Array) -> _LMState:
+    """``st`` with the exact residuals and Jacobians ``evaluated = (r, c, J_r, J_c)`` at its
+    iterate, their Gram matrices and merit (infinite when not finite)."""
+    r0, c0, Jr0, Jc0 = evaluated
+    f0 = _merit(r0, c0, lam, rho)
+    return st._replace(
+        r=r0, c=c0, Jr=Jr0, Jc=Jc0, Hr=_gram(Jr0), Hc=_gram(Jc0), f=jnp.where(jnp.isfinite(f0), f0, jnp.inf)
+    )
+
+
+def _update_multipliers(st: _LMState, lam: Array, rho: Array, viol_prev: Array, settings: SolverSettings, dtype):
+    """The multiplier and penalty update after a subproblem: ``(st, lam, rho, violation)``,
+    ``st`` with a fresh damping and its merit under the new multipliers."""
+    viol = _violation(st.c, dtype)
+    lam = lam + rho * st.c
+    # The penalty grows only while the violation is above (a tenth of) the tolerance:
+    # near machine precision it cannot drop 4x any more, and a penalty grown without
+    # need makes the subproblem stiff (steps along curved constraints shrink to nothing).
+    grow = (viol > 0.25 * viol_prev) & (viol > 0.1 * settings.tol)
+    rho = jnp.where(grow, jnp.minimum(rho * settings.rho_growth, settings.rho_max), rho)
+    # A fresh damping after each multiplier update (the subproblem changed), and
+    # the merit of the kept iterate under the new multipliers.
+    f_cur = _merit(st.r, st.c, lam, rho)
+    st = st._replace(mu=_tied(jnp.asarray(settings.damping0, dtype), f_cur), f=f_cur)
+    return st, lam, rho, viol
+
+
+def _initial_carry(both: Callable, args: Any, x0: Array, settings: SolverSettings, dtype):
+    """The outer loop's first carry ``(state, lam, rho, previous violation)`` at ``x0``.
+
+    The first step starts from NaN placeholder residuals with an infinite merit: its step
+    is zeroed, so it only evaluates x0 (keeping a single traced copy of the model). NaN,
+    not zero: should no evaluation ever be finite, the result then reports a NaN cost and
+    violation and converged = False, instead of the placeholders' zero cost and violation.
+    """
+    r_shape, c_shape = jax.eval_shape(lambda x: both(x, args), x0)
+    n = x0.shape[0]
+
+    # Every initial carry is tied to x0 (plus an exact zero), so that under ``vmap`` the
+    # whole carry is batched from the start: the loops' batching rules then trace their
+    # bodies once instead of twice per level (they iterate until the carry's batching is
+    # stable), which cuts the tracing time of batched solves about 2x per nesting level.
+    def tied(shape, value=0.0):
+        return _tied(jnp.full(shape, value, dtype), x0[0])
+
+    state0 = _LMState(
+        x=x0,
+        r=tied(r_shape.shape, jnp.nan),
+        c=tied(c_shape.shape, jnp.nan),
+        Jr=tied(r_shape.shape + (n,)),
+        Jc=tied(c_shape.shape + (n,)),
+        Hr=tied((n, n)),
+        Hc=tied((n, n)),
+        mu=tied((), settings.damping0),
+        f=tied((), jnp.inf),
+    )
+    return (state0, tied(c_shape.shape), tied((), settings.rho0), tied((), jnp.inf))
+
+
+def _run_outer(outer: Callable, init: Any, settings: SolverSettings, n_outer: Array | None) -> Any:
+    """The multiplier updates ``outer(carry, fresh)`` from ``init``, with an exact Jacobian at
+    every ``settings.jacobian_every``-th update under ``broyden`` (at every one otherwise)."""
+    k = settings.jacobian_every if settings.broyden else 1
+    if k > 1 and n_outer is not None:
+        from ..errors import CodesignError
+
+        raise CodesignError("jacobian_every > 1 needs the settings' static iteration counts, not traced ones")
+    if k == 1:
+        return _repeat(outer, init, settings.outer_iterations, n_outer)
+
+    # Groups of k multiplier updates: an exact Jacobian at the first, Broyden's secant
+    # Jacobian carried through the others (the last group may be shorter).
+    def group(carry, size):
+        carry = outer(carry)
+        return _repeat(lambda c: outer(c, fresh=False), carry, size - 1) if size > 1 else carry
+
+    full, rest = divmod(settings.outer_iterations, k)
+    carry = _repeat(lambda c: group(c, k), init, full)
+    return group(carry, rest) if rest else carry
+
+
+def _result(st: _LMState, lam: Array, tol: float, dtype) -> SolveResult:
+    """The :class:`SolveResult` of the final iterate and multiplier estimate."""
+    x, r, c = st.x, st.r, st.c
+    cost = _sq(r)
+    viol = _violation(c, dtype)
+    converged = (viol <= tol) & jnp.isfinite(cost) & jnp.all(jnp.isfinite(x))
+    # The merit's multiplier estimate lam is half the multiplier of ||r||^2 + nu . c.
+    return SolveResult(
+        x=x, cost=cost, violation=viol, converged=converged, multipliers=2.0 * lam, residual=r, constraint=c
+    )
+
+
 @full_precision
 def solve(
     residual: Callable[[Array, Any], Array],
@@ -279,19 +516,7 @@ def solve(
     Pure and traceable: ``jax.vmap(solve, in_axes=(None, None, 0, ...))`` runs restarts.
     Non-finite trial points are rejected, so the iterate stays finite.
     """
-    if constraint is None:
-        both = residual
-
-        def residual(x, a):
-            return both(x, a)[0]
-
-        def constraint(x, a):
-            return both(x, a)[1]
-    else:
-
-        def both(x, a):
-            return residual(x, a), constraint(x, a)
-
+    both = _paired(residual, constraint)
     n_outer, n_inner = (None, None) if iterations is None else iterations
 
     dtype = x0.dtype
@@ -302,180 +527,39 @@ def solve(
     upper = jnp.asarray(upper, dtype)
     x0 = jnp.clip(x0, lower, upper)
 
-    def forward_jacobian(x, a):
-        """Residuals and their Jacobians from one forward-mode pass: (r, c, J_r, J_c)."""
-
-        def f(x):
-            rc = both(x, a)
-            return rc, rc
-
-        (Jr, Jc), (r, c) = jax.jacfwd(f, has_aux=True)(x)
-        return r, c, Jr, Jc
-
-    jacobian_of = chunked_under_vmap(jacobian or forward_jacobian, settings.chunk())
+    jacobian_of = chunked_under_vmap(jacobian or _forward_jacobian(both), settings.chunk())
 
     def evaluate(x):
         return jacobian_of(x, args)
 
-    def merit(r, c, lam, rho):
-        return _sq(r) + rho * _sq(c + lam / rho)
-
-    def gram(J):
-        return J.T @ J
-
     # The state carries the residuals, Jacobians and Gram matrices at the current iterate,
     # so each step costs one evaluation (at the trial point) and one traced copy of the model.
     def lm_step(st: _LMState, lam, rho) -> _LMState:
-        x, r, c, Jr, Jc = st.x, st.r, st.c, st.Jr, st.Jc
         # The step of the stacked least squares F = [r; sqrt(rho) (c + lam / rho)],
         # J = [Jr; sqrt(rho) Jc]: J^T F and J^T J from the blocks (Gram matrices kept in
         # the state; rho changes only between multiplier updates).
-        g = Jr.T @ r + rho * (Jc.T @ (c + lam / rho))
-        # A variable at a bound is freed only when its gradient moves it inwards by more than
-        # rounding: the sign of a gradient entry of rounding size (zero in exact arithmetic)
-        # must not decide which variables move, or rounding alone picks the path.
-        pull = noise * jnp.max(jnp.abs(g))
-        at_low = (x <= lower) & (g > -pull)
-        at_high = (x >= upper) & (g < pull)
-        free = ~(at_low | at_high)
-        H = (st.Hr + rho * st.Hc) * (free[:, None] & free[None, :])
-        diag = jnp.diagonal(H)
-        # Marquardt scaling plus a floor relative to the mean diagonal: keeps H + D positive
-        # definite and bounds its condition number (settings.damping_floor).
-        D = st.mu * (diag + settings.damping_floor * (jnp.mean(diag) + 1e-9))
-        A = H + jnp.diag(D + (~free).astype(dtype))
-        # A is symmetric positive definite (the damping floor; frozen variables get a unit
-        # diagonal): Cholesky costs about two thirds of a pivoted LU on the batched CPU path.
-        # A factorization that fails on a numerically indefinite A yields a non-finite step,
-        # which is zeroed below (the step is then rejected and the damping grows).
-        step = -cho_solve(cho_factor(A), (g * free)[:, None])[:, 0]
-        step = jnp.where(free & jnp.isfinite(step), step, 0.0)
-        if settings.max_step < float("inf"):
-            # Trust radius: a long step is shortened along its direction, so the iterate moves
-            # through the posture space in bounded steps rather than jumping across it.
-            longest = jnp.max(jnp.abs(step))
-            step = step * jnp.minimum(1.0, settings.max_step / jnp.where(longest > 0, longest, 1.0))
-        x_new = jnp.clip(x + step, lower, upper)
+        g = st.Jr.T @ st.r + rho * (st.Jc.T @ (st.c + lam / rho))
+        free = _free_variables(st.x, g, lower, upper, noise)
+        step = _damped_step(st, g, free, rho, settings, dtype)
+        x_new = jnp.clip(st.x + step, lower, upper)
         if settings.broyden:
-            r_new, c_new = both(x_new, args)
-            f_new = merit(r_new, c_new, lam, rho)
-            finite = jnp.isfinite(f_new)
-            # Secant correction of the Jacobian at x from the trial step, accepted or not:
-            # a rejected step still tells how the residuals change along it. The Gram
-            # matrices follow by the matching rank-two updates instead of being rebuilt:
-            # (J + u s^T)^T (J + u s^T) = J^T J + (J^T u) s^T + s (J^T u)^T + (u.u) s s^T.
-            s_ = x_new - x
-            ss = jnp.sum(s_ * s_)
-            # No secant update from a step shorter than the residuals' rounding can resolve:
-            # its residual differences are rounding, which the update would divide by |s|.
-            upd = finite & (jnp.sqrt(ss) > noise * (1.0 + jnp.max(jnp.abs(x))))
-            inv_ss = 1.0 / jnp.where(ss > 0, ss, 1.0)
-
-            def secant(J, Hm, new, old):
-                u = jnp.where(upd, new - old - J @ s_, 0.0) * inv_ss
-                Ju = J.T @ u
-                Hm = Hm + jnp.outer(Ju, s_) + jnp.outer(s_, Ju) + jnp.sum(u * u) * jnp.outer(s_, s_)
-                return J + jnp.outer(u, s_), Hm
-
-            Jr, Hr = secant(Jr, st.Hr, r_new, r)
-            Jc, Hc = secant(Jc, st.Hc, c_new, c)
-            # the corrected Jacobian is kept whether the step is or not
-            Jr_new, Jc_new, Hr_new, Hc_new = Jr, Jc, Hr, Hc
+            st, trial, finite = _broyden_trial(st, x_new, both(x_new, args), lam, rho, noise)
         else:
-            r_new, c_new, Jr_new, Jc_new = evaluate(x_new)
-            Hr_new, Hc_new = gram(Jr_new), gram(Jc_new)
-            Hr, Hc = st.Hr, st.Hc
-            f_new = merit(r_new, c_new, lam, rho)
-            finite = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(Jr_new)) & jnp.all(jnp.isfinite(Jc_new))
-        ok = finite & (f_new < st.f)
-        keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
-        return _LMState(
-            x=keep(x_new, x),
-            r=keep(r_new, r),
-            c=keep(c_new, c),
-            Jr=keep(Jr_new, Jr),
-            Jc=keep(Jc_new, Jc),
-            Hr=keep(Hr_new, Hr),
-            Hc=keep(Hc_new, Hc),
-            mu=jnp.clip(jnp.where(ok, st.mu * 0.3, st.mu * 5.0), settings.damping_min, 1e12),
-            f=keep(f_new, st.f),
-        )
+            trial, finite = _exact_trial(x_new, evaluate(x_new), lam, rho)
+        return _accept(st, trial, finite, settings.damping_min)
 
     def outer(carry, fresh: bool = True):
         st, lam, rho, viol_prev = carry
         if settings.broyden and fresh:
             # A fresh exact Jacobian at the current iterate (the first outer iteration
             # evaluates x0 here: its state holds zero placeholders).
-            r0, c0, Jr0, Jc0 = evaluate(st.x)
-            f0 = merit(r0, c0, lam, rho)
-            st = st._replace(
-                r=r0, c=c0, Jr=Jr0, Jc=Jc0, Hr=gram(Jr0), Hc=gram(Jc0), f=jnp.where(jnp.isfinite(f0), f0, jnp.inf)
-            )
+            st = _refreshed(st, evaluate(st.x), lam, rho)
         st = _repeat(lambda s_: lm_step(s_, lam, rho), st, settings.inner_iterations, n_inner)
-        viol = jnp.max(jnp.abs(st.c)) if st.c.shape[0] else jnp.zeros((), dtype)
-        lam = lam + rho * st.c
-        # The penalty grows only while the violation is above (a tenth of) the tolerance:
-        # near machine precision it cannot drop 4x any more, and a penalty grown without
-        # need makes the subproblem stiff (steps along curved constraints shrink to nothing).
-        grow = (viol > 0.25 * viol_prev) & (viol > 0.1 * settings.tol)
-        rho = jnp.where(grow, jnp.minimum(rho * settings.rho_growth, settings.rho_max), rho)
-        # A fresh damping after each multiplier update (the subproblem changed), and
-        # the merit of the kept iterate under the new multipliers.
-        f_cur = merit(st.r, st.c, lam, rho)
-        st = st._replace(mu=_tied(jnp.asarray(settings.damping0, dtype), f_cur), f=f_cur)
-        return st, lam, rho, viol
+        return _update_multipliers(st, lam, rho, viol_prev, settings, dtype)
 
-    # The first step starts from NaN placeholder residuals with an infinite merit: its step
-    # is zeroed, so it only evaluates x0 (keeping a single traced copy of the model). NaN,
-    # not zero: should no evaluation ever be finite, the result then reports a NaN cost and
-    # violation and converged = False, instead of the placeholders' zero cost and violation.
-    r_shape, c_shape = jax.eval_shape(lambda x: both(x, args), x0)
-    n = x0.shape[0]
-
-    # Every initial carry is tied to x0 (plus an exact zero), so that under ``vmap`` the
-    # whole carry is batched from the start: the loops' batching rules then trace their
-    # bodies once instead of twice per level (they iterate until the carry's batching is
-    # stable), which cuts the tracing time of batched solves about 2x per nesting level.
-    def tied(shape, value=0.0):
-        return _tied(jnp.full(shape, value, dtype), x0[0])
-
-    state0 = _LMState(
-        x=x0,
-        r=tied(r_shape.shape, jnp.nan),
-        c=tied(c_shape.shape, jnp.nan),
-        Jr=tied(r_shape.shape + (n,)),
-        Jc=tied(c_shape.shape + (n,)),
-        Hr=tied((n, n)),
-        Hc=tied((n, n)),
-        mu=tied((), settings.damping0),
-        f=tied((), jnp.inf),
-    )
-    init = (state0, tied(c_shape.shape), tied((), settings.rho0), tied((), jnp.inf))
-    k = settings.jacobian_every if settings.broyden else 1
-    if k > 1 and n_outer is not None:
-        from ..errors import CodesignError
-
-        raise CodesignError("jacobian_every > 1 needs the settings' static iteration counts, not traced ones")
-    if k == 1:
-        st, lam, _rho, _v = _repeat(outer, init, settings.outer_iterations, n_outer)
-    else:
-        # Groups of k multiplier updates: an exact Jacobian at the first, Broyden's secant
-        # Jacobian carried through the others (the last group may be shorter).
-        def group(carry, size):
-            carry = outer(carry)
-            return _repeat(lambda c: outer(c, fresh=False), carry, size - 1) if size > 1 else carry
-
-        full, rest = divmod(settings.outer_iterations, k)
-        carry = _repeat(lambda c: group(c, k), init, full)
-        st, lam, _rho, _v = group(carry, rest) if rest else carry
-    x, r, c = st.x, st.r, st.c
-    cost = _sq(r)
-    viol = jnp.max(jnp.abs(c)) if c.shape[0] else jnp.zeros((), dtype)
-    converged = (viol <= settings.tol) & jnp.isfinite(cost) & jnp.all(jnp.isfinite(x))
-    # The merit's multiplier estimate lam is half the multiplier of ||r||^2 + nu . c.
-    return SolveResult(
-        x=x, cost=cost, violation=viol, converged=converged, multipliers=2.0 * lam, residual=r, constraint=c
-    )
+    init = _initial_carry(both, args, x0, settings, dtype)
+    st, lam, _rho, _v = _run_outer(outer, init, settings, n_outer)
+    return _result(st, lam, settings.tol, dtype)
 
 
 def best_of(results: SolveResult, axis: int = 0) -> SolveResult:
