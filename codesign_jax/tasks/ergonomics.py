@@ -283,77 +283,26 @@ def ergonomics_profile(
     """
     if not humans.batch_shape:
         humans = jax.tree_util.tree_map(lambda x: x[None], humans)
-    heights = np.asarray(heights, dtype=float)
-    if heights.ndim != 1 or heights.size == 0 or np.any(~np.isfinite(heights)) or np.any(heights <= 0):
-        raise CodesignError(f"hand heights must be a non-empty list of positive numbers, got {heights}")
     n = humans.batch_shape[0]
-    names = tuple(names or (f"human_{i}" for i in range(n)))
-    if len(names) != n:
-        raise CodesignError(f"{len(names)} names for {n} humans")
-    if continuation_passes < 0:
-        raise CodesignError(f"continuation_passes must be >= 0, got {continuation_passes}")
-    if polish_passes < 0:
-        raise CodesignError(f"polish_passes must be >= 0, got {polish_passes}")
-    offsets = tuple(continuation_offsets)
-    if any(not isinstance(o, (int, np.integer)) or isinstance(o, bool) or o == 0 for o in offsets):
-        raise CodesignError(f"continuation offsets must be non-zero integers (grid steps), got {offsets}")
+    heights, names, offsets = _checked_profile_inputs(
+        heights, names, n, continuation_passes, polish_passes, continuation_offsets
+    )
     dtype = humans.params.mass.dtype
     setup = dataclasses.replace(setup, hand_separation=hand_separation)
     task, bar, humans, start = setup_problem(humans, setup, load_mass, reference_dir)
     if setup.search == "local":
         restarts, settings, continuation_passes, polish_settings = 1, local_settings, 0, None
     n_h = len(heights)
-    # Restarts keyed by each problem's identity (its human's and height's bytes), not its index.
-    words = np.concatenate(
-        [
-            np.repeat(model_words(humans), n_h, axis=0),
-            np.tile(value_words(heights), (n, 1)),
-            value_words([load_mass] * (n * n_h)),
-        ],
-        axis=1,
-    )
-    keys = jax.vmap(fold_words, in_axes=(None, 0))(jax.random.PRNGKey(seed), words)
+    keys = _restart_keys(humans, heights, load_mass, seed)
     solver = _ProfileSolver(task, bar, jnp.asarray(heights, dtype), n, start)
 
     t0 = time.perf_counter()
     offsets = [int(o) for o in offsets if abs(o) < n_h]
     most = restarts + continuation_passes * len(offsets) + (polish_passes if polish_settings is not None else 0)
-    done = [0]
-
-    def solved(stage: str) -> None:
-        done[0] += 1
-        if on_solve is not None:
-            on_solve(stage, done[0], most)
-
-    # First pass: every restart of every problem, the best converged kept (the least
-    # violation where none converged).
-    starts = solver.starts(humans, keys, restarts)  # (restarts, P, n)
-    best = None
-    for k in range(restarts):
-        best = _keep_better(best, solver.solve(humans, starts[k], settings))
-        solved("restarts")
-    # Continuation: every height re-solved from the kept postures of the heights
-    # ``continuation_offsets`` grid steps away (clipped at the grid's ends), kept when better.
-    # The sources are read after every offset's solve, not once per pass: a basin carried
-    # one step is carried on by the next offset, so offsets 1, 2, 4, 8 move a good posture
-    # up to 15 grid steps in one pass (pass-start sources move it at most 8).
-    for _ in range(continuation_passes if offsets else 0):
-        for o in offsets:
-            z = best.z.reshape(n, n_h, -1)
-            src = np.clip(np.arange(n_h) - o, 0, n_h - 1)
-            best = _keep_better(best, solver.solve(humans, z[:, src].reshape(n * n_h, -1), continuation_settings))
-            solved("continuation")
-    # Polish passes: each problem is polished again while its previous pass lowered its cost by
-    # more than POLISH_RTOL (per problem, so that its answer does not depend on the others).
-    passes = 0
-    active = np.ones(best.cost.shape, bool)
-    while polish_settings is not None and passes < polish_passes and active.any():
-        polished = _keep_better(best, solver.solve(humans, best.z, polish_settings))
-        passes += 1
-        solved("polish")
-        improved = polished.cost < best.cost * (1 - POLISH_RTOL)  # inf = not (yet) converged
-        best = _Answers(*(np.where(active.reshape(-1, *([1] * (a.ndim - 1))), b, a) for a, b in zip(best, polished)))
-        active &= improved
+    solved = _progress(on_solve, most)
+    best = _best_of_restarts(solver, humans, keys, restarts, settings, solved)
+    best = _continued(best, solver, humans, (n, n_h), offsets, continuation_passes, continuation_settings, solved)
+    best, passes = _polished(best, solver, humans, polish_settings, polish_passes, solved)
     seconds = time.perf_counter() - t0
     conv = np.isfinite(best.cost).reshape(n, n_h)  # every kept solve converged under its own settings
     l5 = np.where(conv, best.l5s1.reshape(n, n_h), np.nan)
@@ -370,6 +319,110 @@ def ergonomics_profile(
         polish_passes=int(passes),
         setup=setup,
     )
+
+
+def _checked_profile_inputs(heights, names, n: int, continuation_passes: int, polish_passes: int, offsets):
+    """:func:`ergonomics_profile`'s heights (as a float array), names and continuation offsets,
+    checked; raises :class:`CodesignError` naming the first bad one."""
+    heights = np.asarray(heights, dtype=float)
+    if heights.ndim != 1 or heights.size == 0 or np.any(~np.isfinite(heights)) or np.any(heights <= 0):
+        raise CodesignError(f"hand heights must be a non-empty list of positive numbers, got {heights}")
+    names = tuple(names or (f"human_{i}" for i in range(n)))
+    if len(names) != n:
+        raise CodesignError(f"{len(names)} names for {n} humans")
+    if continuation_passes < 0:
+        raise CodesignError(f"continuation_passes must be >= 0, got {continuation_passes}")
+    if polish_passes < 0:
+        raise CodesignError(f"polish_passes must be >= 0, got {polish_passes}")
+    offsets = tuple(offsets)
+    if any(not isinstance(o, (int, np.integer)) or isinstance(o, bool) or o == 0 for o in offsets):
+        raise CodesignError(f"continuation offsets must be non-zero integers (grid steps), got {offsets}")
+    return heights, names, offsets
+
+
+def _restart_keys(humans: Model, heights: np.ndarray, load_mass: float, seed: int) -> jax.Array:
+    """(P, 2) PRNG keys of the flat problems (human-major), keyed by each problem's identity
+    (its human's, height's and load's bytes), not its index."""
+    n, n_h = humans.batch_shape[0], len(heights)
+    words = np.concatenate(
+        [
+            np.repeat(model_words(humans), n_h, axis=0),
+            np.tile(value_words(heights), (n, 1)),
+            value_words([load_mass] * (n * n_h)),
+        ],
+        axis=1,
+    )
+    return jax.vmap(fold_words, in_axes=(None, 0))(jax.random.PRNGKey(seed), words)
+
+
+def _progress(on_solve: Callable[[str, int, int], None] | None, most: int) -> Callable[[str], None]:
+    """``solved(stage)``: counts one batched solve and reports (stage, solves done, most) to ``on_solve``."""
+    done = [0]
+
+    def solved(stage: str) -> None:
+        done[0] += 1
+        if on_solve is not None:
+            on_solve(stage, done[0], most)
+
+    return solved
+
+
+def _best_of_restarts(
+    solver: _ProfileSolver, humans: Model, keys: jax.Array, restarts: int, settings: SolverSettings, solved
+):
+    """First pass: every restart of every problem, the best converged kept (the least
+    violation where none converged)."""
+    starts = solver.starts(humans, keys, restarts)  # (restarts, P, n)
+    best = None
+    for k in range(restarts):
+        best = _keep_better(best, solver.solve(humans, starts[k], settings))
+        solved("restarts")
+    return best
+
+
+def _continued(
+    best: _Answers,
+    solver: _ProfileSolver,
+    humans: Model,
+    grid: tuple[int, int],
+    offsets: list[int],
+    passes: int,
+    settings: SolverSettings,
+    solved,
+):
+    """Continuation, ``passes`` times: every height re-solved from the kept postures of the heights
+    ``offsets`` grid steps away (clipped at the grid's ends), kept when better; ``grid``: (humans, heights).
+
+    The sources are read after every offset's solve, not once per pass: a basin carried
+    one step is carried on by the next offset, so offsets 1, 2, 4, 8 move a good posture
+    up to 15 grid steps in one pass (pass-start sources move it at most 8).
+    """
+    n, n_h = grid
+    for _ in range(passes if offsets else 0):
+        for o in offsets:
+            z = best.z.reshape(n, n_h, -1)
+            src = np.clip(np.arange(n_h) - o, 0, n_h - 1)
+            best = _keep_better(best, solver.solve(humans, z[:, src].reshape(n * n_h, -1), settings))
+            solved("continuation")
+    return best
+
+
+def _polished(
+    best: _Answers, solver: _ProfileSolver, humans: Model, settings: SolverSettings | None, most_passes: int, solved
+):
+    """Polish passes: ``(best, passes run)``. Each problem is polished again while its previous
+    pass lowered its cost by more than POLISH_RTOL (per problem, so that its answer does not
+    depend on the others); ``settings`` None = no polish."""
+    passes = 0
+    active = np.ones(best.cost.shape, bool)
+    while settings is not None and passes < most_passes and active.any():
+        polished = _keep_better(best, solver.solve(humans, best.z, settings))
+        passes += 1
+        solved("polish")
+        improved = polished.cost < best.cost * (1 - POLISH_RTOL)  # inf = not (yet) converged
+        best = _Answers(*(np.where(active.reshape(-1, *([1] * (a.ndim - 1))), b, a) for a, b in zip(best, polished)))
+        active &= improved
+    return best, passes
 
 
 class _Answers(NamedTuple):
