@@ -111,9 +111,7 @@ def run_informative(
     ``designs``, ``walking``, ``verdicts``, ``seconds``).
     """
     from ..errors import ConfigError
-    from ..paper import paper_design_model, paper_design_multipliers
-    from ..problem import Aggregation, aggregate, build_problem, score, score_model, warm_starts
-    from ..search import optimize_design
+    from ..problem import build_problem
 
     if seeds < 2:
         raise ConfigError(f"--seeds: the noise bars need at least 2 seed sets, got {seeds}")
@@ -121,9 +119,58 @@ def run_informative(
         raise ConfigError("task.load_masses: the informative problem has one load mass")
     t0 = time.perf_counter()
     seconds: dict[str, float] = {}
-    searches, problems = {}, {}
     with long_step("building the lifting problem", log, quiet_under=2.0):
         base = build_problem(config, reference_dir=reference_dir)
+    searches, problems = _searches(
+        base, methods, aggregations, (population, generations, joint_iterations), progress, log, seconds
+    )
+    problem = problems[aggregations[0]]
+    t = time.perf_counter()
+    designs, warm = _scored_designs(problem, searches, seeds, population, config.hash(), log)
+    designs |= _scored_paper_designs(problem, warm, reference_dir, seeds, log)
+    seconds["scoring"] = time.perf_counter() - t
+    walking = None
+    if walk:
+        t = time.perf_counter()
+        walking = _walking_check(problem, designs, log)
+        seconds["walking"] = time.perf_counter() - t
+    seconds["total"] = time.perf_counter() - t0
+    result = {
+        "format": "codesign_jax.informative/1",
+        "source": config.source,
+        "config": config.to_dict(),
+        "heights": list(problem.heights),
+        "humans": list(problem.human_labels),
+        "load_mass": float(problem.load_masses[0]),
+        "effort": config.task.effort,
+        "budget": {
+            "population": population,
+            "generations": generations,
+            "joint_iterations": list(joint_iterations),
+            "seeds": seeds,
+            "restarts": problem.restarts,
+        },
+        "searches": searches,
+        "designs": designs,
+        "walking": walking,
+        "seconds": seconds,
+    }
+    result["verdicts"] = verdicts(result)
+    return result
+
+
+def _searches(base, methods, aggregations, budget: tuple, progress: bool, log, seconds: dict[str, float]):
+    """Every design search, per aggregation over the humans and per method: ``(searches, problems)``.
+
+    ``searches`` is keyed ``"<method>/<aggregation>"`` (the kept design, its fitness, seconds);
+    ``problems`` holds ``base`` under each aggregation. ``budget``: the searches' ``(population,
+    generations, joint_iterations)``; each search's seconds are added to ``seconds``.
+    """
+    from ..problem import Aggregation, aggregate
+    from ..search import optimize_design
+
+    population, generations, joint_iterations = budget
+    searches, problems = {}, {}
     for agg in aggregations:
         # The aggregation only reduces scores: the problems share their compiled scoring programs
         # (search.fitness_program keys its own on the aggregation), so each program compiles once.
@@ -151,14 +198,21 @@ def run_informative(
                 "seconds": time.perf_counter() - t,
             }
             seconds[f"search {m}/{agg}"] = time.perf_counter() - t
-    problem = problems[aggregations[0]]
-    t = time.perf_counter()
+    return searches, problems
+
+
+def _scored_designs(problem, searches: dict, seeds: int, population: int, config_hash: str, log):
+    """``(records, warm)``: :func:`design_record` of the original design and of every search's design,
+    scored in one batch (``population`` designs at a time) from the problem's warm starts ``warm``
+    (H, N, L, n_z) at seed sets ``0 .. seeds - 1``."""
+    from ..problem import score, warm_starts
+
     vectors = {"original": problem.original}
     vectors |= {f"optimized {k}": np.asarray(v["design"]) for k, v in searches.items()}
     rows = [(label, salt) for label in vectors for salt in range(seeds)]
     pis = np.stack([vectors[label] for label, _ in rows])
     with long_step(
-        f"scoring every design at {seeds} seed sets", log, key=f"informative-scoring:{config.hash()}:{len(rows)}"
+        f"scoring every design at {seeds} seed sets", log, key=f"informative-scoring:{config_hash}:{len(rows)}"
     ):
         warm = warm_starts(problem)
         s = score(
@@ -169,56 +223,43 @@ def run_informative(
         mine = [s.row(i) for i, (lab, _) in enumerate(rows) if lab == label]
         designs[label] = design_record([_batched(r) for r in mine], problem.heights)
         designs[label]["design"] = np.asarray(vectors[label], float).round(6).tolist()
+    return designs, warm
+
+
+def _scored_paper_designs(problem, warm: np.ndarray, reference_dir, seeds: int, log) -> dict[str, Any]:
+    """:func:`design_record` of the paper's designs B and C as built in their URDF files (``B_file``,
+    ``C_file``), from the warm starts ``warm`` at seed sets ``0 .. seeds - 1``."""
+    from ..paper import paper_design_model, paper_design_multipliers
+    from ..problem import score_model
+
+    designs = {}
     for paper in ("B", "C"):
         with long_step(f"scoring design {paper} as built (robot/model_{paper}.urdf) at {seeds} seed sets", log):
             built = paper_design_model(reference_dir, paper)
             mine = [score_model(problem, built, warm, salt) for salt in range(seeds)]
         designs[f"{paper}_file"] = design_record(mine, problem.heights)
         designs[f"{paper}_file"]["design"] = paper_design_multipliers(reference_dir, paper).round(6).tolist()
-    seconds["scoring"] = time.perf_counter() - t
-    walking = None
-    if walk:
-        t = time.perf_counter()
-        from ..walking.metrics import walk_candidates
+    return designs
 
-        labels = list(designs)
-        step = f"walking check: {len(labels)} designs, step {GAIT[0]:g} m every {GAIT[1]:g} s (compiles MJX)"
-        with long_step(step, log, key=f"informative-walk:{len(labels)}"):
-            # Design C's root_link multiplier (0.583) lies below the search's bounds: walk in wider ones.
-            w = walk_candidates(
-                problem.space.with_bounds(0.5, 2.0),
-                np.stack([designs[k]["design"] for k in labels]),
-                {"step_length": GAIT[0], "step_duration": GAIT[1]},
-            )
-        walking = {
-            "gait": {"step_length": GAIT[0], "step_duration": GAIT[1]},
-            "walks": dict(zip(labels, np.asarray(w["walks"]).astype(bool).tolist())),
-            "distance": dict(zip(labels, np.asarray(w["distance"], float).round(4).tolist())),
-        }
-        seconds["walking"] = time.perf_counter() - t
-    seconds["total"] = time.perf_counter() - t0
-    result = {
-        "format": "codesign_jax.informative/1",
-        "source": config.source,
-        "config": config.to_dict(),
-        "heights": list(problem.heights),
-        "humans": list(problem.human_labels),
-        "load_mass": float(problem.load_masses[0]),
-        "effort": config.task.effort,
-        "budget": {
-            "population": population,
-            "generations": generations,
-            "joint_iterations": list(joint_iterations),
-            "seeds": seeds,
-            "restarts": problem.restarts,
-        },
-        "searches": searches,
-        "designs": designs,
-        "walking": walking,
-        "seconds": seconds,
+
+def _walking_check(problem, designs: dict[str, Any], log) -> dict[str, Any]:
+    """The walking check of every design (:data:`GAIT`; MJX): whether it walks and how far (m)."""
+    from ..walking.metrics import walk_candidates
+
+    labels = list(designs)
+    step = f"walking check: {len(labels)} designs, step {GAIT[0]:g} m every {GAIT[1]:g} s (compiles MJX)"
+    with long_step(step, log, key=f"informative-walk:{len(labels)}"):
+        # Design C's root_link multiplier (0.583) lies below the search's bounds: walk in wider ones.
+        w = walk_candidates(
+            problem.space.with_bounds(0.5, 2.0),
+            np.stack([designs[k]["design"] for k in labels]),
+            {"step_length": GAIT[0], "step_duration": GAIT[1]},
+        )
+    return {
+        "gait": {"step_length": GAIT[0], "step_duration": GAIT[1]},
+        "walks": dict(zip(labels, np.asarray(w["walks"]).astype(bool).tolist())),
+        "distance": dict(zip(labels, np.asarray(w["distance"], float).round(4).tolist())),
     }
-    result["verdicts"] = verdicts(result)
-    return result
 
 
 def _batched(row):
