@@ -31,9 +31,22 @@ def render(p: dict) -> str:
 
     ``p`` is the JSON ``codesign collab --out`` writes, including ``command``.
     """
+    lines = _header(p)
+    lines += _rollout_table(p) if len(p["comparison"]["humans"]) == 1 else _motion_table(p)
+    lines += _summary_table(p)
+    lines += _flagged(p)
+    lines += _plans(p)
+    lines += _human_postures(p)
+    if p.get("search"):
+        lines += _gain_search(p)
+    return "\n".join(lines) + "\n"
+
+
+def _header(p: dict) -> list[str]:
+    """The title, the commands that reproduce the run and the page, what is compared, and the gains."""
     c = p["comparison"]
     designs, humans = c["designs"], c["humans"]
-    lines = [
+    return [
         f"# Collaborative lifting: the human alone against with {' and '.join(designs)}",
         "",
         f"Reproduce: `{p['command']}` (this page: `{p['render_command']}`)",
@@ -50,39 +63,52 @@ def render(p: dict) -> str:
         + ".",
         "",
     ]  # fmt: skip
-    if len(humans) == 1:
-        lines += [
-            "| design | speed m/s | payload kg | alone N m | with robot N m | change N m | change | paper alone -> with "
-            "| tracking mean m | tracking max m | |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
-        ]
-        for r in c["rollouts"]:
+
+
+def _rollout_table(p: dict) -> list[str]:
+    """One human: a row per rollout (design x speed x payload), beside the paper's peaks."""
+    lines = [
+        "| design | speed m/s | payload kg | alone N m | with robot N m | change N m | change | paper alone -> with "
+        "| tracking mean m | tracking max m | |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in p["comparison"]["rollouts"]:
+        lines.append(
+            f"| {r['design']} | {r['speed']:g} | {r['payload']:g} | {r['l5s1_peak_without']:.1f} "
+            f"| {r['l5s1_peak_with']:.1f} | {r['l5s1_change']:+.1f} | {_pct(r['l5s1_change_fraction'])} "
+            f"| {_paper(r['payload'], p.get('paper'))} | {r['tracking_mean']:.4f} | {r['tracking_max']:.4f} | {_flag(r)} |"
+        )
+    return lines
+
+
+def _motion_table(p: dict) -> list[str]:
+    """Several humans: a row per design and motion, the mean over the humans and the worst human."""
+    c = p["comparison"]
+    lines = [
+        f"Over the {len(c['humans'])} humans, per motion: the mean of the peaks alone and with the robot, the mean "
+        "change and the worst (the human the robot helps least).",
+        "",
+        "| design | speed m/s | payload kg | alone mean N m | with mean N m | change mean | change worst "
+        "| worst human | paper alone -> with | tracking mean m |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for d in c["designs"]:
+        for m in c["summary"][d]["by_motion"].values():
             lines.append(
-                f"| {r['design']} | {r['speed']:g} | {r['payload']:g} | {r['l5s1_peak_without']:.1f} "
-                f"| {r['l5s1_peak_with']:.1f} | {r['l5s1_change']:+.1f} | {_pct(r['l5s1_change_fraction'])} "
-                f"| {_paper(r['payload'], p.get('paper'))} | {r['tracking_mean']:.4f} | {r['tracking_max']:.4f} | {_flag(r)} |"
+                f"| {d} | {m['speed']:g} | {m['payload']:g} | {m['alone_mean']:.1f} | {m['with_mean']:.1f} "
+                f"| {m['change_mean']:+.1f} N m ({_pct(m['change_fraction_mean'])}) "
+                f"| {m['change_worst']:+.1f} N m ({_pct(m['change_fraction_worst'])}) | {m['worst_human']} "
+                f"| {_paper(m['payload'], p.get('paper'))} | {m['tracking_mean']:.4f} |"
             )
-    else:
-        lines += [
-            f"Over the {len(humans)} humans, per motion: the mean of the peaks alone and with the robot, the mean "
-            "change and the worst (the human the robot helps least).",
-            "",
-            "| design | speed m/s | payload kg | alone mean N m | with mean N m | change mean | change worst "
-            "| worst human | paper alone -> with | tracking mean m |",
-            "|---|---|---|---|---|---|---|---|---|---|",
-        ]
-        for d in designs:
-            for m in c["summary"][d]["by_motion"].values():
-                lines.append(
-                    f"| {d} | {m['speed']:g} | {m['payload']:g} | {m['alone_mean']:.1f} | {m['with_mean']:.1f} "
-                    f"| {m['change_mean']:+.1f} N m ({_pct(m['change_fraction_mean'])}) "
-                    f"| {m['change_worst']:+.1f} N m ({_pct(m['change_fraction_worst'])}) | {m['worst_human']} "
-                    f"| {_paper(m['payload'], p.get('paper'))} | {m['tracking_mean']:.4f} |"
-                )
-    worse = [r for r in c["rollouts"] if r["worse"]]
-    lines += ["", "| design | rollouts | mean change | rollouts worse than alone | tracking mean m | tracking max m |"]
+    return lines
+
+
+def _summary_table(p: dict) -> list[str]:
+    """A row per design over all its rollouts, and the paper's tracking where the run's human is its own."""
+    c = p["comparison"]
+    lines = ["", "| design | rollouts | mean change | rollouts worse than alone | tracking mean m | tracking max m |"]
     lines.append("|---|---|---|---|---|---|")
-    for d in designs:
+    for d in c["designs"]:
         s = c["summary"][d]
         lines.append(
             f"| {d} | {s['rollouts']} | {s['l5s1_change']:+.1f} N m ({_pct(s['l5s1_change_fraction'])}) "
@@ -98,8 +124,15 @@ def render(p: dict) -> str:
             "Not compared with the paper: its figures are of its human (reference subject 04), not this one.",
             "",
         ]
+    return lines
+
+
+def _flagged(p: dict) -> list[str]:
+    """The rollouts where the robot raises the human's peak, and the one where it helps least (with its figure)."""
+    c = p["comparison"]
+    worse = [r for r in c["rollouts"] if r["worse"]]
     w = c["worst"]["rollout"]
-    lines += [
+    return [
         "",
         "**Flagged**: "
         + (
@@ -114,10 +147,14 @@ def render(p: dict) -> str:
         f"Its ψ, each agent's share of the box weight, the human's L5-S1 and the hand heights: "
         f"[{p['figure']}]({p['figure']}).",
     ]
+
+
+def _plans(p: dict) -> list[str]:
+    """Whether every plan ends with the box level, and how far the human-side handles stray along the path."""
     unlevel = [
         f"{d} with {p['humans'][j]}" for d, pl in p["plans"].items() for j, ok in enumerate(pl["level"]) if not ok
     ]
-    lines += [
+    return [
         "",
         "Plans: the robot's range ends with the box kept from tipping toward the human along the joint path too"
         + (
@@ -129,8 +166,12 @@ def render(p: dict) -> str:
         + ", ".join(f"{1000 * max(pl['path_tip_m']):.1f} mm ({d})" for d, pl in p["plans"].items())
         + " of the robot's hands' height.",
     ]
+
+
+def _human_postures(p: dict) -> list[str]:
+    """The human posture grid, how far its interpolation is off the constraints, and the run's timings."""
     h = p["human_postures"]
-    lines += [
+    return [
         "",
         f"Human postures: {h['heights']} load heights x {h['masses']} carried masses, solved by continuation; "
         f"halfway between nodes the interpolated posture is off its constraints by up to "
@@ -138,22 +179,24 @@ def render(p: dict) -> str:
         f"(the rollouts' postures: up to {p['comparison']['posture_violation']:.1e}). "
         f"Times: " + ", ".join(f"{k.removesuffix('_s')} {v:.0f} s" for k, v in p["timings"].items()) + " (compile included).",
     ]  # fmt: skip
-    if p.get("search"):
-        s = p["search"]
-        over = ""
-        if "speeds" in s:
-            over = (f" over {', '.join(s['humans'])} x speeds {', '.join(f'{v:g}' for v in s['speeds'])} m/s x payloads "
-                    f"{', '.join(f'{v:g}' for v in s['payloads'])} kg")  # fmt: skip
-        lines += [
-            "",
-            f"Gain search: population {s['population']} x {s['generations_run']} of {s['generations']} generations"
-            f"{over} ({s['cycles']:g} cycle), every generation one batched MJX rollout of all designs, on "
-            f"{s['device']} in {s['seconds']:.0f} s; best fitness (mean peak L5-S1 with the robot, every rollout's "
-            "mean tracking within the paper's 0.0084 m) "
-            + ", ".join(f"{d} {v:.2f} N m" for d, v in zip(designs, s["best_fitness"]))
-            + ".",
-        ]
-    return "\n".join(lines) + "\n"
+
+
+def _gain_search(p: dict) -> list[str]:
+    """The gain search's budget, what it rolled out, and each design's best fitness."""
+    s = p["search"]
+    over = ""
+    if "speeds" in s:
+        over = (f" over {', '.join(s['humans'])} x speeds {', '.join(f'{v:g}' for v in s['speeds'])} m/s x payloads "
+                f"{', '.join(f'{v:g}' for v in s['payloads'])} kg")  # fmt: skip
+    return [
+        "",
+        f"Gain search: population {s['population']} x {s['generations_run']} of {s['generations']} generations"
+        f"{over} ({s['cycles']:g} cycle), every generation one batched MJX rollout of all designs, on "
+        f"{s['device']} in {s['seconds']:.0f} s; best fitness (mean peak L5-S1 with the robot, every rollout's "
+        "mean tracking within the paper's 0.0084 m) "
+        + ", ".join(f"{d} {v:.2f} N m" for d, v in zip(p["comparison"]["designs"], s["best_fitness"]))
+        + ".",
+    ]
 
 
 def render_file(json_path: str | Path, render_command: str = "") -> str:
