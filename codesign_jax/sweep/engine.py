@@ -574,17 +574,7 @@ def run_sweep(
     n = sw.n
     mine = [plan[k] for k in process_chunk_range(len(plan), pi, pc)]
     meta_now = read_metadata(out) if prior is not None else {}
-    stale = prior is not None and _noise_is_stale(config, meta_now)
-    if stale:
-        sw.note(f"{out}: the noise floor is measured again ({stale}); the rows are kept")
-    if (
-        prior is not None
-        and not stale
-        and n_prior == n
-        and (meta_now.get("status"), meta_now.get("n_candidates")) == ("complete", n)
-    ):
-        # Everything asked for is in the merged table already: nothing to compute or rewrite.
-        sw.note(f"{out / CANDIDATES} is complete ({n} candidates): nothing to compute")
+    if _complete_already(sw, prior, n_prior, meta_now):
         return sw.summary(len(plan), 0, len(mine), True, 0.0, 0.0, 0.0, prior.column_names, meta_now.get("noise"))
     # The evaluator is built only when there is work: building it may take a minute (posture problems).
     evaluator = _build_evaluator(sw, evaluator)
@@ -614,31 +604,62 @@ def run_sweep(
     rate = computed / evaluate_s if evaluate_s > 0 else 0.0
     noise = None
     if merged:
-        import pyarrow.parquet as pq
-
-        from .noise import measure_noise
-
-        timings = {
-            "compile_s": compile_s,
-            "evaluate_s": evaluate_s,
-            "total_s": time.perf_counter() - t_start,
-            "computed_candidates": computed,
-            "computed_chunks": len(todo),
-            "reused_chunks": len(mine) - len(todo),
-            "candidates_per_s": rate,
-        }
-        merge_chunks(out, plan, n)
-        columns = tuple(pq.read_schema(out / CANDIDATES).names)
-        if evaluator.salted is not None and config.task.noise_seeds >= 2:
-            sw.say(
-                f"noise floor: candidates 0..{min(config.task.noise_candidates, n) - 1} at "
-                f"{config.task.noise_seeds - 1} more seed sets (compiles the evaluation once more)"
-            )
-        noise = measure_noise(evaluator, config, pq.read_table(out / CANDIDATES))
-        meta = _complete_metadata(sw, base_meta, columns, devices, batch_used, timings)
-        # None: not measured (a deterministic evaluator, or task.noise_seeds = 0)
-        write_metadata(out, {**meta, "noise": noise})
+        timings = _timings(sw, compile_s, evaluate_s, computed, len(todo), len(mine) - len(todo), rate)
+        columns, noise = _merge_and_finish(sw, evaluator, plan, base_meta, devices, batch_used, timings)
     return sw.summary(len(plan), len(todo), len(mine) - len(todo), merged, compile_s, evaluate_s, rate, columns, noise)
+
+
+def _complete_already(sw: _Sweep, prior, n_prior: int, meta_now: dict) -> bool:
+    """Whether the finished merged table ``prior`` (``n_prior`` rows; None: none) already holds everything
+    asked for, with a noise floor that answers the configuration: nothing to compute or rewrite."""
+    stale = prior is not None and _noise_is_stale(sw.config, meta_now)
+    if stale:
+        sw.note(f"{sw.out}: the noise floor is measured again ({stale}); the rows are kept")
+    n = sw.n
+    if (
+        prior is not None
+        and not stale
+        and n_prior == n
+        and (meta_now.get("status"), meta_now.get("n_candidates")) == ("complete", n)
+    ):
+        sw.note(f"{sw.out / CANDIDATES} is complete ({n} candidates): nothing to compute")
+        return True
+    return False
+
+
+def _timings(sw: _Sweep, compile_s: float, evaluate_s: float, computed: int, chunks: int, reused: int, rate: float):
+    """The timings section of a finished folder's metadata (seconds; the total up to now)."""
+    return {
+        "compile_s": compile_s,
+        "evaluate_s": evaluate_s,
+        "total_s": time.perf_counter() - sw.t_start,
+        "computed_candidates": computed,
+        "computed_chunks": chunks,
+        "reused_chunks": reused,
+        "candidates_per_s": rate,
+    }
+
+
+def _merge_and_finish(sw: _Sweep, evaluator: Evaluator, plan, base_meta: dict, devices, batch, timings: dict):
+    """Every chunk of the ``plan`` merged into ``candidates.parquet``, its noise floor measured and the
+    metadata marked complete: ``(columns, noise)`` (noise None: not measured)."""
+    import pyarrow.parquet as pq
+
+    from .noise import measure_noise
+
+    out, config, n = sw.out, sw.config, sw.n
+    merge_chunks(out, plan, n)
+    columns = tuple(pq.read_schema(out / CANDIDATES).names)
+    if evaluator.salted is not None and config.task.noise_seeds >= 2:
+        sw.say(
+            f"noise floor: candidates 0..{min(config.task.noise_candidates, n) - 1} at "
+            f"{config.task.noise_seeds - 1} more seed sets (compiles the evaluation once more)"
+        )
+    noise = measure_noise(evaluator, config, pq.read_table(out / CANDIDATES))
+    meta = _complete_metadata(sw, base_meta, columns, devices, batch, timings)
+    # None: not measured (a deterministic evaluator, or task.noise_seeds = 0)
+    write_metadata(out, {**meta, "noise": noise})
+    return columns, noise
 
 
 def _noise_is_stale(config: SweepConfig, meta: dict) -> str:
