@@ -257,9 +257,8 @@ def run_sensitivity(
         SensitivityError: ``out`` holds another configuration's map (and not ``overwrite``).
     """
     import pandas as pd
-    from tqdm.auto import tqdm
 
-    from ..problem import build_problem, score
+    from ..problem import build_problem
     from ..sweep.store import atomic_write_bytes
     from .stats import summarize
 
@@ -269,12 +268,7 @@ def run_sensitivity(
     (out / CHUNKS).mkdir(parents=True, exist_ok=True)
     plan = row_plan(cfg)
     R = plan.shape[0]
-    # Timings of efforts finished by an earlier call are kept (this call computes nothing for them).
-    try:
-        prior = json.loads((out / SUMMARY).read_text())
-        prior = prior["seconds"] if prior.get("config_hash") == chash else {}
-    except (OSError, ValueError, KeyError):
-        prior = {}
+    prior = _prior_seconds(out, chash)
     batch = min(cfg.sweep.run.chunk_size, R)
     frames, seconds, designs = [], {}, None
     for effort in cfg.efforts:
@@ -295,6 +289,7 @@ def run_sensitivity(
             f"{kept} rows already done, {len(todo)} chunk(s) of at most {batch} rows to compute"
         )
         t_warm = time.perf_counter()
+        warm = None  # not needed when every chunk is kept
         if todo:
             with long_step(
                 f"{effort}: warm starts (the original design, {WARM_SEED_SETS} seed sets; compiles the posture solve)",
@@ -302,25 +297,7 @@ def run_sensitivity(
             ):  # fmt: skip
                 warm = _load_or_solve_warm(out, effort, problem, batch, chash)
         t_rows = time.perf_counter()
-        bar = tqdm(total=len(chunks), initial=len(chunks) - len(todo), unit="chunk", desc=f"sensitivity {effort}")
-        bar.disable = not progress
-        # The bar's clock moves while a chunk is scored (its counter moves once per chunk).
-        beat = Heartbeat(bar.refresh) if progress and todo else contextlib.nullcontext()
-        try:
-            with beat:
-                for p in todo:
-                    rows = plan[p.start : p.stop]
-                    s = score(
-                        problem,
-                        designs[rows[:, 0]],
-                        np.broadcast_to(warm, (p.count, *warm.shape)),
-                        rows[:, 1],
-                        batch=batch,
-                    )
-                    _write_chunk(out, effort, p.start, frame_of(problem, effort, rows, p.start, s), chash)
-                    bar.update(1)
-        finally:
-            bar.close()
+        _score_chunks(out, effort, problem, designs, plan, chunks, todo, warm, batch, chash, progress)
         t_end = time.perf_counter()
         if not todo and effort in prior:
             seconds[effort] = prior[effort]
@@ -341,6 +318,47 @@ def run_sensitivity(
         log(f"{effort}: done in {t_end - t0:.1f} s; {out / SUMMARY} updated")
     atomic_write_bytes(out / SCORES, _parquet_bytes(done))
     return summary
+
+
+def _prior_seconds(out: Path, config_hash: str) -> dict[str, Any]:
+    """Per effort, the timings an earlier call of this configuration wrote to ``summary.json`` ({} where none):
+    they are kept for efforts finished then (this call computes nothing for them)."""
+    try:
+        prior = json.loads((out / SUMMARY).read_text())
+        return prior["seconds"] if prior.get("config_hash") == config_hash else {}
+    except (OSError, ValueError, KeyError):
+        return {}
+
+
+def _score_chunks(
+    out: Path, effort: str, problem, designs, plan, chunks, todo, warm, batch: int, config_hash: str, progress: bool
+) -> None:
+    """Score the ``todo`` chunks of the ``plan``'s rows (design, seed set) from the warm starts ``warm``
+    (H, N, L, n_z), ``batch`` rows at a time, each written as soon as it is scored; a progress bar over
+    all the effort's ``chunks``."""
+    from tqdm.auto import tqdm
+
+    from ..problem import score
+
+    bar = tqdm(total=len(chunks), initial=len(chunks) - len(todo), unit="chunk", desc=f"sensitivity {effort}")
+    bar.disable = not progress
+    # The bar's clock moves while a chunk is scored (its counter moves once per chunk).
+    beat = Heartbeat(bar.refresh) if progress and todo else contextlib.nullcontext()
+    try:
+        with beat:
+            for p in todo:
+                rows = plan[p.start : p.stop]
+                s = score(
+                    problem,
+                    designs[rows[:, 0]],
+                    np.broadcast_to(warm, (p.count, *warm.shape)),
+                    rows[:, 1],
+                    batch=batch,
+                )
+                _write_chunk(out, effort, p.start, frame_of(problem, effort, rows, p.start, s), config_hash)
+                bar.update(1)
+    finally:
+        bar.close()
 
 
 __all__ = [
