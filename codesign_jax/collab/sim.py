@@ -176,19 +176,19 @@ def handle_offsets(box: Model) -> jax.Array:
     return kin.p[np.asarray([box.topology.link_index(n) for n in names])]
 
 
-def _rollout(sc: Scenario, mxs: mjx.Model, didx, hidx, gains: ctl.Gains, motion: Motion, *, cfg, idx, n_ticks, scenes):
-    robot = index_model(sc.robots, didx)
-    mx = batch_lib.take(mxs, didx)
-    setup = jax.tree_util.tree_map(lambda x: x[didx, hidx], sc.setups)
-    human = index_model(sc.humans, hidx)
-    post = jax.tree_util.tree_map(lambda x: x[hidx], sc.postures)
+def _initial_state(
+    sc: Scenario, robot: Model, mx: mjx.Model, setup: ctl.RobotSetup, gains: ctl.Gains, motion: Motion,
+    psi0, ds, hands, idx: Indices,
+):  # fmt: skip
+    """A rollout's MJX model and data at its start: psi at ``psi0`` (the low end of the used range), the box
+    level in the robot's hands (``hands``: their links), the welds set there, the box's mass with the payload
+    and the joint damping. ``ds``: the joint path's extent ``setup.s2 - setup.s1``.
+
+    Returns ``(mx, d, off, z_r0, p_box, m_box)``: the model and data, the (4, 3) handle offsets in the box
+    frame, the robot's mean hand height (m), the box position (3,) (m) and the box's mass (kg).
+    """
     dtype = setup.s1.dtype
-    qj, vj, aj = (np.asarray(x) for x in (idx.qpos_joint, idx.qvel_joint, idx.actuator_joint))
-    hands = hand_indices(robot)
-    rscene, hscene, htask = scenes
-    ds = setup.s2 - setup.s1
-    # initial state: psi at the low end of the used range, the box level in the robot's hands
-    psi0 = jnp.asarray(gains.psi_lo, dtype)
+    qj, vj = np.asarray(idx.qpos_joint), np.asarray(idx.qvel_joint)
     q0 = ctl.reference_configuration(robot, setup.s1 + psi0 * ds, setup.sole_p, setup.sole_R)
     kin0 = forward_kinematics(robot, q0)
     off = handle_offsets(sc.box)
@@ -206,6 +206,46 @@ def _rollout(sc: Scenario, mxs: mjx.Model, didx, hidx, gains: ctl.Gains, motion:
     qpos = mx.qpos0.at[:7].set(q0[:7]).at[qj].set(q0[7:])
     qpos = qpos.at[bq : bq + 3].set(p_box).at[bq + 3 : bq + 7].set(jnp.array([1.0, 0, 0, 0], dtype))
     d = mjx.make_data(mx).replace(qpos=qpos)
+    return mx, d, off, z_r0, p_box, m_box
+
+
+def _human_statics(rec: dict, sc: Scenario, human: Model, post: HumanPostures, scenes, off, cfg: SimConfig, n_ticks):
+    """Human statics with the robot (every ``cfg.l5s1_every`` ticks): the human's own least-effort posture at the
+    height where its hands hold the box for the weight it carries there, the simulated forces on its hands.
+
+    Returns ``(l5s1_with, carried, violation)``: per evaluated tick the L5-S1 torque (N m), the mass the human
+    carries (kg) and its posture's constraint violation.
+    """
+    _, hscene, htask = scenes
+    sub = slice(0, n_ticks, cfg.l5s1_every)
+    load_h = rec["z_hold"][sub] - off[2, 2]
+    carried = jnp.sum(rec["force"][sub][:, :, 2], -1) / G
+
+    def l5(h, m, F):
+        q, violation = human_configuration(htask, human, sc.box, post, h, m)
+        return human_l5s1_with_forces(hscene, human, q, -F), violation
+
+    with_r, violation = jax.vmap(l5)(load_h, carried, rec["force"][sub])
+    return with_r, carried, violation
+
+
+def _rollout(sc: Scenario, mxs: mjx.Model, didx, hidx, gains: ctl.Gains, motion: Motion, *, cfg, idx, n_ticks, scenes):
+    """One rollout of design ``didx`` with human ``hidx`` (indices into ``sc``), ``n_ticks`` control ticks:
+    per tick the human's and the robot's hand heights, psi, the human's hand forces and the motor torque norm,
+    and the human's L5-S1 with the robot (see :func:`simulator`)."""
+    robot = index_model(sc.robots, didx)
+    mx = batch_lib.take(mxs, didx)
+    setup = jax.tree_util.tree_map(lambda x: x[didx, hidx], sc.setups)
+    human = index_model(sc.humans, hidx)
+    post = jax.tree_util.tree_map(lambda x: x[hidx], sc.postures)
+    dtype = setup.s1.dtype
+    qj, vj, aj = (np.asarray(x) for x in (idx.qpos_joint, idx.qvel_joint, idx.actuator_joint))
+    hands = hand_indices(robot)
+    rscene = scenes[0]
+    ds = setup.s2 - setup.s1
+    psi0 = jnp.asarray(gains.psi_lo, dtype)
+    mx, d, off, z_r0, p_box, m_box = _initial_state(sc, robot, mx, setup, gains, motion, psi0, ds, hands, idx)
+    bi, bq = idx.box_body, idx.box_qpos
     # the human's hand targets: the human-side handles where the robot holds them at the start, moved
     # vertically along the motion from the range's low end (the same path for every design)
     p_h0 = (p_box + off[2:]).at[:, 2].set(sc.start + off[2:, 2])  # (2, 3)
@@ -269,17 +309,7 @@ def _rollout(sc: Scenario, mxs: mjx.Model, didx, hidx, gains: ctl.Gains, motion:
     p_start = p_box + off[2:]
     carry0 = (d, state0, p_start, jnp.zeros((), bool))
     (_, _, _, bad), rec = jax.lax.scan(tick, carry0, jnp.arange(n_ticks, dtype=dtype))
-    # Human statics with the robot (every l5s1_every ticks): the human's own least-effort posture at the
-    # height where its hands hold the box for the weight it carries there, the simulated forces on its hands.
-    sub = slice(0, n_ticks, cfg.l5s1_every)
-    load_h = rec["z_hold"][sub] - off[2, 2]
-    carried = jnp.sum(rec["force"][sub][:, :, 2], -1) / G
-
-    def l5(h, m, F):
-        q, violation = human_configuration(htask, human, sc.box, post, h, m)
-        return human_l5s1_with_forces(hscene, human, q, -F), violation
-
-    with_r, violation = jax.vmap(l5)(load_h, carried, rec["force"][sub])
+    with_r, carried, violation = _human_statics(rec, sc, human, post, scenes, off, cfg, n_ticks)
     return dict(
         **rec, l5s1_with=with_r, carried=carried, posture_violation=jnp.max(violation), nonfinite=bad, box_mass=m_box
     )
