@@ -15,6 +15,7 @@ The posture task itself is built in one place, :func:`posture_task`.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import jax
@@ -58,6 +59,27 @@ def posture_task(
     return hardware_task(space, human, load, heights, weights, l5s1_limits=l5s1_limits, effort=effort)
 
 
+class ProgramCache:
+    """The compiled programs of one problem, built on first use and kept by what they compute.
+
+    An explicit object held by :class:`Problem` (a frozen dataclass never changes its fields: the
+    cache changes its own contents). Keys: ``(restarts, with_starts)`` for a scoring program,
+    ``"nominal"`` for the upright postures, ``"reference"`` for the reference solve's scores.
+    """
+
+    def __init__(self) -> None:
+        self._items: dict = {}
+
+    def get(self, key, build: Callable[[], Any]):
+        """The entry ``key``, made by ``build()`` the first time it is asked for."""
+        if key not in self._items:
+            self._items[key] = build()
+        return self._items[key]
+
+    def __contains__(self, key) -> bool:
+        return key in self._items
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Problem:
     """The lifting design problem (build with :func:`build_problem` or :func:`make_problem`).
@@ -82,7 +104,7 @@ class Problem:
     upper: np.ndarray = None
     config: Any = None  # the SweepConfig it was built from, if any
     reference_dir: Any = None  # where its reference humans were read from (build_problem's argument)
-    _programs: dict = dataclasses.field(default_factory=dict, repr=False)
+    programs: ProgramCache = dataclasses.field(default_factory=ProgramCache, repr=False)
 
     @property
     def space(self) -> DesignSpace:
@@ -226,7 +248,7 @@ def build_problem(config, reference_dir=None) -> Problem:
         lower=np.asarray([b[0] for b in d.bounds]),
         upper=np.asarray([b[1] for b in d.bounds]),
         reference_dir=reference_dir,
-        _programs={},
+        programs=ProgramCache(),
     )
 
 
@@ -370,33 +392,29 @@ def scoring_program(problem: Problem, restarts: int, with_starts: bool):
     """The jitted scoring program of ``problem``: ``(designs (B, n), salts (B,), starts) -> Scores``
     of :func:`score_traced` (one per restarts / starts-or-not, cached on the problem; the
     program :func:`score` runs, for callers that keep the arrays on the device)."""
-    key = (restarts, with_starts)
-    if key not in problem._programs:
 
-        def run(designs, salts, starts):
-            keys = design_keys(problem, designs, salts)
-            return score_traced(problem, designs, keys, starts if with_starts else None, restarts)
+    def run(designs, salts, starts):
+        keys = design_keys(problem, designs, salts)
+        return score_traced(problem, designs, keys, starts if with_starts else None, restarts)
 
-        problem._programs[key] = precise_jit(run)
-    return problem._programs[key]
+    return problem.programs.get((restarts, with_starts), lambda: precise_jit(run))
 
 
 def nominal_postures(problem: Problem, design) -> np.ndarray:
     """(H, N, L, n_z) upright starting postures of one design (no solve)."""
     H, N, L = problem.shape
-    if "nominal" not in problem._programs:
-        task = problem.task
+    task = problem.task
 
-        def run(pi):
-            robot = task.robot(pi)
-            hs, _ = task.height_inputs(pi.dtype)
-            of_h, of_n, of_l = (a.reshape(-1) for a in np.indices((H, N, L)))
-            data = PostureData(robot, index_model(problem.humans, of_n), index_model(problem.loads, of_l), hs[of_h])
-            z = jax.vmap(lambda d: nominal_posture(task.posture, d), in_axes=(PostureData(None, 0, 0, 0),))(data)
-            return z.reshape(H, N, L, -1)
+    def run(pi):
+        robot = task.robot(pi)
+        hs, _ = task.height_inputs(pi.dtype)
+        of_h, of_n, of_l = (a.reshape(-1) for a in np.indices((H, N, L)))
+        data = PostureData(robot, index_model(problem.humans, of_n), index_model(problem.loads, of_l), hs[of_h])
+        z = jax.vmap(lambda d: nominal_posture(task.posture, d), in_axes=(PostureData(None, 0, 0, 0),))(data)
+        return z.reshape(H, N, L, -1)
 
-        problem._programs["nominal"] = precise_jit(run)
-    return np.asarray(problem._programs["nominal"](jnp.asarray(design, problem.dtype)))
+    program = problem.programs.get("nominal", lambda: precise_jit(run))
+    return np.asarray(program(jnp.asarray(design, problem.dtype)))
 
 
 def score(problem: Problem, designs, starts=None, salts=None, *, restarts=None, batch: int | None = None) -> Scores:
@@ -456,7 +474,7 @@ def _reference_problem(problem: Problem) -> Problem:
         outer_iterations=max(st.outer_iterations, REFERENCE_ITERATIONS[0]),
         inner_iterations=max(st.inner_iterations, REFERENCE_ITERATIONS[1]),
     )
-    return dataclasses.replace(problem, settings=longer, _programs={})
+    return dataclasses.replace(problem, settings=longer, programs=ProgramCache())
 
 
 def reference_scores(problem: Problem) -> Scores:
@@ -471,30 +489,29 @@ def reference_scores(problem: Problem) -> Scores:
     postures and checks its answers against the same reference; otherwise (x64 off, or a problem from :func:`make_problem`) in the problem's own
     precision.
     """
-    if "reference" not in problem._programs:
+
+    def solve_reference() -> Scores:
         if problem.dtype != np.float64 and problem.config is not None and jax.config.jax_enable_x64:
             twin = build_problem(problem.config.replace_run(precision="float64"), reference_dir=problem.reference_dir)
-            problem._programs["reference"] = reference_scores(twin)
-        else:
-            ref = _reference_problem(problem)
-            restarts = max(REFERENCE_RESTARTS, problem.restarts)
-            root = jax.random.PRNGKey(problem.seed)
-            design = jnp.asarray(problem.original, problem.dtype)[None]
-            # One compiled program for every pass: restarts around the given postures (the
-            # first start is the posture itself), from the nominal postures, then from the kept ones.
-            solve = precise_jit(lambda d, k, z: score_traced(ref, d, k, z, restarts))
-            z = jnp.asarray(nominal_postures(problem, problem.original), problem.dtype)[None]
-            res = None
-            for k in range(1 + REFERENCE_POLISH):
-                new = Scores(*(np.asarray(v) for v in solve(design, jax.random.fold_in(root, k)[None], z)))
-                res = (
-                    new
-                    if res is None
-                    else merge_rows(Scores(*(np.concatenate([a, b]) for a, b in zip(res, new))), [0, 1])
-                )
-                z = jnp.asarray(res.z, problem.dtype)
-            problem._programs["reference"] = res
-    return problem._programs["reference"]
+            return reference_scores(twin)
+        ref = _reference_problem(problem)
+        restarts = max(REFERENCE_RESTARTS, problem.restarts)
+        root = jax.random.PRNGKey(problem.seed)
+        design = jnp.asarray(problem.original, problem.dtype)[None]
+        # One compiled program for every pass: restarts around the given postures (the
+        # first start is the posture itself), from the nominal postures, then from the kept ones.
+        solve = precise_jit(lambda d, k, z: score_traced(ref, d, k, z, restarts))
+        z = jnp.asarray(nominal_postures(problem, problem.original), problem.dtype)[None]
+        res = None
+        for k in range(1 + REFERENCE_POLISH):
+            new = Scores(*(np.asarray(v) for v in solve(design, jax.random.fold_in(root, k)[None], z)))
+            res = (
+                new if res is None else merge_rows(Scores(*(np.concatenate([a, b]) for a, b in zip(res, new))), [0, 1])
+            )
+            z = jnp.asarray(res.z, problem.dtype)
+        return res
+
+    return problem.programs.get("reference", solve_reference)
 
 
 def warm_starts(problem: Problem) -> np.ndarray:
