@@ -87,11 +87,12 @@ def solve_profile(
     *,
     reference_dir=None,
     on_solve: Callable[[str, int, int], None] | None = None,
+    seed: int | None = None,
 ):
     """:func:`~codesign_jax.tasks.ergonomics.ergonomics_profile` of ``humans`` (:func:`profile_humans`) at
     ``heights`` (m) holding ``load_mass`` (kg; none where the setup has no load), with the configuration's
-    solver settings, restarts and seed; continuation and polish use the same settings, so one compiled
-    solve serves all passes."""
+    solver settings, restarts and seed (``seed``: another restart seed set); continuation and polish use
+    the same settings, so one compiled solve serves all passes."""
     from .optim.least_squares import SolverSettings
     from .tasks.ergonomics import ergonomics_profile
 
@@ -104,7 +105,7 @@ def solve_profile(
         load_mass=0.0 if setup.load == "none" else load_mass,
         restarts=config.solver.restarts,
         settings=settings,
-        seed=config.run.seed,
+        seed=config.run.seed if seed is None else int(seed),
         continuation_passes=how.continuation_passes,
         continuation_settings=settings,
         continuation_offsets=how.continuation_offsets,
@@ -146,6 +147,37 @@ def profile_payload(prof, config: SweepConfig, how: ProfileSetup, note: str, sec
         "continuation_offsets": list(how.continuation_offsets),
         "polish_passes": prof.polish_passes,
     }
+
+
+def seed_spread(profiles, seeds) -> dict:
+    """The restart noise of a profile, measured: the spread of |L5-S1| over independent seed sets.
+
+    Args:
+        profiles: the same profile solved with each restart seed set (``solve_profile(..., seed=s)``).
+        seeds: their seeds, in the same order.
+
+    Returns: ``l5s1_abs_spread_Nm`` (N, H): max - min of |L5-S1| (N m) over the seed sets, None where a
+    set did not converge; ``l5s1_abs_mean_spread_Nm`` (H,): the same of the mean over the humans that
+    converged in every set; its ``median_Nm``, ``p90_Nm``, ``max_Nm`` over humans x heights and where the
+    largest lies.
+    """
+    if len(profiles) < 2 or len(profiles) != len(seeds):
+        raise ValueError(f"a seed spread needs >= 2 profiles, one per seed; got {len(profiles)} and {len(seeds)} seeds")
+    a = np.stack([np.abs(np.where(p.converged, p.l5s1, np.nan)) for p in profiles])  # (K, N, H)
+    ok = np.all(np.isfinite(a), axis=0)  # (N, H): converged in every seed set
+    per = np.where(ok, np.max(a, axis=0) - np.min(a, axis=0), np.nan)
+    n_ok = ok.sum(axis=0)  # (H,)
+    means = np.where(ok[None], a, 0.0).sum(axis=1) / np.maximum(n_ok, 1)  # (K, H)
+    mean_spread = np.where(n_ok > 0, means.max(axis=0) - means.min(axis=0), np.nan)
+    out = {"seeds": [int(v) for v in seeds], "l5s1_abs_spread_Nm": _clean(per),
+           "l5s1_abs_mean_spread_Nm": _clean(mean_spread)[0]}  # fmt: skip
+    if ok.any():
+        vals = per[ok]
+        i, j = np.unravel_index(int(np.nanargmax(per)), per.shape)
+        prof = profiles[0]
+        out |= {"median_Nm": float(np.median(vals)), "p90_Nm": float(np.percentile(vals, 90)),
+                "max_Nm": float(vals.max()), "max_at": {"human": prof.names[i], "height_m": float(prof.heights[j])}}  # fmt: skip
+    return out
 
 
 def write_profile(prof, payload: dict, dest: str | Path, title: str) -> list[Path]:
@@ -191,6 +223,7 @@ __all__ = [
     "profile_humans",
     "profile_payload",
     "profile_setup",
+    "seed_spread",
     "solve_profile",
     "write_profile",
 ]

@@ -218,6 +218,20 @@ def test_ergonomics_one_human_two_heights(tmp_path, capsys):
     rep = json.loads((out / "profile.json").read_text())
     assert rep["continuation_passes"] == 1 and rep["polish_passes"] >= 1
     assert rep["continuation_offsets"] == [1, -1]
+    assert "seed_spread" not in rep  # one seed set: nothing measured
+    # --seeds 2: the same profile, and its spread over seed sets 0 and 1, the second as its own run gives it
+    assert cli.main([*args, "--continuation", "1", "--continuation-offsets", "1,-1", "--seeds", "2"]) == 0
+    assert "seed spread of |L5-S1| over 2 seed sets" in " ".join(capsys.readouterr().out.split())
+    two = json.loads((out / "profile.json").read_text())
+    assert two["l5s1_torque_Nm"] == rep["l5s1_torque_Nm"] and two["seed_spread"]["seeds"] == [0, 1]
+    seed1 = _write(tmp_path, path.read_text().replace("[run]\n", "[run]\nseed = 1\n"), name="seed1.toml")
+    assert cli.main(["ergonomics", str(seed1), *args[2:], "--continuation", "1", "--continuation-offsets", "1,-1"]) == 0
+    other = np.asarray(json.loads((out / "profile.json").read_text())["l5s1_torque_Nm"], dtype=float)
+    expect = np.abs(np.abs(np.asarray(rep["l5s1_torque_Nm"], dtype=float)) - np.abs(other))
+    got = np.asarray(two["seed_spread"]["l5s1_abs_spread_Nm"], dtype=float)
+    np.testing.assert_allclose(got, expect, rtol=0, atol=1e-12)
+    assert cli.main([*args, "--seeds", "0"]) == 2
+    assert "--seeds must be >= 1" in capsys.readouterr().err
     assert cli.main([*args, "--continuation", "-1"]) == 2
     assert "--continuation must be >= 0" in capsys.readouterr().err
     with pytest.raises(SystemExit):

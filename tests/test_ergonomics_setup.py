@@ -15,7 +15,13 @@ from codesign_jax.errors import CodesignError, ConfigError
 from codesign_jax.robots.human import generate_human
 from codesign_jax.statics import evaluate
 from codesign_jax.tasks.ergonomics import human_only_task, setup_problem
-from codesign_jax.tasks.ergonomics_report import NOISE_FLOOR_NM, normalized_profile, profile_shape, write_comparison
+from codesign_jax.tasks.ergonomics_report import (
+    NOISE_FLOOR_NM,
+    measured_floor,
+    normalized_profile,
+    profile_shape,
+    write_comparison,
+)
 from codesign_jax.tasks.ergonomics_setup import (
     PAPER_TOE_HEIGHT,
     STANDARD_GRAVITY,
@@ -173,6 +179,41 @@ def test_profile_shape_and_generated_table(tmp_path):
     rows = [r for r in text.splitlines() if r.startswith("| default")]
     assert rows[0].startswith("| default | torque") and "| no (" in rows[0]
     assert rows[1].startswith("| default | discomfort | 0.40") and "| yes (" in rows[1]
+    assert all("| 0.5 (assumed) |" in r for r in rows)
+    # a measured floor above the rise (peak 15.0 over the plateau's 2.0 N m) makes it noise
+    spread = np.where(h >= 0.8, 13.5, 80.0)  # the largest spread below 0.8 m is not the features' floor
+    payload = json.loads((tmp_path / "default" / "discomfort" / "profile.json").read_text())
+    payload["seed_spread"] = {"seeds": [0, 1, 2], "l5s1_abs_mean_spread_Nm": [None] + spread[1:].tolist()}
+    (tmp_path / "default" / "discomfort" / "profile.json").write_text(json.dumps(payload))
+    assert measured_floor(payload) == 13.5 and measured_floor({"heights_m": [1.0]}) is None
+    row = [r for r in write_comparison(tmp_path).read_text().splitlines() if r.startswith("| default | discomfort")][0]
+    assert "| no (" in row and "| 13.5 (measured, 3 seed sets) |" in row and "2.00†" in row
+
+
+def test_the_seed_spread_is_the_range_over_seed_sets_where_every_set_converged():
+    from types import SimpleNamespace
+
+    from codesign_jax.ergonomics_study import seed_spread
+
+    heights, names = np.array([0.8, 1.0, 1.2]), ("s1", "s2")
+    runs = [
+        [[1.0, -2.0, 3.0], [0.5, 0.1, np.nan]],
+        [[1.5, 2.0, 2.0], [0.5, -0.4, 9.0]],
+        [[0.9, -2.5, 3.0], [0.75, 0.1, 9.0]],
+    ]
+    profiles = [SimpleNamespace(l5s1=np.array(r), converged=np.isfinite(np.array(r)), heights=heights, names=names)
+                for r in runs]  # fmt: skip
+    out = seed_spread(profiles, [0, 1, 2])
+    per = np.array([[v if v is not None else np.nan for v in row] for row in out["l5s1_abs_spread_Nm"]])
+    # |L5-S1| ranges: s1 0.9-1.5, 2.0-2.5, 2.0-3.0; s2 0.5-0.75, 0.1-0.4, not converged in the first set
+    np.testing.assert_allclose(per, [[0.6, 0.5, 1.0], [0.25, 0.3, np.nan]])
+    # the mean over the humans converged in every set: 0.75, 1.0, 0.825 at 0.8 m; 1.05, 1.2, 1.3 at 1.0 m;
+    # s1 alone at 1.2 m (s2 did not converge in the first set): 3, 2, 3
+    np.testing.assert_allclose(out["l5s1_abs_mean_spread_Nm"], [0.25, 0.25, 1.0])
+    assert out["max_Nm"] == pytest.approx(1.0) and out["max_at"] == {"human": "s1", "height_m": 1.2}
+    assert out["median_Nm"] == pytest.approx(0.5) and out["seeds"] == [0, 1, 2]
+    with pytest.raises(ValueError, match="one per seed"):
+        seed_spread(profiles[:1], [0])
 
 
 def test_cli_renders_the_table_and_rejects_unknown_choices(tmp_path, capsys):

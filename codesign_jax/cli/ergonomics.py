@@ -137,6 +137,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--gravity", type=finite_float, default=None, metavar="M/S2", help="gravity (default 9.81; 9.80665 standard)"
     )
     p.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        metavar="K",
+        help="solve the profile with K independent restart seed sets (run.seed, run.seed + 1, ...) and write "
+        "the measured spread of |L5-S1| over them beside the profile (profile.json: seed_spread; the comparison "
+        "table reads its noise floor from it); default 1: no measurement. A local search has no restarts",
+    )
+    p.add_argument(
         "--render-table",
         default=None,
         metavar="DIR",
@@ -227,6 +236,8 @@ def run(args: argparse.Namespace) -> int:
     config, heights, load_mass = _read_config(args)
     if args.continuation is not None and args.continuation < 0:
         raise ConfigError(f"--continuation must be >= 0 passes, got {args.continuation}")
+    if args.seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1 seed sets, got {args.seeds}")
     import jax
 
     if config.run.precision == "float64":
@@ -273,7 +284,20 @@ def run(args: argparse.Namespace) -> int:
     log(f"solved in {prof.seconds:.1f} s: {int(prof.converged.sum())} of {prof.converged.size} postures converged")
     for line in convergence_lines(prof.converged, prof.heights, names):
         log(line)
+    extra = _other_seed_sets(args, config, humans, names, heights, load_mass, how, log)
     payload = profile_payload(prof, config, how, note, time.perf_counter() - t0)
+    if extra:
+        from ..ergonomics_study import seed_spread
+
+        seeds = [config.run.seed + i for i in range(args.seeds)]
+        payload["seed_spread"] = spread = seed_spread([prof, *extra], seeds)
+        if "max_Nm" in spread:
+            at = spread["max_at"]
+            log(
+                f"seed spread of |L5-S1| over {len(seeds)} seed sets: median {spread['median_Nm']:.3g} N m, "
+                f"90th percentile {spread['p90_Nm']:.3g} N m, largest {spread['max_Nm']:.3g} N m "
+                f"({at['human']}, {at['height_m']:g} m)"
+            )
     title = f"{len(names)} humans, {how.preset} setup, effort '{setup.effort}', load {setup.load} {prof.load_mass:g} kg"
     png, csv, js = write_profile(prof, payload, output_dir(args), title)
     summ = prof.summary()
@@ -284,3 +308,23 @@ def run(args: argparse.Namespace) -> int:
         )
     console.print(f"wrote {png}, {csv}, {js}")
     return 0
+
+
+def _other_seed_sets(args, config, humans, names, heights, load_mass, how, log) -> list:
+    """The profile again with restart seeds run.seed + 1 ... run.seed + K - 1 (``--seeds K``); []
+    for K = 1, or for a local search, whose one solve from the start has no random restarts."""
+    from ..ergonomics_study import solve_profile
+
+    if args.seeds == 1:
+        return []
+    if how.setup.search == "local":
+        log(f"--seeds {args.seeds}: a local search has no random restarts (one solve from the start): not measured")
+        return []
+    out = []
+    for i in range(1, args.seeds):
+        seed = config.run.seed + i
+        log(f"seed set {i + 1} of {args.seeds} (seed {seed}): solving the profile again")
+        out.append(
+            solve_profile(config, humans, names, heights, load_mass, how, reference_dir=args.reference_dir, seed=seed)
+        )
+    return out

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-#: |L5-S1| (N m) below which a profile is solver noise: the torque model's "zero" lumbar
-#: torques scatter by 0.003-0.055 N m between heights and subjects; 0.5 N m is ten times that.
+#: |L5-S1| (N m) below which a profile is solver noise where its restart noise was not measured
+#: (``codesign ergonomics --seeds K`` measures it: :func:`measured_floor`): the torque model's "zero"
+#: lumbar torques scatter by 0.003-0.055 N m between heights and subjects; 0.5 N m is ten times that.
 NOISE_FLOOR_NM = 0.5
 PLATEAU_M = (0.8, 1.1)
 #: The paper's description of its Appendix B profile (DESIGN.md §4).
@@ -101,7 +102,20 @@ def _band(ax, heights, a, ylabel):
     ax.grid(alpha=0.3)
 
 
-def profile_shape(heights, l5s1) -> dict:
+def measured_floor(payload: dict) -> float | None:
+    """The measured noise floor of a profile (``profile.json``) for its features, N m: the largest
+    spread over its seed sets of the mean |L5-S1| over subjects at the heights the features are read
+    at (from the plateau's start, 0.8 m, up); None where no seed spread was measured."""
+    spread = payload.get("seed_spread")
+    if not spread:
+        return None
+    h = np.asarray(payload["heights_m"], float)
+    m = np.asarray([np.nan if v is None else v for v in spread["l5s1_abs_mean_spread_Nm"]], float)
+    m = m[(h >= PLATEAU_M[0] - 1e-9) & np.isfinite(m)]
+    return float(m.max()) if m.size else None
+
+
+def profile_shape(heights, l5s1, floor: float = NOISE_FLOOR_NM) -> dict:
     """The paper's features of a profile (|L5-S1| over subjects, N m): heights of the mean's
     maximum and minimum, the plateau's (0.8-1.1 m) mean and spread (largest std), and the
     rise above 1.1 m (its peak over the plateau's largest mean; it rises when that exceeds
@@ -135,7 +149,7 @@ def profile_shape(heights, l5s1) -> dict:
             above_peak_at_m=float(h[k]),
             above_peak_Nm=float(mean[k]),
             above_spread_Nm=float(np.max(std[above])),
-            rises=bool(mean[k] - np.max(mean[plateau]) > NOISE_FLOOR_NM),
+            rises=bool(mean[k] - np.max(mean[plateau]) > floor),
         )
     return out
 
@@ -145,37 +159,51 @@ def comparison_markdown(entries: list[dict]) -> str:
     keys ``setup``, ``heights_m``, ``l5s1_torque_Nm``, ``seconds_solve``), paper first."""
     head = (
         "| setup | effort | max of mean at (m) | min of mean at (m) | plateau 0.8–1.1 m: mean, largest std (N m) "
-        "| rises above 1.1 m? (peak, largest std) | converged | solve s |\n|---|---|---|---|---|---|---|---|\n"
+        "| rises above 1.1 m? (peak, largest std) | noise floor (N m) | converged | solve s |\n"
+        "|---|---|---|---|---|---|---|---|---|\n"
     )
     p = PAPER_DESCRIPTION
-    rows = [f"| paper (Appendix B) | torque | {p['max_at_m']} | {p['min_at_m']} | {p['plateau']} | {p['rise']} | | |"]
+    rows = [f"| paper (Appendix B) | torque | {p['max_at_m']} | {p['min_at_m']} | {p['plateau']} | {p['rise']} | | | |"]
     for e in entries:
-        s = profile_shape(e["heights_m"], np.asarray(e["l5s1_torque_Nm"], dtype=float))
+        measured = measured_floor(e)
+        floor = NOISE_FLOOR_NM if measured is None else measured
+        if measured is None:
+            noise = f"{NOISE_FLOOR_NM:g} (assumed)"
+        else:
+            noise = f"{measured:.3g} (measured, {len(e['seed_spread']['seeds'])} seed sets)"
+        s = profile_shape(e["heights_m"], np.asarray(e["l5s1_torque_Nm"], dtype=float), floor)
         setup = e["setup"]
         conv = np.asarray(e.get("converged", np.isfinite(np.asarray(e["l5s1_torque_Nm"], dtype=float))), bool)
         converged = f"{int(conv.sum())} of {conv.size}"
         if not s["valid"]:
-            rows.append(f"| {setup['preset']} | {setup['effort']} | no converged posture | | | | {converged} | |")
+            rows.append(
+                f"| {setup['preset']} | {setup['effort']} | no converged posture | | | | {noise} | {converged} | |"
+            )
             continue
-        plateau = f"{_nm(s['plateau_mean_Nm'])}, {s['plateau_spread_Nm']:.2f}" if "plateau_mean_Nm" in s else "—"
+        plateau = f"{_nm(s['plateau_mean_Nm'], floor)}, {s['plateau_spread_Nm']:.2f}" if "plateau_mean_Nm" in s else "—"
         if "rises" in s:
             rise = (
-                f"{'yes' if s['rises'] else 'no'} ({_nm(s['above_peak_Nm'])} N m at {s['above_peak_at_m']:.2f} m, "
+                f"{'yes' if s['rises'] else 'no'} ({_nm(s['above_peak_Nm'], floor)} N m at {s['above_peak_at_m']:.2f} m, "
                 f"{s['above_spread_Nm']:.2f})"
             )
         else:
             rise = "—"
         rows.append(
-            f"| {setup['preset']} | {setup['effort']} | {s['max_at_m']:.2f} ({_nm(s['max_Nm'])} N m) "
-            f"| {s['min_at_m']:.2f} ({_nm(s['min_Nm'])} N m) | {plateau} | {rise} | {converged} | {e['seconds_solve']:.0f} |"
+            f"| {setup['preset']} | {setup['effort']} | {s['max_at_m']:.2f} ({_nm(s['max_Nm'], floor)} N m) "
+            f"| {s['min_at_m']:.2f} ({_nm(s['min_Nm'], floor)} N m) | {plateau} | {rise} | {noise} | {converged} "
+            f"| {e['seconds_solve']:.0f} |"
         )
-    note = f"\n† below the {NOISE_FLOOR_NM:g} N m noise floor: solver noise, so where it lies is no feature.\n"
+    note = (
+        "\n† below the profile's noise floor: solver noise, so where it lies is no feature. The floor is "
+        "measured where the profile was solved with several restart seed sets (`codesign ergonomics --seeds K`: "
+        "the largest spread over them of the mean over subjects, from 0.8 m up), else assumed.\n"
+    )
     return head + "\n".join(rows) + "\n" + note
 
 
-def _nm(v: float) -> str:
-    """A torque (N m) for the table, marked † below the noise floor."""
-    return f"{v:.2f}" + ("†" if v < NOISE_FLOOR_NM else "")
+def _nm(v: float, floor: float) -> str:
+    """A torque (N m) for the table, marked † below the noise floor ``floor`` (N m)."""
+    return f"{v:.2f}" + ("†" if v < floor else "")
 
 
 def comparison_page(root: str | Path, shown: str | None = None) -> str:
@@ -194,8 +222,8 @@ def comparison_page(root: str | Path, shown: str | None = None) -> str:
     return (
         "# Appendix B profile under each effort model (generated)\n\n"
         f"Rendered from `*/*/profile.json` by `codesign ergonomics --render-table {shown}`. "
-        "Mean and std are over the subjects of |L5-S1 flexion torque| (N m); noise floor "
-        f"{NOISE_FLOOR_NM:g} N m (a rise counts when the peak above 1.1 m exceeds the plateau's "
+        "Mean and std are over the subjects of |L5-S1 flexion torque| (N m); each profile's noise floor "
+        "is in its row (a rise counts when the peak above 1.1 m exceeds the plateau's "
         "largest mean by more than it). Heights where fewer than half of the subjects converged are left out. "
         "Solve times: the profile's wall time, compile included, on a shared CPU (compare them only "
         "within one run of the commands).\n\n" + comparison_markdown(entries)
