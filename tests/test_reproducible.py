@@ -160,3 +160,25 @@ def test_warm_starts_are_the_reference_postures(pair):
     warm = warm_starts(pair)
     np.testing.assert_array_equal(warm[0], ref.z[0][0])  # its own posture where it converged
     np.testing.assert_array_equal(warm[1], ref.z[0][0])  # out of reach: the nearest reached height's
+
+
+def test_a_second_build_of_one_configuration_reuses_its_reference_solve(tmp_path, pair, monkeypatch):
+    """The reference solve is a function of the question: another build of the same configuration
+    (another object, another output folder) gets the same answer without solving again; another
+    human or seed is another question."""
+    from codesign_jax.problem import core, reference_scores
+
+    ref = reference_scores(pair)
+    again = _problem(tmp_path, [4, 1], [0.9, 1.6])
+    assert again is not pair and core._reference_key(again) == core._reference_key(pair)
+
+    def solved_again(*args, **kwargs):
+        raise AssertionError("the reference was solved again")
+
+    monkeypatch.setattr(core, "score_traced", solved_again)
+    assert reference_scores(again) is ref
+    assert core._reference_key(_problem(tmp_path, [4, 2], [0.9, 1.6])) != core._reference_key(pair)
+    other_seed = build_problem(
+        loads_config(CONFIG.format(out=tmp_path, humans=[4, 1], heights=[0.9, 1.6]).replace("seed = 5", "seed = 6"))
+    )
+    assert core._reference_key(other_seed) != core._reference_key(pair)

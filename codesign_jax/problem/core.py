@@ -15,6 +15,7 @@ The posture task itself is built in one place, :func:`posture_task`.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -511,7 +512,39 @@ def reference_scores(problem: Problem) -> Scores:
             z = jnp.asarray(res.z, problem.dtype)
         return res
 
-    return problem.programs.get("reference", solve_reference)
+    key = _reference_key(problem)
+    if key is None:
+        return problem.programs.get("reference", solve_reference)
+    return problem.programs.get("reference", lambda: REFERENCES.get(key, solve_reference))
+
+
+#: Reference solves of the problems built from configurations in this process, by what they are
+#: a function of (:func:`_reference_key`): another ``build_problem`` of the same configuration and
+#: humans (a command's several entry points, a viewer, a test module) reuses the answer instead of
+#: solving it again; the answer is the same bits either way (the solve is reproducible).
+REFERENCES = ProgramCache()
+
+
+def _reference_key(problem: Problem):
+    """What the reference solve of ``problem`` depends on (None: a problem built without a configuration):
+    the configuration's rows hash, the bytes of its humans and loads, its precision, solver settings,
+    restarts, seed, original design, heights and load masses."""
+    if problem.config is None:
+        return None
+    models = hashlib.sha256()
+    for leaf in jax.tree_util.tree_leaves((problem.humans, problem.loads)):
+        models.update(np.ascontiguousarray(leaf).tobytes())
+    return (
+        problem.config.rows_hash(),
+        models.hexdigest(),
+        np.dtype(problem.dtype).str,
+        problem.settings,
+        problem.restarts,
+        problem.seed,
+        np.asarray(problem.original).tobytes(),
+        tuple(problem.heights),
+        tuple(problem.load_masses),
+    )
 
 
 def warm_starts(problem: Problem) -> np.ndarray:
