@@ -17,10 +17,12 @@ def lifting_toml(
     restarts: int = 1,
     tol: str | None = "1e-4",
     broyden: bool = False,
+    noise_seeds: int | None = None,
 ) -> str:
     """A lifting sweep of ``n`` uniform candidates over ``parameters``, one generated human (subject 04's
     size), the 5 kg box at ``heights``, short posture solves (``tol`` as written in TOML, None: the default;
-    ``broyden``: quasi-Newton inner steps). ``{out}`` is left in for the output folder
+    ``broyden``: quasi-Newton inner steps; ``noise_seeds``: ``task.noise_seeds``, None: the default, 0: a sweep
+    measures no noise floor, which saves compiling and running the salted evaluation). ``{out}`` is left in for the output folder
     (``text.format(out=...)``); so are any ``{...}`` given as values (``name="{name}"``)."""
     run = [f'name = "{name}"', 'output = "{out}"', f'precision = "{precision}"']
     if seed is not None:
@@ -42,6 +44,7 @@ def lifting_toml(
         "[task]",
         'kind = "lifting"',
         "heights = [" + ", ".join(f"{h}" for h in heights) + "]",
+        *([f"noise_seeds = {noise_seeds}"] if noise_seeds is not None else []),
         "[solver]",
         f"outer_iterations = {outer_iterations}",
         f"inner_iterations = {inner_iterations}",

@@ -27,6 +27,7 @@ CONFIG = lifting_toml(
     n=3,
     outer_iterations=8,
     inner_iterations=10,
+    noise_seeds=0,  # no noise floor: compared here are the rows, not their spread over seed sets
 )
 METRICS = ("cost", "human_l5s1_torque", "robot_torque_norm", "feasible", "converged")
 
@@ -37,12 +38,13 @@ def config(out: Path, precision: str, name: str):
     return loads_config(CONFIG.format(out=out, precision=precision, name=name))
 
 
-def lifting(out: Path, precision: str, designs=None):
-    """(designs, {metric: rows}) of the lifting evaluator; float32 through run_sweep at two chunk sizes."""
+def lifting(out: Path, precision: str, designs=None, ev=None):
+    """(designs, {metric: rows}, evaluator) of the lifting evaluator (``ev``, built when None); float32 through
+    run_sweep at two chunk sizes when ``designs`` is None."""
     from codesign_jax.sweep import load_results, make_evaluator, run_sweep
 
     cfg = config(out, precision, f"lift_{precision}")
-    ev = make_evaluator(cfg)
+    ev = make_evaluator(cfg) if ev is None else ev
     res = {}
     if designs is None:
         for chunk in (2, 3):
@@ -51,11 +53,11 @@ def lifting(out: Path, precision: str, designs=None):
             res[chunk] = {m: df[m].to_numpy().tolist() for m in METRICS if m in df}
             res[chunk]["converged"] = df["converged__h1__gs04"].to_numpy().tolist()
             designs = df[list(cfg.design.names)].to_numpy()
-        return designs, res
+        return designs, res, ev
     rows = jax.jit(ev.fn)(np.asarray(designs, precision))
     out = {m: np.asarray(rows[m]).tolist() for m in METRICS if m != "converged"}
     out["converged"] = np.asarray(rows["converged"])[:, 0, 0].tolist()
-    return designs, out
+    return designs, out, ev
 
 
 def main(out: str, mode: str) -> None:
@@ -68,13 +70,13 @@ def main(out: str, mode: str) -> None:
     work = Path(out).parent / "runs"
     if mode == "float32":
         assert not jax.config.jax_enable_x64, "this process must start with x64 off"
-        designs, sweeps = lifting(work, "float32")
-        _, ev = lifting(work, "float32", designs)
+        designs, sweeps, evaluator = lifting(work, "float32")
+        _, ev, _ = lifting(work, "float32", designs, evaluator)  # the sweeps' evaluator, built once
         extra = {"designs": designs.tolist(), "sweep_chunks": {str(k): v for k, v in sweeps.items()}}
     else:
         assert jax.config.jax_enable_x64, "the float64 half runs with JAX_ENABLE_X64=1"
         designs = np.asarray(json.loads((Path(out).parent / "float32.json").read_text())["designs"], np.float64)
-        _, ev = lifting(work, "float64", designs)
+        _, ev, _ = lifting(work, "float64", designs)
         extra = {}
     Path(out).write_text(json.dumps({"evaluator": ev, **extra}))
 
