@@ -146,9 +146,10 @@ def test_a_small_search_scores_equal_direct_calls(tmp_path):
     assert set(result["designs"]) == {"original", "optimized genetic/mean", "B_file", "C_file"}
     problem = build_problem(config)
     warm = warm_starts(problem)
+    # both seed sets in one call of the run's batch (population 2): the program the run scored with, compiled once
+    s = score(problem, np.stack([problem.original] * 2), warm, [0, 1])
     for salt in (0, 1):
-        s = score(problem, problem.original, warm, [salt])
-        want = float(np.abs(s.l5s1[0, 0, 0, 0])) if s.converged[0, 0, 0, 0] else None
+        want = float(np.abs(s.l5s1[salt, 0, 0, 0])) if s.converged[salt, 0, 0, 0] else None
         got = result["designs"]["original"]["l5s1_mean"][0][salt]
         assert (got is None and want is None) or got == pytest.approx(want, rel=1e-9)
     c = score_model(problem, paper_design_model(reference, "C"), warm, 1)
