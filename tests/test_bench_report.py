@@ -88,3 +88,15 @@ def test_an_engine_sweep_cut_short_reads_its_rate_from_the_process_and_says_the_
     (tmp_path / "sweep_engine_gpu_x.json").write_text(json.dumps(whole))
     text = "\n".join(report.sweep_section(tmp_path))
     assert "| 100000 | 100000 | 150 | 500 |" in text and "not measured" not in text
+
+
+def test_the_gpu_page_lists_every_part_with_its_budget():
+    """docs/bench_gpu.md's table of parts is the command's: every part, in order, with its budget."""
+    from pathlib import Path
+
+    from codesign_jax.bench.gpu import BUDGETS
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "bench_gpu.md").read_text()
+    rows = [r.split("|")[1:3] for r in text.splitlines() if r.startswith("| ") and r.split("|")[1].strip() in BUDGETS]
+    assert [(name.strip(), float(budget)) for name, budget in rows] == list(BUDGETS.items())
+    assert f"add up to {sum(BUDGETS.values()):.0f} s" in text

@@ -20,9 +20,9 @@ finished row:
   cache), their rows compared (:mod:`.repro`).
 - ``sweep``: the engine's sweep of ``sweeps/random_large.toml`` as a user runs it (:mod:`.repro`).
 
-Files (flat, at most 9): ``gpu_<device>.json`` (the run: parts, budgets, exit status, wall
-times), ``statics_``, ``dynamics_``, ``lifting_``, ``genetic_``, ``walking_<device>.json`` and
-``statics_ops_<device>.txt``, ``repro_``, ``sweep_engine_<device>.json``. Each JSON names its device and UTC time. Imports are lazy: a part
+Files (flat, at most 10): ``gpu_<device>.json`` (the run: parts, budgets, exit status, wall
+times), ``statics_``, ``dynamics_``, ``lifting_``, ``lifting_float64_``, ``genetic_``, ``walking_``,
+``repro_``, ``sweep_engine_<device>.json`` and ``statics_ops_<device>.txt``. Each JSON names its device and UTC time. Imports are lazy: a part
 loads only what it needs (walking alone needs mujoco and mujoco-mjx).
 """
 

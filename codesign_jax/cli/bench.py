@@ -40,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--budget-s",
         type=finite_float,
         default=None,
-        help="gpu: total seconds of all parts (default 480; each part's budget scales with it)",
+        help="gpu: total seconds of the parts run, each part's budget scaled to share it (default: each part's own, 1270 s for all eight; docs/bench_gpu.md)",
     )
     p.add_argument("--max-batch", type=int, default=None, help="largest batch size to time")
     p.add_argument(
