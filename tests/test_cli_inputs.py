@@ -215,3 +215,31 @@ def test_view_of_a_screen_says_its_heights_and_human_are_not_the_sweeps(capsys, 
         "the sweep has no humans" in out
         and "load heights: the paper's [0.8, 1.0, 1.2, 1.5] m (the sweep has none)" in out
     )
+
+
+def test_collab_report_of_several_humans_sets_the_paper_beside_its_human_only():
+    """Eight humans, the paper's among them: the per-motion means carry no paper column; subject 04's
+    own rollouts get a table beside the paper's peaks (the payload carries them once subject 04 is there)."""
+    import json
+
+    from codesign_jax.collab.compare import PAPER
+    from codesign_jax.collab.report import render
+
+    root = Path(__file__).resolve().parents[1] / "results" / "collab"
+    run = json.loads((root / "gpu_search" / "collab.json").read_text()) | {
+        "render_command": "python -m codesign_jax.reports"
+    }
+    assert "subject 04" in run["humans"] and len(run["humans"]) == 8
+    assert "43.95" not in render(run)  # written without the paper's figures: none shown
+    page = render({**run, "paper": PAPER})
+    head = next(line for line in page.splitlines() if line.startswith("| design | speed m/s | payload kg | alone mean"))
+    assert "paper" not in head
+    table = page.split("The paper's human (subject 04) alone, beside the paper's figures:")[1].split("\n\n")[1]
+    rows = [r for r in table.splitlines() if r.startswith(("| original", "| C"))]
+    mine = [r for r in run["comparison"]["rollouts"] if r["human"] == "subject 04"]
+    assert len(rows) == len(mine) == 12
+    for line, r in zip(rows, mine):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells[3] == f"{r['l5s1_peak_without']:.1f}" and cells[4] == f"{r['l5s1_peak_with']:.1f}"
+        ref = PAPER["l5s1_peak"].get(f"{r['payload']:g}")
+        assert cells[7].startswith(f"{ref[0]} -> {ref[1]}") if ref else cells[7] == ""

@@ -127,8 +127,8 @@ def study_payload(study: Study, designs: dict, humans: dict, prep, comparison: d
             "grid": dataclasses.asdict(prep.grid), "midpoint_violation_m": violation,
         },
         "comparison": comparison, "search": search,
-        # the paper's figures are its own human's: beside no other
-        "paper": PAPER if list(humans) == [paper_human_label()] else None, "timings": dict(prep.timings), "device": device,
+        # the paper's figures are its own human's: set beside that human's rows only (report.render)
+        "paper": PAPER if paper_human_label() in humans else None, "timings": dict(prep.timings), "device": device,
     }  # fmt: skip
 
 

@@ -32,7 +32,12 @@ def render(p: dict) -> str:
     ``p`` is the JSON ``codesign collab --out`` writes, including ``command``.
     """
     lines = _header(p)
-    lines += _rollout_table(p) if len(p["comparison"]["humans"]) == 1 else _motion_table(p)
+    if len(p["comparison"]["humans"]) == 1:
+        lines += _rollout_table(p)
+    else:
+        lines += _motion_table(p)
+        if p.get("paper"):
+            lines += _paper_human_table(p)
     lines += _summary_table(p)
     lines += _flagged(p)
     lines += _plans(p)
@@ -89,8 +94,8 @@ def _motion_table(p: dict) -> list[str]:
         "change and the worst (the human the robot helps least).",
         "",
         "| design | speed m/s | payload kg | alone mean N m | with mean N m | change mean | change worst "
-        "| worst human | paper alone -> with | tracking mean m |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| worst human | tracking mean m |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for d in c["designs"]:
         for m in c["summary"][d]["by_motion"].values():
@@ -98,9 +103,21 @@ def _motion_table(p: dict) -> list[str]:
                 f"| {d} | {m['speed']:g} | {m['payload']:g} | {m['alone_mean']:.1f} | {m['with_mean']:.1f} "
                 f"| {m['change_mean']:+.1f} N m ({_pct(m['change_fraction_mean'])}) "
                 f"| {m['change_worst']:+.1f} N m ({_pct(m['change_fraction_worst'])}) | {m['worst_human']} "
-                f"| {_paper(m['payload'], p.get('paper'))} | {m['tracking_mean']:.4f} |"
+                f"| {m['tracking_mean']:.4f} |"
             )
     return lines
+
+
+def _paper_human_table(p: dict) -> list[str]:
+    """Several humans, the paper's among them: that human's rollouts beside the paper's peaks."""
+    from .compare import paper_human_label
+
+    who = paper_human_label()
+    mine = {
+        **p,
+        "comparison": {**p["comparison"], "rollouts": [r for r in p["comparison"]["rollouts"] if r["human"] == who]},
+    }
+    return ["", f"The paper's human ({who}) alone, beside the paper's figures:", "", *_rollout_table(mine)]
 
 
 def _summary_table(p: dict) -> list[str]:
@@ -121,7 +138,8 @@ def _summary_table(p: dict) -> list[str]:
     else:
         lines += [
             "",
-            "Not compared with the paper: its figures are of its human (reference subject 04), not this one.",
+            "Not compared with the paper: its figures are of its human (reference subject 04), and this run's JSON "
+            "carries none.",
             "",
         ]
     return lines
