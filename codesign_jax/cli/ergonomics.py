@@ -284,12 +284,12 @@ def run(args: argparse.Namespace) -> int:
     log(f"solved in {prof.seconds:.1f} s: {int(prof.converged.sum())} of {prof.converged.size} postures converged")
     for line in convergence_lines(prof.converged, prof.heights, names):
         log(line)
-    extra = _other_seed_sets(args, config, humans, names, heights, load_mass, how, log)
+    seeds = [config.run.seed + i for i in range(args.seeds)]
+    extra = _other_seed_sets(args, config, humans, names, heights, load_mass, how, log, seeds[1:])
     payload = profile_payload(prof, config, how, note, time.perf_counter() - t0)
     if extra:
         from ..ergonomics_study import seed_spread
 
-        seeds = [config.run.seed + i for i in range(args.seeds)]
         payload["seed_spread"] = spread = seed_spread([prof, *extra], seeds)
         if "max_Nm" in spread:
             at = spread["max_at"]
@@ -310,20 +310,19 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _other_seed_sets(args, config, humans, names, heights, load_mass, how, log) -> list:
-    """The profile again with restart seeds run.seed + 1 ... run.seed + K - 1 (``--seeds K``); []
-    for K = 1, or for a local search, whose one solve from the start has no random restarts."""
+def _other_seed_sets(args, config, humans, names, heights, load_mass, how, log, seeds) -> list:
+    """The profile again with each of ``seeds`` (run.seed + 1 ... run.seed + K - 1 for ``--seeds K``);
+    [] for K = 1, or for a local search, whose one solve from the start has no random restarts."""
     from ..ergonomics_study import solve_profile
 
-    if args.seeds == 1:
+    if not seeds:
         return []
     if how.setup.search == "local":
         log(f"--seeds {args.seeds}: a local search has no random restarts (one solve from the start): not measured")
         return []
     out = []
-    for i in range(1, args.seeds):
-        seed = config.run.seed + i
-        log(f"seed set {i + 1} of {args.seeds} (seed {seed}): solving the profile again")
+    for i, seed in enumerate(seeds, start=2):
+        log(f"seed set {i} of {args.seeds} (seed {seed}): solving the profile again")
         out.append(
             solve_profile(config, humans, names, heights, load_mass, how, reference_dir=args.reference_dir, seed=seed)
         )
