@@ -210,19 +210,35 @@ def test_a_rollout_does_not_depend_on_what_shares_its_batch(setup):
 
 def test_gain_search_lock_step_improves_each_design(setup):
     """Two designs' populations of 2 over one motion: one batched call per generation, the shapes of the
-    fixture's simulation (no new compile); the elite never get worse and the default gains are member 0."""
-    from codesign_jax.collab.optimize import optimize_gains
+    fixture's simulation (no new compile); the elite never get worse and the default gains are member 0.
+    A search continued from its state after generation 1 (through JSON, as another process would read
+    it) ends where the uninterrupted search ends, bit for bit."""
+    import json
+
+    from codesign_jax.collab.optimize import SearchState, optimize_gains
+    from codesign_jax.collab.plan import CollabError
     from codesign_jax.optim.genetic import GeneticSettings
 
     prep, _, _, _, _ = setup
     mo = motions(0.95, [0.1], [2.0], 1.0)  # 2 designs x 2 gains x 1 motion: the fixture's batch of 4
-    seen = []
-    res = optimize_gains(
-        prep, mo, duration=DURATION, settings=GeneticSettings(population=2, generations=1, elite=1, tournament=2),
-        callback=lambda gen, r: seen.append(gen), human_indices=[0],
-    )  # fmt: skip
-    assert seen == [0, 1] and res.best.shape == (2, 6) and res.history.shape == (2, 2)
+    seen, states = [], {}
+    settings = GeneticSettings(population=2, generations=2, elite=1, tournament=2)
+
+    def keep(gen, r):
+        seen.append(gen)
+        states[gen] = json.dumps(r.state.to_json())
+
+    res = optimize_gains(prep, mo, duration=DURATION, settings=settings, callback=keep, human_indices=[0])
+    assert seen == [0, 1, 2] and res.best.shape == (2, 6) and res.history.shape == (2, 3)
     assert np.all(np.diff(res.history, axis=1) <= 0) and np.all(np.isfinite(res.best_fitness))
+    state = SearchState.from_json(json.loads(states[1]))
+    again = optimize_gains(prep, mo, duration=DURATION, settings=settings, human_indices=[0], resume=state)
+    for name in ("best", "best_fitness", "history", "population", "fitness"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(res, name), err_msg=name)
+    assert again.evaluations == res.evaluations and again.state.generation == 2
+    with pytest.raises(CollabError, match="shape"):  # a state of another population size is refused
+        optimize_gains(prep, mo, duration=DURATION, human_indices=[0], resume=state,
+                       settings=GeneticSettings(population=3, generations=2, elite=1, tournament=2))  # fmt: skip
 
 
 def test_plan_holds_the_box_level_along_the_path(setup):

@@ -214,15 +214,24 @@ def _main(args) -> None:
     settings = GeneticSettings(population=preset.population, generations=preset.generations)
     log = _printer(t_start)
 
-    def on_generation(gen, res):
-        rec = search_payload(res, settings, preset.search_cycles, device_name())
-        rec |= {"designs": list(designs), "humans": [names[i] for i in search_humans],
+    identity = {"designs": list(designs), "humans": [names[i] for i in search_humans],
                 "speeds": list(preset.search_speeds), "payloads": list(preset.search_payloads)}  # fmt: skip
-        (out / "collab_search.json").write_text(json.dumps(rec, indent=1))
+    resume = _saved_search(out / "collab_search.json", preset, identity, log)
+
+    def on_generation(gen, res):
+        rec = search_payload(res, settings, preset.search_cycles, device_name()) | identity
+        rec |= {"preset": dataclasses.asdict(preset), "state": res.state.to_json()}
+        if resume is not None:
+            rec["resumed_after_generation"] = resume.generation
+        tmp = out / "collab_search.json.tmp"  # replaced whole: a process killed mid-write keeps the last one
+        tmp.write_text(json.dumps(rec, indent=1))
+        tmp.replace(out / "collab_search.json")
         gs = res.generation_s
         rollouts = len(designs) * preset.population * len(search_humans) * len(preset.search_speeds) * len(preset.search_payloads)  # fmt: skip
         row["search"] = {"rollouts_per_generation": rollouts, "first_generation_s": gs[0], "generations_run": gen,
                          "generation_s": gs[1:], "simulated_s": search_study.duration(), "best_fitness": rec["best_fitness"]}  # fmt: skip
+        if resume is not None:  # generations after this one ran in this process, the ones before in an earlier one
+            row["search"]["resumed_after_generation"] = resume.generation
         if len(gs) > 1:
             g = float(np.median(gs[1:]))
             row["search"]["rollouts_per_s"] = rollouts / g
@@ -260,7 +269,7 @@ def _main(args) -> None:
     spent = time.perf_counter() - t_start
     res = optimize_gains(
         prep, search_study.motions(), duration=search_study.duration(), settings=settings, callback=on_generation,
-        budget_s=max(budget - spent - (30 if args.quick else 90), 0.0), human_indices=search_humans,
+        budget_s=max(budget - spent - (30 if args.quick else 90), 0.0), human_indices=search_humans, resume=resume,
     )  # fmt: skip
     from ..collab import Gains
     from ..collab.compare import compare
@@ -305,6 +314,26 @@ def _main(args) -> None:
         row["ratio_postures_per_human_vs_cpu"] = (c["postures_s"] / c["humans"]) / (a["postures_s"] / row["humans"])
     row["total_s"] = time.perf_counter() - t_start
     save()
+
+
+def _saved_search(path: Path, preset: Preset, identity: dict, log):
+    """The search state an earlier run of the same preset left in ``path`` (to continue it), else None."""
+    from ..collab.optimize import SearchState
+
+    try:
+        saved = json.loads(path.read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, json.JSONDecodeError) as e:
+        log(f"{path} is unreadable ({type(e).__name__}): the search starts afresh")
+        return None
+    same = saved.get("preset") == json.loads(json.dumps(dataclasses.asdict(preset)))
+    if "state" not in saved or not same or any(saved.get(k) != v for k, v in identity.items()):
+        log(f"{path} holds another search (preset, designs or humans differ): the search starts afresh")
+        return None
+    state = SearchState.from_json(saved["state"])
+    log(f"continuing the search saved in {path} after generation {state.generation}")
+    return state
 
 
 def _printer(t0: float):

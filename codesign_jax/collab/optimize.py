@@ -89,10 +89,43 @@ def batched_fitness(
     return f
 
 
+@dataclasses.dataclass(frozen=True)
+class SearchState:
+    """Where a search stands after a generation: what continues it bit for bit in another process.
+
+    ``generation``: generations run (0: the initial population only); ``key``: the search's PRNG key
+    (2,) uint32 after it; ``population`` (R, P, 6) and ``fitness`` (R, P) in the search's own order
+    (not sorted); ``history`` (R, generation + 1) best fitness per generation; ``evaluations`` per
+    design; ``generation_s`` seconds of each generation run so far.
+    """
+
+    generation: int
+    key: np.ndarray
+    population: np.ndarray
+    fitness: np.ndarray
+    history: np.ndarray
+    evaluations: int
+    generation_s: tuple
+
+    def to_json(self) -> dict:
+        """JSON-ready (floats as Python floats: their repr reads back to the same float64; inf as Infinity)."""
+        return {"generation": self.generation, "key": np.asarray(self.key).tolist(),
+                "population": np.asarray(self.population).tolist(), "fitness": np.asarray(self.fitness).tolist(),
+                "history": np.asarray(self.history).tolist(), "evaluations": self.evaluations,
+                "generation_s": list(self.generation_s)}  # fmt: skip
+
+    @classmethod
+    def from_json(cls, d: dict) -> SearchState:
+        return cls(int(d["generation"]), np.asarray(d["key"], np.uint32), np.asarray(d["population"], float),
+                   np.asarray(d["fitness"], float), np.asarray(d["history"], float), int(d["evaluations"]),
+                   tuple(d["generation_s"]))  # fmt: skip
+
+
 @dataclasses.dataclass
 class SearchResult:
     """Per design (leading axis R): best gains (R, 6), best fitness (R,), history (R, G + 1), final
-    populations (R, P, 6) sorted best first with their fitness (R, P); evaluations per design; seconds."""
+    populations (R, P, 6) sorted best first with their fitness (R, P); evaluations per design; seconds;
+    ``state``: what continues the search (:class:`SearchState`, ``optimize_gains(resume=...)``)."""
 
     best: np.ndarray
     best_fitness: np.ndarray
@@ -102,6 +135,7 @@ class SearchResult:
     evaluations: int
     seconds: float
     generation_s: list
+    state: SearchState | None = None
 
 
 def optimize_gains(
@@ -116,12 +150,15 @@ def optimize_gains(
     callback: Callable[[int, SearchResult], None] | None = None,
     budget_s: float | None = None,
     human_indices=None,
+    resume: SearchState | None = None,
 ) -> SearchResult:
     """Genetic search of every design's gains in lock step; the default gains are in each first population.
 
     ``callback(generation, result_so_far)`` runs after each generation (0: the initial population), e.g. to
     write the result as it goes. ``budget_s``: stop after the generation that passes this many seconds
-    (the result says how many generations ran).
+    (the result says how many generations ran). ``resume``: a :class:`SearchState` of the same search
+    (same prepared designs, motions, settings and bounds) from which it continues; the generations
+    after it are the ones an uninterrupted run would make (the fitness is a deterministic function).
     """
     check_motions(motion)
     lo_np, hi_np = check_bounds(*bounds.arrays())
@@ -130,27 +167,36 @@ def optimize_gains(
     R, P = prep.num_designs, settings.population
     init = np.asarray(ctl.Gains.default().vector(), float)[None] if initial is None else np.atleast_2d(initial)
     t0 = time.perf_counter()
-    key = jax.random.PRNGKey(settings.seed)
-    key, k0 = jax.random.split(key)
-    pop = lo + jax.random.uniform(k0, (R, P, lo.shape[0]), dtype=lo.dtype) * (hi - lo)
-    k = min(len(init), P)
-    pop = pop.at[:, :k].set(jnp.clip(jnp.asarray(init[:k], lo.dtype), lo, hi))
     step = precise_jit(jax.vmap(lambda kk, p, fi: next_generation(kk, p, fi, lo, hi, settings)))
     sanitize = lambda x: jnp.where(jnp.isfinite(x), x, jnp.inf)  # noqa: E731
-    fit = sanitize(jax.block_until_ready(f(pop)))
-    gen_s = [time.perf_counter() - t0]
-    history = [np.asarray(jnp.min(fit, 1))]
-    evaluations = P
+    if resume is None:
+        key = jax.random.PRNGKey(settings.seed)
+        key, k0 = jax.random.split(key)
+        pop = lo + jax.random.uniform(k0, (R, P, lo.shape[0]), dtype=lo.dtype) * (hi - lo)
+        k = min(len(init), P)
+        pop = pop.at[:, :k].set(jnp.clip(jnp.asarray(init[:k], lo.dtype), lo, hi))
+        fit = sanitize(jax.block_until_ready(f(pop)))
+        gen_s = [time.perf_counter() - t0]
+        history = [np.asarray(jnp.min(fit, 1))]
+        evaluations, done = P, 0
+    else:
+        _check_resume(resume, R, P, lo.shape[0], settings)
+        key = jnp.asarray(resume.key, jnp.uint32)
+        pop, fit = jnp.asarray(resume.population, lo.dtype), jnp.asarray(resume.fitness, lo.dtype)
+        gen_s, history = list(resume.generation_s), list(np.asarray(resume.history).T)
+        evaluations, done = resume.evaluations, resume.generation
 
     def result() -> SearchResult:
         order = jnp.argsort(fit, axis=1)
         sp = np.asarray(jnp.take_along_axis(pop, order[..., None], 1))
         sf = np.asarray(jnp.take_along_axis(fit, order, 1))
-        return SearchResult(sp[:, 0], sf[:, 0], np.stack(history, 1), sp, sf, evaluations, time.perf_counter() - t0, list(gen_s))  # fmt: skip
+        hist = np.stack(history, 1)
+        state = SearchState(len(history) - 1, np.asarray(key), np.asarray(pop), np.asarray(fit), hist, evaluations, tuple(gen_s))  # fmt: skip
+        return SearchResult(sp[:, 0], sf[:, 0], hist, sp, sf, evaluations, time.perf_counter() - t0, list(gen_s), state)  # fmt: skip
 
-    if callback is not None:
+    if callback is not None and resume is None:
         callback(0, result())
-    for gen in range(settings.generations):
+    for gen in range(done, settings.generations):
         if budget_s is not None and time.perf_counter() - t0 > budget_s:
             break
         t1 = time.perf_counter()
@@ -166,3 +212,17 @@ def optimize_gains(
         if callback is not None:
             callback(gen + 1, result())
     return result()
+
+
+def _check_resume(state: SearchState, R: int, P: int, n_genes: int, settings: GeneticSettings) -> None:
+    """Refuse a state of another search (other designs, population or genes) or one past its generations."""
+    if np.shape(state.population) != (R, P, n_genes) or np.shape(state.fitness) != (R, P):
+        raise CollabError(
+            f"cannot resume: the saved search has populations of shape {np.shape(state.population)}, this one "
+            f"({R}, {P}, {n_genes}) (designs, population, genes)"
+        )
+    if np.shape(state.history) != (R, state.generation + 1) or not 0 <= state.generation <= settings.generations:
+        raise CollabError(
+            f"cannot resume: the saved search ran {state.generation} generations with a history of shape "
+            f"{np.shape(state.history)}; this one has {settings.generations}"
+        )
