@@ -12,8 +12,9 @@ Columns follow ``nu`` in the mixed representation (see :mod:`codesign_jax.model`
 
 from __future__ import annotations
 
+import contextlib
 import functools
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import NamedTuple
 
 import jax
@@ -24,6 +25,30 @@ from .model import Model, Topology
 from .spatial import axis_angle_to_matrix, matmul3, matvec3, quat_to_matrix, skew
 
 GRAVITY = (0.0, 0.0, -9.81)
+
+# Whether forward kinematics materializes each tree level's poses (an optimization barrier between
+# levels); None: on accelerators only. Without it XLA's GPU fusion may inline the whole level chain
+# into the one loop fusion that concatenates the poses, recomputing every ancestor's product for each
+# element it feeds (the statics profile in docs/bench_gpu.md). The CPU keeps its fusion, so CPU answers
+# keep their bits. Read when a program is traced; set with :func:`level_barriers`.
+_LEVEL_BARRIERS: list[bool | None] = [None]
+
+
+@contextlib.contextmanager
+def level_barriers(on: bool | None) -> Iterator[None]:
+    """Trace forward kinematics with (True) or without (False) a barrier between tree levels, or by
+    backend (None: the default), inside the ``with`` block; programs traced before keep theirs."""
+    old = _LEVEL_BARRIERS[0]
+    _LEVEL_BARRIERS[0] = on
+    try:
+        yield
+    finally:
+        _LEVEL_BARRIERS[0] = old
+
+
+def _level_barriers_on() -> bool:
+    on = _LEVEL_BARRIERS[0]
+    return jax.default_backend() != "cpu" if on is None else bool(on)
 
 
 class Kinematics(NamedTuple):
@@ -89,10 +114,14 @@ def forward_kinematics(model: Model, q: jax.Array) -> Kinematics:
     R_local, p_local = local_transforms(model, s)
     levels, parent_pos, inverse = _level_plan(topo)
     Rs, ps = [R_base[None]], [p_base[None]]
+    barrier = _level_barriers_on()
     for lvl, par in zip(levels[1:], parent_pos):
         R_par, p_par = Rs[-1][par], ps[-1][par]
-        Rs.append(matmul3(R_par, R_local[lvl]))
-        ps.append(p_par + matvec3(R_par, p_local[lvl]))
+        R_lvl, p_lvl = matmul3(R_par, R_local[lvl]), p_par + matvec3(R_par, p_local[lvl])
+        if barrier:
+            R_lvl, p_lvl = jax.lax.optimization_barrier((R_lvl, p_lvl))
+        Rs.append(R_lvl)
+        ps.append(p_lvl)
     R = jnp.concatenate(Rs)[inverse]
     p = jnp.concatenate(ps)[inverse]
     axes = matvec3(R, jnp.asarray(topo.axes_array, p.dtype))

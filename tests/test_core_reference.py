@@ -228,6 +228,29 @@ def test_gradients_wrt_design(design_space):
     assert float(jnp.abs(fd).max()) > 1.0  # the design does move these
 
 
+def test_level_barriers_change_no_number(design_space):
+    """Forward kinematics traced with a barrier between tree levels (the accelerators' default) gives
+    the same poses, Jacobians, and forward- and reverse-mode derivatives as without, to rounding."""
+    rng = np.random.default_rng(8)
+    q, _ = random_state(design_space.model, rng)
+    pi0 = jnp.asarray(rng.uniform(0.8, 1.3, design_space.size))
+
+    def outputs(pi, q):
+        model = design_space.apply_model(pi)
+        kin = K.forward_kinematics(model, q)
+        return jnp.concatenate([kin.p.ravel(), kin.R.ravel(), K.frame_jacobians(model, kin, ["l_hand_frame"]).ravel()])
+
+    got = {}
+    for on in (False, True):
+        with K.level_barriers(on):
+            f = jax.jit(lambda pi, q: outputs(pi, q))  # a new function: traced under the setting
+            text = f.lower(pi0, q).as_text()
+            assert ("optimization_barrier" in text) == on
+            got[on] = (f(pi0, q), jax.jit(jax.jacfwd(f, 1))(pi0, q), jax.jit(jax.jacrev(f, 0))(pi0, q))
+    for a, b, what in zip(got[False], got[True], ("values", "jacfwd (q)", "jacrev (design)")):
+        close(b, a, tol=1e-13, what=what)
+
+
 # ---- batching, properties, precision -------------------------------------------------------
 
 

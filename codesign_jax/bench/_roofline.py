@@ -211,3 +211,34 @@ def trace_summary(fn, args, top: int = 25) -> str:
     lines = [f"{v / 3:12.1f} us/call {100 * v / all_us:6.2f} %  x{count[k] / 3:<6.1f} {k}" for k, v in rows[:top]]
     scope = "device events" if dev else "host events (no device events in the trace)"
     return f"profiler trace, 3 calls, {scope}, top {top} by time\n" + "\n".join(lines) + "\n"
+
+
+def top_fusion(trace_text: str) -> str | None:
+    """Name of the slowest device kernel in a :func:`trace_summary` when it is one of XLA's fusions."""
+    import re
+
+    m = re.search(r"device  (\S+)", trace_text)
+    return m.group(1) if m and "fusion" in m.group(1) else None
+
+
+def fusion_text(compiled, name: str, max_lines: int = 60) -> str:
+    """The optimized HLO of fusion ``name``: its instruction and the computation it calls (first lines),
+    to say which operations XLA put together in a slow kernel."""
+    import collections
+    import re
+
+    text = compiled.as_text()
+    line = next((ln for ln in text.splitlines() if re.search(rf"%{re.escape(name)} = ", ln)), None)
+    if line is None:
+        return f"(no instruction %{name} in the optimized HLO)\n"
+    called = re.search(r"calls=%([\w.\-]+)", line)
+    body, kinds = "", ""
+    if called:
+        m = re.search(rf"\n(%{re.escape(called.group(1))} .*?\n}})", text, re.S)
+        if m:
+            lines = m.group(1).splitlines()
+            ops = collections.Counter(re.findall(r"= \S+ (\w[\w-]*)\(", m.group(1)))
+            kinds = "operations: " + ", ".join(f"{k} {v}" for k, v in ops.most_common(15)) + "\n"
+            more = f"\n  ... {len(lines) - max_lines} more lines" if len(lines) > max_lines else ""
+            body = "\n".join(ln[:200] for ln in lines[:max_lines]) + more
+    return f"fusion {name}:\n{line.strip()[:400]}\n{kinds}{body}\n"

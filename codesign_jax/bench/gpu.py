@@ -79,16 +79,21 @@ def part_statics(out: Path, clock: Clock, quick: bool, ref) -> dict:
     import jax
     import numpy as np
 
+    from ..kinematics import level_barriers
     from . import _common, _roofline
     from . import statics as S
 
     rates = _roofline.peak()
     big = 16 if quick else 65536
     # the headline batch first, then the others while time is left
-    plan = [("fast", {}, big), ("fast", {"inverse": "sweep"}, big), ("nlambda", {}, 4 if quick else 256)]
+    # ``fk_barrier``: forward kinematics traced with (True) or without (False) a barrier between tree
+    # levels (codesign_jax.kinematics.level_barriers; the accelerators' default is True)
+    plan = [("fast", {}, big), ("fast", {"fk_barrier": False}, big), ("assembly", {}, big)]
+    plan += [("assembly", {"fk_barrier": False}, big), ("nlambda", {}, 4 if quick else 256)]
+    plan += [("nlambda", {"decomposition": "svd"}, 4 if quick else 256), ("fast", {"inverse": "sweep"}, big)]
     plan += [("fast", {}, b) for b in ((4,) if quick else (4096, 16384, 1024))]
+    plan += [("nlambda", {}, b) for b in (() if quick else (4096, 16))]
     plan += [("fast", {"inverse": "sweep"}, b) for b in ((4,) if quick else (4096, 16384))]
-    plan += [("nlambda", {}, b) for b in (() if quick else (16,))]
     rows, skipped = [], []
     payload = {
         "benchmark": "statics",
@@ -108,11 +113,16 @@ def part_statics(out: Path, clock: Clock, quick: bool, ref) -> dict:
                 continue
             t0 = time.perf_counter()
             scene, models, space, designs, qs = S.paper_inputs(np.float32, b)
-            fn = S.batched_function(scene, space, method, **options)
+            solver = {k: v for k, v in options.items() if k != "fk_barrier"}
+            fn = S.batched_function(scene, space, method, **solver)
             call = (designs, models["human"], models["load"], qs)
-            t = _common.time_compile_and_run(fn, *call, repeats=3, keep_compiled=True)
+            with level_barriers(options.get("fk_barrier")):  # read while the program is traced
+                t = _common.time_compile_and_run(fn, *call, repeats=3, keep_compiled=True)
+                barriers = fn.lower(*call).as_text().count("optimization_barrier") if b == big else None
             compiled = t.pop("compiled")
             row = {"method": name, "dtype": "float32", "batch": b, **t, "evals_per_s": b / t["run_s"]}
+            if barriers is not None:  # says whether the program holds the FK level barriers
+                row["barriers_in_program"] = barriers
             row["per_eval_s"] = t["run_s"] / b
             _roofline.annotate(row, compiled, b, rates)
             rows.append(row)
@@ -122,16 +132,24 @@ def part_statics(out: Path, clock: Clock, quick: bool, ref) -> dict:
                 + (f", {100 * frac:.2f} % of bound ({row['bound_by']})" if frac else ""),
                 flush=True,
             )
-            if b == big and method == "fast":
+            if b == big and method in ("fast", "assembly") and "inverse" not in options:
                 ops_text += f"\n== statics {name}, float32, B={b}\n" + _roofline.op_summary(compiled)
                 try:
-                    ops_text += _roofline.trace_summary(compiled, call)
+                    trace = _roofline.trace_summary(compiled, call)
+                    ops_text += trace
+                    top = _roofline.top_fusion(trace)  # what XLA put in the slowest kernel
+                    ops_text += _roofline.fusion_text(compiled, top) if top else ""
                 except Exception as e:  # the profiler is optional: its absence must not cost the rows
                     ops_text += f"(no profiler trace: {type(e).__name__}: {e})\n"
                 header = f"# codesign bench gpu: statics ops on {_common.device_name()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}\n"
                 (out / f"statics_ops_{_common.device_tag()}.txt").write_text(header + ops_text)
             last = time.perf_counter() - t0
             _common.write_json(out, "statics", payload)
+    if clock.fits(60.0):  # the device's answers against the CPU's on the same inputs
+        payload["agreement"] = _statics_agreement(8 if quick else 64)
+        _common.write_json(out, "statics", payload)
+    else:
+        skipped.append({"method": "agreement with the CPU", "why": "time budget"})
     best = {}
     for r in rows:
         if r["method"] not in best or r["evals_per_s"] > best[r["method"]]["evals_per_s"]:
@@ -143,6 +161,34 @@ def part_statics(out: Path, clock: Clock, quick: bool, ref) -> dict:
         payload["targets"]["gpu_fast_f32_evals_per_s"] = {"value": v, "min": 5e6, "pass": v >= 5e6}
     _common.write_json(out, "statics", payload)
     return payload
+
+
+def _statics_agreement(n: int) -> dict:
+    """Torques of ``n`` random paper scenes on this process's default device against the float64 N_Lambda
+    formula (SVD pseudo-inverses) run on the CPU in the same process: relative error per path and dtype."""
+    import jax
+    import numpy as np
+
+    from . import _common
+    from . import statics as S
+
+    def taus(dtype, method, device=None, **options) -> np.ndarray:
+        with _common.precision(dtype), jax.default_device(device or jax.devices()[0]):
+            scene, models, space, designs, qs = S.paper_inputs(np.dtype(dtype), n, seed=1)
+            fn = S.batched_function(scene, space, method, **options)
+            return np.asarray(fn(designs, models["human"], models["load"], qs)[0], np.float64)
+
+    ref = taus("float64", "nlambda", jax.devices("cpu")[0], decomposition="svd")
+    out = {"reference": "float64 N_Lambda (SVD pseudo-inverses) on the CPU, same inputs", "count": n}
+    for dtype in ("float64", "float32"):
+        for method in ("fast", "nlambda"):
+            rel = np.linalg.norm(taus(dtype, method) - ref, axis=1) / np.linalg.norm(ref, axis=1)
+            key = f"{method}_{dtype}"
+            out[key] = {"rel_median": float(np.median(rel)), "rel_max": float(np.max(rel))}
+            print(
+                f"statics agreement {key:16s} vs CPU float64 N_Lambda: median {np.median(rel):.1e}, max {np.max(rel):.1e}"
+            )
+    return out
 
 
 # ---- dynamics --------------------------------------------------------------------------
@@ -351,10 +397,42 @@ def part_lifting(out: Path, clock: Clock, quick: bool, ref) -> dict:
                 "(evaluation = one candidate, all its posture problems)",
                 **row,
             }
+            _common.write_json(out, "lifting", payload)
+            _lifting_profile(out, t["compiled"], first, chunk)
+            if clock.fits(2.0 * payload["compile_s"] + 10):  # the same program without the FK level barriers
+                from ..kinematics import level_barriers
+                from ..precision import precise_jit
+
+                with level_barriers(False):  # a new function object: traced again, under the setting
+                    f0 = precise_jit(lambda x: ev1.fn(x))
+                    t0_ = _common.time_compile_and_run(f0, first, repeats=3, min_time=0.1)
+                payload["one_iteration"]["fk_barrier_false"] = {
+                    "compile_s": t0_["compile_s"], "run_s": t0_["run_s"], "evals_per_s": chunk / t0_["run_s"],
+                    "barriers_in_program": f0.lower(first).as_text().count("optimization_barrier"),
+                }  # fmt: skip
+                payload["one_iteration"]["barriers_in_program"] = (
+                    f1.lower(first).as_text().count("optimization_barrier")
+                )
         else:
             payload["one_iteration"] = {"not_measured": "time budget"}
     _common.write_json(out, "lifting", payload)
     return payload
+
+
+def _lifting_profile(out: Path, compiled, first, chunk: int) -> None:
+    """``lifting_ops_<device>.txt``: the one-iteration evaluator's op counts, device time per kernel and
+    its slowest fusion (what the posture solver's time goes to)."""
+    from . import _common, _roofline
+
+    text = f"# codesign bench gpu: lifting one-iteration evaluator ops on {_common.device_name()}, B={chunk}\n"
+    text += _roofline.op_summary(compiled)
+    try:
+        trace = _roofline.trace_summary(compiled, (first,))
+        top = _roofline.top_fusion(trace)
+        text += trace + (_roofline.fusion_text(compiled, top) if top else "")
+    except Exception as e:  # the profiler is optional
+        text += f"(no profiler trace: {type(e).__name__}: {e})\n"
+    (out / f"lifting_ops_{_common.device_tag()}.txt").write_text(text)
 
 
 def _solver_variant(ref, quick: bool, first, conv0, cost0, jacobian_every: int) -> dict:
