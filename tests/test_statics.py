@@ -128,6 +128,73 @@ def test_sweep_inverse_matches_numpy_and_cholesky_pivots():
     np.testing.assert_allclose(np.asarray(inv_b[1]), ref / 2.0, rtol=1e-8, atol=1e-12)
 
 
+def test_nlambda_eigh_equals_svd_random_postures_and_designs(setup):
+    """The Jordan-Wielandt eigh pseudo-inverses (the accelerators' default) give the SVD path's answer."""
+    from codesign_jax.statics.evaluate import solve_assembly
+    from codesign_jax.statics.scene import assemble
+
+    robot, human, box, space, scene, _fn = setup
+    pis, qs = _samples(robot, human, box, space, 8, 0)
+
+    @jax.jit
+    @jax.vmap
+    def run(pi, q):
+        models = {"robot": Model(robot.topology, space.apply(pi)), "human": human, "load": box}
+        asm = assemble(scene, models, q, mass_matrix=True)
+        solve = lambda **o: solve_assembly(scene, asm.g, asm.Q, asm.M, **o)  # noqa: E731
+        return solve(), solve(method="nlambda", decomposition="svd"), solve(method="nlambda", decomposition="eigh")
+
+    fast, svd, eigh = run(pis, qs)
+    # measured: 8e-15 relative (tau and f), float64
+    assert _rel(eigh.tau, svd.tau) < 1e-12 and _rel(eigh.f, svd.f) < 1e-12
+    assert _rel(eigh.tau, fast.tau) < 5e-12 and _rel(eigh.f, fast.f) < 5e-12
+    np.testing.assert_allclose(eigh.rank_ratio, svd.rank_ratio, rtol=1e-10)
+    assert float(jnp.max(eigh.residual)) <= 1e-9 and not bool(jnp.any(eigh.rank_deficient))
+
+
+def _penrose_errors(A, P):
+    """Relative errors of the four Moore-Penrose conditions of ``P = A^+``."""
+    A, P = np.asarray(A), np.asarray(P)
+    scale = np.linalg.norm(A) * np.linalg.norm(P)
+    return (
+        np.linalg.norm(A @ P @ A - A) / (np.linalg.norm(A) * scale),
+        np.linalg.norm(P @ A @ P - P) / (np.linalg.norm(P) * scale),
+        np.linalg.norm((A @ P).T - A @ P) / scale,
+        np.linalg.norm((P @ A).T - P @ A) / scale,
+    )
+
+
+def test_jordan_wielandt_pinv_matches_svd_pinv():
+    from codesign_jax.statics.torques import jw_pinv
+
+    rng = np.random.default_rng(11)
+    pinv = jax.jit(jw_pinv, static_argnums=1)
+    low_rank = rng.normal(size=(40, 9)) @ rng.normal(size=(9, 30))  # rank 9 of 30
+    dup = rng.normal(size=(12, 50))
+    dup = np.concatenate([dup, dup[:3]])  # duplicated rows, as duplicated contacts
+    for A in (rng.normal(size=(76, 58)), rng.normal(size=(36, 76)), low_rank, dup, np.ones((5, 7))):
+        P, s = pinv(jnp.asarray(A), 1e-10)
+        ref = np.linalg.pinv(A, rcond=1e-10)
+        assert np.linalg.norm(np.asarray(P) - ref) <= 1e-12 * np.linalg.norm(ref), A.shape
+        np.testing.assert_allclose(np.asarray(P), np.asarray(jnp.linalg.pinv(jnp.asarray(A), rtol=1e-10)), atol=1e-12)
+        assert max(_penrose_errors(A, P)) < 1e-13, A.shape
+        sv = np.linalg.svd(A, compute_uv=False)
+        np.testing.assert_allclose(np.asarray(s), sv, rtol=0, atol=1e-13 * sv[0])
+    # pinv(0) = 0 (no NaN), and empty shapes (no contacts)
+    for shape in ((3, 4), (4, 3)):
+        P, s = pinv(jnp.zeros(shape), 1e-10)
+        assert P.shape == shape[::-1] and not np.any(np.asarray(P)) and not np.any(np.asarray(s))
+    P, s = pinv(jnp.zeros((5, 0)), 1e-10)
+    assert P.shape == (0, 5) and s.shape == (0,)
+    # tangents: Golub-Pereyra, as jnp.linalg.pinv's; singular values as the SVD's
+    A, dA = jnp.asarray(rng.normal(size=(9, 6))), jnp.asarray(rng.normal(size=(9, 6)))
+    (_, _), (dP, ds) = jax.jvp(lambda A: jw_pinv(A, 1e-10), (A,), (dA,))
+    _, dP_ref = jax.jvp(lambda A: jnp.linalg.pinv(A, rtol=1e-10), (A,), (dA,))
+    _, ds_ref = jax.jvp(lambda A: jnp.linalg.svd(A, compute_uv=False), (A,), (dA,))
+    np.testing.assert_allclose(np.asarray(dP), np.asarray(dP_ref), atol=1e-12)
+    np.testing.assert_allclose(np.asarray(ds), np.asarray(ds_ref), atol=1e-12)
+
+
 def test_matches_pinocchio_numpy_reference(setup):
     import pinocchio  # noqa: F401
 
@@ -298,10 +365,13 @@ def test_duplicate_contact_gives_min_norm_answer_and_flag(setup):
 
     @jax.jit
     def run(q):
-        return evaluate(scene, models, q), evaluate(dup, models, q), evaluate(dup, models, q, method="nlambda")
+        nl = lambda d: evaluate(dup, models, q, method="nlambda", decomposition=d)  # noqa: E731
+        return evaluate(scene, models, q), evaluate(dup, models, q), nl("svd"), nl("eigh")
 
     base, *dups = run(q)
-    for method, res in zip(("fast", "nlambda"), dups):
+    svd, eigh = dups[1:]
+    assert _rel(eigh.tau, svd.tau) < 1e-12 and _rel(eigh.f, svd.f) < 1e-12
+    for method, res in zip(("fast", "nlambda svd", "nlambda eigh"), dups):
         assert bool(res.rank_deficient), method
         assert not bool(jnp.any(jnp.isnan(res.tau))) and not bool(jnp.any(jnp.isnan(res.f)))
         # The same torques; the foot wrench split equally between the two copies (minimum norm).
@@ -361,4 +431,6 @@ def test_bad_input_errors(setup):
         evaluate(scene, models, dict(q, load=jnp.zeros(6)))
     with pytest.raises(SceneError, match="unknown statics method"):
         evaluate(scene, models, q, method="svd")
+    with pytest.raises(ValueError, match="decomposition"):
+        evaluate(scene, models, q, method="nlambda", decomposition="qr")
     assert hash(scene) == hash(lifting_scene(robot, human, box))

@@ -53,7 +53,7 @@ def evaluate(
         gravity: (3,) gravity acceleration, default (0, 0, -9.81) m/s^2.
         kinematics: optional {agent: Kinematics at qs} to reuse (see :func:`assemble`).
         **options: solver options (``reg``, ``rank_tol``, ``refine``, ``inverse`` for
-            "fast"; ``rcond``, ``rank_tol`` for "nlambda").
+            "fast"; ``rcond``, ``rank_tol``, ``decomposition`` for "nlambda").
 
     Raises:
         SceneError: missing or unknown agents, topologies or configuration

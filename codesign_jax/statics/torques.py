@@ -27,6 +27,7 @@ both report a non-zero ``residual``.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -90,6 +91,91 @@ def default_inverse() -> bool:
     forming the inverses (``codesign bench statics``, breakdown rows).
     """
     return jax.default_backend() != "cpu"
+
+
+DECOMPOSITIONS = ("svd", "eigh")
+
+
+def default_decomposition() -> str:
+    """How the N_Lambda path computes its general pseudo-inverses on the default backend.
+
+    ``"eigh"`` (:func:`jw_pinv`) on accelerators: there JAX runs batched SVDs of
+    matrices larger than 32 x 32 one matrix at a time (~330 evaluations/s on an
+    H200 whatever the batch), while ``eigh`` is batched for any size. ``"svd"``
+    (``jnp.linalg.pinv``) on the CPU, where LAPACK's SVD of the (76, 58) and
+    (76, 36) matrices is about twice as fast as the symmetric eigen-decomposition
+    of their (134, 134) and (112, 112) Jordan-Wielandt matrices (paper inputs,
+    batch 256, a shared 2-core CPU, two runs: svd 833-860 vs eigh 369-425
+    evaluations/s in float32, 478-718 vs 229-359 in float64). Both give the same
+    answer to rounding (8e-15 relative in float64).
+    """
+    return "svd" if jax.default_backend() == "cpu" else "eigh"
+
+
+def _jw_eigh(A):
+    """Eigenvalues (ascending) and eigenvectors of the Jordan-Wielandt matrix ``[[0, A], [A^T, 0]]``."""
+    r, c = A.shape
+    J = jnp.block([[jnp.zeros((r, r), A.dtype), A], [A.T, jnp.zeros((c, c), A.dtype)]])
+    return jnp.linalg.eigh(J, symmetrize_input=False)
+
+
+def _jw_pinv_primal(A, rtol):
+    r, c = A.shape
+    k = min(r, c)
+    if k == 0:
+        return jnp.zeros((c, r), A.dtype), jnp.zeros((0,), A.dtype), None
+    w, V = _jw_eigh(A)
+    # The k largest eigenvalues are the singular values (the rest: their negatives and
+    # |r - c| zeros); keep those above the relative cut-off, as jnp.linalg.pinv does.
+    w, V = w[-k:], V[:, -k:]
+    keep = w > rtol * w[-1]  # all False for A = 0 (w = 0): pinv(0) = 0, no NaN
+    scale = jnp.where(keep, 2.0 / jnp.where(keep, w, 1.0), 0.0)
+    top, bot = V[:r], V[r:]  # eigenvector of +sigma: [u; v] / sqrt(2)
+    P = (bot * scale) @ top.T
+    return P, jnp.maximum(w[::-1], 0.0), (top, bot)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(1,))
+def jw_pinv(A, rtol: float) -> tuple[jax.Array, jax.Array]:
+    """Pseudo-inverse and singular values of a general matrix from one symmetric eigen-decomposition.
+
+    The Jordan-Wielandt matrix ``J = [[0, A], [A^T, 0]]`` ((r + c) square,
+    symmetric) has the eigenvalues ``+-sigma_i`` and ``|r - c|`` zeros; the
+    eigenvector of ``+sigma_i`` is ``[u_i; v_i] / sqrt(2)``. Hence
+    ``A^+ = sum_{lambda_i > rtol * lambda_max} 2 w_bot w_top^T / lambda_i``: the
+    cut-off of ``jnp.linalg.pinv(A, rtol=rtol)``, unchanged by the choice of basis
+    within repeated eigenvalues, and the condition number is not squared (as it
+    would be through ``A^T A``). Why: JAX's GPU ``eigh`` is batched for any size,
+    its SVD of matrices above 32 x 32 runs one matrix at a time.
+
+    Args:
+        A: (r, c) any matrix; r or c may be 0.
+        rtol: relative singular-value cut-off (static).
+
+    Returns:
+        ``(A^+, s)``: (c, r) pseudo-inverse (zeros for ``A = 0``) and the
+        (min(r, c),) singular values in descending order (rounding-level values
+        of zero singular values are clipped at 0). Differentiable: the
+        pseudo-inverse's tangent is Golub and Pereyra's formula (as in
+        ``jnp.linalg.pinv``), the singular values' ``u_i^T dA v_i``.
+    """
+    P, s, _ = _jw_pinv_primal(A, rtol)
+    return P, s
+
+
+@jw_pinv.defjvp
+def _jw_pinv_jvp(rtol, primals, tangents):
+    (A,), (dA,) = primals, tangents
+    P, s, vecs = _jw_pinv_primal(A, rtol)
+    if vecs is None:
+        return (P, s), (jnp.zeros_like(P), jnp.zeros_like(s))
+    top, bot = vecs
+    # d(A^+) (Golub & Pereyra 1973), for A^+ of constant rank.
+    PPt, PtP = P @ P.T, P.T @ P
+    dP = -P @ dA @ P + PPt @ dA.T @ (jnp.eye(A.shape[0], dtype=A.dtype) - A @ P)
+    dP = dP + (jnp.eye(A.shape[1], dtype=A.dtype) - P @ A) @ dA.T @ PtP
+    ds = 2.0 * jnp.sum(top * (dA @ bot), axis=0)[::-1]  # u_i^T dA v_i
+    return (P, s), (dP, ds)
 
 
 def _residual(g, Q, a, tau, f) -> jax.Array:
@@ -328,7 +414,15 @@ def nullspace_projector(Q, M, rcond: float | None = None) -> jax.Array:
 
 
 def nlambda_torques(
-    g, Q, M, unactuated, actuated, *, rcond: float | None = None, rank_tol: float | None = None
+    g,
+    Q,
+    M,
+    unactuated,
+    actuated,
+    *,
+    rcond: float | None = None,
+    rank_tol: float | None = None,
+    decomposition: str | None = None,
 ) -> TorqueSolution:
     """The paper's reference formula ``tau = (N_Lambda B)^+ N_Lambda g`` (see module docstring).
 
@@ -340,6 +434,11 @@ def nlambda_torques(
             1e-10 in float64, 1e-5 in float32: ``N_Lambda B`` is rank-deficient
             by construction and numpy's 1e-15 keeps rounding noise).
         rank_tol: relative singular value of ``Q`` below which rows count as dependent.
+        decomposition: how the pseudo-inverses of ``N_Lambda B`` and ``Q^T`` and the
+            singular values of ``Q`` are computed: ``"eigh"`` (:func:`jw_pinv`, the
+            symmetric eigen-decomposition of the Jordan-Wielandt matrix) or ``"svd"``
+            (``jnp.linalg.pinv`` and ``jnp.linalg.svd``). Same cut-off, same answer
+            to rounding. Default: :func:`default_decomposition`.
 
     Returns:
         TorqueSolution; ``f`` is the minimum-norm least-squares wrench
@@ -347,14 +446,23 @@ def nlambda_torques(
     """
     rcond = default_rcond(g.dtype) if rcond is None else rcond
     rank_tol = default_tolerances(g.dtype)[1] if rank_tol is None else rank_tol
+    decomposition = default_decomposition() if decomposition is None else decomposition
+    if decomposition not in DECOMPOSITIONS:
+        raise ValueError(f"decomposition must be one of {DECOMPOSITIONS}, got {decomposition!r}")
     a = np.asarray(actuated)
     del unactuated  # B selects the actuated coordinates; the base rows are implied
     N = nullspace_projector(Q, M, rcond)
-    tau = jnp.linalg.pinv(N[:, a], rtol=rcond) @ (N @ g)
+    r_g = N @ g
+    if decomposition == "eigh":
+        tau = jw_pinv(N[:, a], float(rcond))[0] @ r_g
+        QT_pinv, sv = jw_pinv(Q.T, float(rcond))  # the singular values of Q^T are those of Q
+    else:
+        tau = jnp.linalg.pinv(N[:, a], rtol=rcond) @ r_g
+        QT_pinv = jnp.linalg.pinv(Q.T, rtol=rcond)
+        sv = jnp.linalg.svd(Q, compute_uv=False) if Q.shape[0] else None
     r = g.at[a].add(-tau)
-    f = jnp.linalg.pinv(Q.T, rtol=rcond) @ r
+    f = QT_pinv @ r
     if Q.shape[0]:
-        sv = jnp.linalg.svd(Q, compute_uv=False)
         ratio = (sv[-1] / jnp.where(sv[0] > 0, sv[0], 1.0)) ** 2
     else:
         ratio = jnp.ones((), g.dtype)
