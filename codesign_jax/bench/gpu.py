@@ -20,9 +20,9 @@ finished row:
   cache), their rows compared (:mod:`.repro`).
 - ``sweep``: the engine's sweep of ``sweeps/random_large.toml`` as a user runs it (:mod:`.repro`).
 
-Files (flat, at most 10): ``gpu_<device>.json`` (the run: parts, budgets, exit status, wall
+Files (flat, at most 11): ``gpu_<device>.json`` (the run: parts, budgets, exit status, wall
 times), ``statics_``, ``dynamics_``, ``lifting_``, ``lifting_float64_``, ``genetic_``, ``walking_``,
-``repro_``, ``sweep_engine_<device>.json`` and ``statics_ops_<device>.txt``. Each JSON names its device and UTC time. Imports are lazy: a part
+``repro_``, ``sweep_engine_<device>.json``, ``statics_ops_`` and ``lifting_ops_<device>.txt``. Each JSON names its device and UTC time. Imports are lazy: a part
 loads only what it needs (walking alone needs mujoco and mujoco-mjx).
 """
 
