@@ -42,6 +42,17 @@ def test_gpu_rows_not_run_read_not_measured_and_are_never_judged(tmp_path):
     ) == {"genetic_1024x100_s": {"value": 500.0, "limit": 600.0, "pass": True}}
 
 
+def test_statics_agreement_with_the_cpu_is_rendered_and_a_skipped_one_reads_not_measured(tmp_path):
+    agreement = {"reference": "float64 N_Lambda (SVD pseudo-inverses) on the CPU, same inputs", "count": 64,
+                 "fast_float32": {"rel_median": 2.5e-6, "rel_max": 4.0e-5}}  # fmt: skip
+    _write(tmp_path, "statics_gpu.json", {"platform": "gpu", "source": "codesign bench gpu", "rows": [],
+           "agreement": agreement, "not_measured": [{"method": "agreement with the CPU", "why": "time budget"}]})  # fmt: skip
+    text = report.render(tmp_path)
+    assert "| agreement with the CPU | float32 | - | not measured (time budget)" in text
+    assert "against float64 N_Lambda (SVD pseudo-inverses) on the CPU, same inputs (64 scenes)" in text
+    assert "| fast_float32 | 2.5e-06 | 4e-05 |" in text
+
+
 def test_a_quick_run_without_out_writes_to_the_scratch_folder(tmp_path, monkeypatch):
     from codesign_jax.cli import main
 

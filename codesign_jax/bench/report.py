@@ -130,7 +130,12 @@ def statics_section(folder: Path) -> list[str]:
                 f"| {_pct(r.get('fraction_of_bound'))} ({r.get('bound_by') or '-'}); FLOPs {_pct(r.get('fraction_of_flops_bound'))} | {_fmt(r['compile_s'])} |"
             )
         for r in pl.get("not_measured", []):
-            L.append(f"| {r['method']} | float32 | {r['batch']} | not measured ({r['why']}) | | | | | | |")
+            L.append(f"| {r['method']} | float32 | {r.get('batch', '-')} | not measured ({r['why']}) | | | | | | |")
+        agree = pl.get("agreement")
+        if agree:  # the device's torques against the CPU's float64 N_Lambda on the same inputs
+            L += ["", f"Torques on this device against {agree['reference']} ({agree['count']} scenes), relative error:", ""]
+            L += ["| path, dtype | median | max |", "|---|---|---|"]
+            L += [f"| {k} | {_fmt(v['rel_median'])} | {_fmt(v['rel_max'])} |" for k, v in agree.items() if isinstance(v, dict)]
         ref = pl.get("reference")
         if ref:
             L += [
