@@ -133,9 +133,17 @@ def statics_section(folder: Path) -> list[str]:
             L.append(f"| {r['method']} | float32 | {r.get('batch', '-')} | not measured ({r['why']}) | | | | | | |")
         agree = pl.get("agreement")
         if agree:  # the device's torques against the CPU's float64 N_Lambda on the same inputs
-            L += ["", f"Torques on this device against {agree['reference']} ({agree['count']} scenes), relative error:", ""]
+            L += [
+                "",
+                f"Torques on this device against {agree['reference']} ({agree['count']} scenes), relative error:",
+                "",
+            ]
             L += ["| path, dtype | median | max |", "|---|---|---|"]
-            L += [f"| {k} | {_fmt(v['rel_median'])} | {_fmt(v['rel_max'])} |" for k, v in agree.items() if isinstance(v, dict)]
+            L += [
+                f"| {k} | {_fmt(v['rel_median'])} | {_fmt(v['rel_max'])} |"
+                for k, v in agree.items()
+                if isinstance(v, dict)
+            ]
         ref = pl.get("reference")
         if ref:
             L += [
