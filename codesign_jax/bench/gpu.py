@@ -106,9 +106,10 @@ def part_statics(out: Path, clock: Clock, quick: bool, ref) -> dict:
     last = 10.0
     ops_text = ""
     with _common.precision("float32"):
-        for method, options, b in plan:
+        for i, (method, options, b) in enumerate(plan):
             name = method + "".join(f"_{k}_{v}" for k, v in options.items())
-            if not clock.fits(1.5 * last):
+            # past the first rows, keep time for the agreement with the CPU (after the loop: it traces with x64 on)
+            if not clock.fits(1.5 * last + (AGREEMENT_S if i >= 7 else 0.0)):
                 skipped.append({"method": name, "batch": b, "why": "time budget"})
                 continue
             t0 = time.perf_counter()
@@ -145,8 +146,8 @@ def part_statics(out: Path, clock: Clock, quick: bool, ref) -> dict:
                 (out / f"statics_ops_{_common.device_tag()}.txt").write_text(header + ops_text)
             last = time.perf_counter() - t0
             _common.write_json(out, "statics", payload)
-    if clock.fits(60.0):  # the device's answers against the CPU's on the same inputs
-        payload["agreement"] = _statics_agreement(8 if quick else 64)
+    if clock.fits(AGREEMENT_S):  # the device's answers against the CPU's on the same inputs
+        payload["agreement"] = _agreement_process(8 if quick else 64, clock.left())
         _common.write_json(out, "statics", payload)
     else:
         skipped.append({"method": "agreement with the CPU", "why": "time budget"})
@@ -163,17 +164,39 @@ def part_statics(out: Path, clock: Clock, quick: bool, ref) -> dict:
     return payload
 
 
+#: Seconds kept for the statics part's agreement with the CPU (four compiles on the device, one on the CPU).
+AGREEMENT_S = 60.0
+
+
+def _agreement_process(n: int, timeout_s: float) -> dict:
+    """:func:`_statics_agreement` in a process of its own: it traces with x64 on, which a process that
+    traced the float32 rows with x64 off cannot do (index dtypes of cached arrays)."""
+    import json
+
+    code = f"import json; from codesign_jax.bench.gpu import _statics_agreement; print(json.dumps(_statics_agreement({n})))"
+    env = dict(os.environ, XLA_PYTHON_CLIENT_PREALLOCATE="false")  # beside this process's device memory
+    try:
+        done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        return {"not_measured": "time budget"}
+    print(done.stdout.rsplit("\n", 2)[0] if done.stdout else "", flush=True)
+    if done.returncode != 0 or not done.stdout.strip():
+        return {"not_measured": f"the process failed: {done.stderr.strip().splitlines()[-1:] or done.returncode}"}
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def _statics_agreement(n: int) -> dict:
     """Torques of ``n`` random paper scenes on this process's default device against the float64 N_Lambda
     formula (SVD pseudo-inverses) run on the CPU in the same process: relative error per path and dtype."""
     import jax
     import numpy as np
 
-    from . import _common
     from . import statics as S
 
     def taus(dtype, method, device=None, **options) -> np.ndarray:
-        with _common.precision(dtype), jax.default_device(device or jax.devices()[0]):
+        # x64 on for both precisions (float32 from float32 models and inputs): toggling it between traces
+        # breaks index dtypes of arrays some model builders cache (bench.statics.precision)
+        with S.precision(dtype), jax.default_device(device or jax.devices()[0]):
             scene, models, space, designs, qs = S.paper_inputs(np.dtype(dtype), n, seed=1)
             fn = S.batched_function(scene, space, method, **options)
             return np.asarray(fn(designs, models["human"], models["load"], qs)[0], np.float64)
