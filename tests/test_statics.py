@@ -165,7 +165,7 @@ def _penrose_errors(A, P):
 
 
 def test_jordan_wielandt_pinv_matches_svd_pinv():
-    from codesign_jax.statics.torques import jw_pinv
+    from codesign_jax.statics.pinv import jw_pinv
 
     rng = np.random.default_rng(11)
     pinv = jax.jit(jw_pinv, static_argnums=1)
