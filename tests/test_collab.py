@@ -232,7 +232,10 @@ def test_gain_search_lock_step_improves_each_design(setup):
     assert seen == [0, 1, 2] and res.best.shape == (2, 6) and res.history.shape == (2, 3)
     assert np.all(np.diff(res.history, axis=1) <= 0) and np.all(np.isfinite(res.best_fitness))
     state = SearchState.from_json(json.loads(states[1]))
-    again = optimize_gains(prep, mo, duration=DURATION, settings=settings, human_indices=[0], resume=state)
+    resumed = []
+    again = optimize_gains(prep, mo, duration=DURATION, settings=settings, human_indices=[0], resume=state,
+                           callback=lambda gen, r: resumed.append(gen))  # fmt: skip
+    assert resumed == [1, 2]  # first the generation resumed from (its record written again), then the new one
     for name in ("best", "best_fitness", "history", "population", "fitness"):
         np.testing.assert_array_equal(getattr(again, name), getattr(res, name), err_msg=name)
     assert again.evaluations == res.evaluations and again.state.generation == 2

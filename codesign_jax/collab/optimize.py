@@ -154,8 +154,8 @@ def optimize_gains(
 ) -> SearchResult:
     """Genetic search of every design's gains in lock step; the default gains are in each first population.
 
-    ``callback(generation, result_so_far)`` runs after each generation (0: the initial population), e.g. to
-    write the result as it goes. ``budget_s``: stop after the generation that passes this many seconds
+    ``callback(generation, result_so_far)`` runs after each generation (0: the initial population; on
+    resume, first with the generation resumed from), e.g. to write the result as it goes. ``budget_s``: stop after the generation that passes this many seconds
     (the result says how many generations ran). ``resume``: a :class:`SearchState` of the same search
     (same prepared designs, motions, settings and bounds) from which it continues; the generations
     after it are the ones an uninterrupted run would make (the fitness is a deterministic function).
@@ -194,8 +194,8 @@ def optimize_gains(
         state = SearchState(len(history) - 1, np.asarray(key), np.asarray(pop), np.asarray(fit), hist, evaluations, tuple(gen_s))  # fmt: skip
         return SearchResult(sp[:, 0], sf[:, 0], hist, sp, sf, evaluations, time.perf_counter() - t0, list(gen_s), state)  # fmt: skip
 
-    if callback is not None and resume is None:
-        callback(0, result())
+    if callback is not None:  # generation 0, or the generation resumed from (its record written again)
+        callback(done, result())
     for gen in range(done, settings.generations):
         if budget_s is not None and time.perf_counter() - t0 > budget_s:
             break
